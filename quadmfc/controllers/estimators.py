@@ -1,0 +1,96 @@
+"""Estimators of F in the ultra-local model x'' = F + lambda u (v = 2), over a batch.
+
+Each works per axis on (n, 3) arrays at the position-loop period ``dt`` and is told the input
+applied over the last period (after saturation, notes: "the input actually applied").
+
+- ``finite_difference``: x''_hat = (v_k - v_{k-1}) / dt from measured velocity, and
+  F_hat = x''_hat - lambda u_{k-1} (paper eq. 26 as corrected in the notes).
+- ``algebraic``: the Fliess-Join sliding-window estimator for v = 2 on measured position,
+  F_hat = (60/T^5) int_0^T [(T^2 - 6 T s + 6 s^2) y(s) - (lambda/2) s^2 (T - s)^2 u(s)] ds,
+  s from the oldest sample of the window (notes). The y part uses Simpson's rule (the window must
+  hold an even number of periods); u is piecewise constant between samples, so its part is
+  integrated exactly, interval by interval. It estimates the window's mean F, about T/2 old.
+"""
+
+from typing import Protocol
+
+import numpy as np
+
+NAMES = ("finite_difference", "algebraic")
+
+
+class Estimator(Protocol):
+    def reset(self, pos: np.ndarray, vel: np.ndarray, u: np.ndarray) -> None: ...
+
+    def update(self, pos: np.ndarray, vel: np.ndarray, u_prev: np.ndarray) -> np.ndarray: ...
+
+
+class FiniteDifference:
+    def __init__(self, lam: np.ndarray, dt: float, n: int, window_s: float):
+        self.lam, self.dt = lam, dt
+        self._vel = np.zeros((n, 3))
+
+    def reset(self, pos: np.ndarray, vel: np.ndarray, u: np.ndarray) -> None:
+        self._vel[:] = vel
+
+    def update(self, pos: np.ndarray, vel: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
+        acc = (vel - self._vel) / self.dt
+        self._vel[:] = vel
+        return acc - self.lam * u_prev
+
+
+def algebraic_weights(samples: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Weights (w_y over ``samples`` positions, oldest first; w_u over the samples - 1 intervals)
+    with F_hat = sum_j w_y[j] y_j + lambda sum_j w_u[j] u_j."""
+    intervals = samples - 1
+    if intervals < 2 or intervals % 2:
+        raise ValueError("the algebraic window needs an even number (>= 2) of periods")
+    T = intervals * dt
+    s = np.arange(samples) * dt
+    simpson = np.ones(samples)
+    simpson[1:-1:2], simpson[2:-1:2] = 4.0, 2.0
+    w_y = 60.0 / T**5 * (dt / 3.0) * simpson * (T**2 - 6.0 * T * s + 6.0 * s**2)
+
+    def antiderivative(x: np.ndarray) -> np.ndarray:  # of s^2 (T - s)^2
+        return T**2 * x**3 / 3.0 - T * x**4 / 2.0 + x**5 / 5.0
+
+    w_u = -60.0 / T**5 * 0.5 * np.diff(antiderivative(s))
+    return w_y, w_u
+
+
+class Algebraic:
+    def __init__(self, lam: np.ndarray, dt: float, n: int, window_s: float):
+        self.lam = lam
+        self.samples = int(round(window_s / dt)) + 1
+        w_y, w_u = algebraic_weights(self.samples, dt)
+        m = self.samples
+        # Ring buffers: slot k % m holds sample k. Row r of the weight tables is the weights
+        # rotated so that the newest sample written at slot r sits last.
+        self._wy = np.stack([np.roll(w_y, r + 1) for r in range(m)])
+        self._wu = np.stack([np.roll(np.append(w_u, 0.0), r + 1) for r in range(m)])
+        self._y = np.zeros((m, n * 3))
+        self._u = np.zeros((m, n * 3))
+        self._k = 0
+        self._n = n
+
+    def reset(self, pos: np.ndarray, vel: np.ndarray, u: np.ndarray) -> None:
+        # a vehicle at rest for a whole window before the start
+        self._y[:] = pos.reshape(1, -1)
+        self._u[:] = u.reshape(1, -1)
+        self._k = 0
+
+    def update(self, pos: np.ndarray, vel: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
+        m = self.samples
+        r = self._k % m
+        self._y[r] = pos.reshape(-1)
+        # u_prev was applied over the interval that ends at this sample: it belongs to the
+        # previous slot; this slot's u is unknown yet and weighted 0 until the next tick.
+        self._u[(r - 1) % m] = u_prev.reshape(-1)
+        self._k += 1
+        y_part = (self._wy[r] @ self._y).reshape(self._n, 3)
+        u_part = (self._wu[r] @ self._u).reshape(self._n, 3)
+        return y_part + self.lam * u_part
+
+def make(name: str, lam: np.ndarray, dt: float, n: int, window_s: float) -> Estimator:
+    cls = {"finite_difference": FiniteDifference, "algebraic": Algebraic}[name]
+    return cls(lam, dt, n, window_s)

@@ -1,0 +1,63 @@
+"""The paper's intelligent PD (iPD, model-free control), eqs. 16-21 and 25-26 as corrected in the
+notes, with v = 2 on x, y and z.
+
+Ultra-local model x'' = F + lambda u. Each tick: F_hat_k from an estimate of x'' and the input
+u_{k-1} actually applied (after the tilt and thrust limits), then
+u_k = -(F_hat_k - x''_d + k_p e + k_d e') / lambda,  e = x - x_d (eq. 21; the paper's eq. 22 has
+a sign slip and eq. 26 writes x_hat for the second-derivative estimate).
+x, y: u is a horizontal acceleration command (lambda_xy = 10) fed to the tilt mapping;
+z: u is the thrust itself in N (eq. 25, lambda_z = 5), no tilt compensation, no mass.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadmfc.controllers import Command, Measurement, Reference, Setup
+from quadmfc.controllers.estimators import NAMES, make
+from quadmfc.controllers.tilt import tilt_from_acceleration
+from quadmfc.schema import Vec3, all_non_negative, all_positive, param, positive
+
+
+@dataclass(frozen=True)
+class IPDParams:
+    kp: Vec3 = param((6.7, 6.7, 8.3), "proportional gains x, y, z, 1/s^2 (Table II)",
+                     all_non_negative, "3 numbers >= 0")
+    kd: Vec3 = param((11.5, 11.5, 4.6), "derivative gains x, y, z, 1/s (Table II)",
+                     all_non_negative, "3 numbers >= 0")
+    lam: Vec3 = param((10.0, 10.0, 5.0),
+                      "lambda x, y (m/s^2 per m/s^2), z (m/s^2 per N) (Table II)",
+                      all_positive, "3 positive numbers")
+    estimator: str = param("finite_difference", "estimator of F", choices=NAMES)
+    window_s: float = param(0.1, "algebraic estimator's window, s (an even number of periods)",
+                            positive, "a positive number")
+
+
+class IPD:
+    def __init__(self, params: IPDParams, setup: Setup):
+        self.kp = np.array(params.kp)
+        self.kd = np.array(params.kd)
+        self.lam = np.array(params.lam)
+        self.setup = setup
+        self.estimator = make(params.estimator, self.lam, setup.dt, setup.n, params.window_s)
+        self._u = np.zeros((setup.n, 3))
+        self.f_hat: np.ndarray = np.zeros((setup.n, 3))
+        self.f_input: np.ndarray = np.zeros((setup.n, 3))
+
+    def reset(self, pos: np.ndarray, vel: np.ndarray, thrust: np.ndarray) -> None:
+        self._u[:] = 0.0
+        self._u[:, 2] = thrust
+        self.estimator.reset(pos, vel, self._u)
+
+    def update(self, meas: Measurement, ref: Reference) -> Command:
+        s = self.setup
+        self.f_input = self.lam * self._u
+        self.f_hat = self.estimator.update(meas.pos, meas.vel, self._u)
+        e = meas.pos - ref.pos
+        e_dot = meas.vel - ref.vel
+        u = -(self.f_hat - ref.acc + self.kp * e + self.kd * e_dot) / self.lam
+        roll, pitch, u_xy = tilt_from_acceleration(u[:, :2], meas.euler[:, 2], s.tilt_max_rad)
+        thrust = np.clip(u[:, 2], 0.0, s.thrust_max_n)
+        self._u = np.column_stack([u_xy, thrust])
+        attitude = np.column_stack([roll, pitch, np.full(s.n, ref.yaw)])
+        return Command(thrust, attitude, self._u)

@@ -1,0 +1,62 @@
+"""Rotor thrusts from a collective thrust and body torques, with saturation that keeps the
+vehicle sensible when a rotor limits.
+
+Priorities when the four thrusts cannot all lie in [0, T_max]: attitude over collective
+thrust at the top, collective over attitude at the bottom, yaw last. Concretely:
+1. the roll/pitch share is scaled down if its spread alone exceeds T_max;
+2. if the collective is too low to carry that share (a rotor would go negative), the share is
+   scaled down to fit: the collective is never raised above what was asked, or a vehicle whose
+   attitude oscillates with the thrust command at zero would climb away;
+3. if a rotor would exceed T_max, the collective is lowered (per rotor) until the share fits:
+   tilt authority beats climb rate;
+4. the yaw share is scaled by the largest factor in [0, 1] that still fits;
+5. a final clip removes rounding residue.
+"""
+
+import numpy as np
+
+from quadmfc.vehicle import RotorGeometry
+
+
+class Mixer:
+    """``mix(thrust (n,), torque (n, 3)) -> rotor thrusts (n, 4)`` in N; body frame torques."""
+
+    def __init__(self, geometry: RotorGeometry):
+        inv = geometry.thrusts_of_wrench
+        # Elementwise products rather than a matmul: BLAS may sum in an order that depends on the
+        # batch size, and a flight must not change with the company it keeps.
+        self._collective = inv[:, 0].copy()
+        self._roll = inv[:, 1].copy()
+        self._pitch = inv[:, 2].copy()
+        self._yaw = inv[:, 3].copy()
+        self._tmax = geometry.thrust_max_n
+        self.saturated: np.ndarray | None = None  # (n,) bool, this tick
+
+    def mix(self, thrust: np.ndarray, torque: np.ndarray) -> np.ndarray:
+        att = torque[:, 0:1] * self._roll + torque[:, 1:2] * self._pitch
+        base = thrust[:, None] * self._collective
+        yaw = torque[:, 2:3] * self._yaw
+        out = base + att + yaw
+        tmax = self._tmax
+        sat = ((out < 0.0) | (out > tmax)).any(axis=1)
+        self.saturated = sat
+        if not sat.any():
+            return out
+        return self._saturate(base, att, yaw)
+
+    def _saturate(self, base: np.ndarray, att: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+        tmax = self._tmax
+        spread = att.max(axis=1, keepdims=True) - att.min(axis=1, keepdims=True)
+        scale = np.minimum(1.0, tmax.min() / np.maximum(spread, 1e-12))
+        att = att * scale
+        level = base.mean(axis=1, keepdims=True)
+        lo = -att.min(axis=1, keepdims=True)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            att = att * np.where(lo > level, np.maximum(level, 0.0) / lo, 1.0)
+        hi = (tmax - att).min(axis=1, keepdims=True)
+        body = base + (np.minimum(level, hi) - level) + att
+        # largest yaw factor k in [0, 1] with 0 <= body + k yaw <= tmax on every rotor
+        with np.errstate(divide="ignore", invalid="ignore"):
+            room = np.where(yaw > 0, (tmax - body) / yaw, np.where(yaw < 0, -body / yaw, np.inf))
+        k = np.clip(room.min(axis=1, keepdims=True), 0.0, 1.0)
+        return np.clip(body + k * yaw, 0.0, tmax)

@@ -1,0 +1,27 @@
+"""Where the vehicle model and the bundled scenarios live.
+
+From a checkout they are ``models/`` and ``scenarios/`` at the repository root; a wheel carries
+the same folders as ``quadmfc/data/`` (see pyproject's force-include), so a non-editable install
+run from any folder finds them.
+"""
+
+from pathlib import Path
+
+_PACKAGE = Path(__file__).resolve().parent
+
+
+def _data_dir(name: str) -> Path:
+    for base in (_PACKAGE / "data", _PACKAGE.parent):
+        if (base / name).is_dir():
+            return base / name
+    raise FileNotFoundError(f"quadmfc's {name}/ folder is missing from {_PACKAGE}")
+
+
+def model_path() -> Path:
+    """The hummingbird MJCF, ``models/quadrotor.xml``."""
+    return _data_dir("models") / "quadrotor.xml"
+
+
+def scenarios_dir() -> Path:
+    """The folder of bundled scenario TOML files."""
+    return _data_dir("scenarios")

@@ -1,0 +1,260 @@
+"""Scenarios: TOML files validated into frozen dataclasses.
+
+Every field has a default; a scenario file states only what differs. Units are in the key names
+(``_s``, ``_m``, ``_hz``, ``_kg``, ``_n``, ``_deg``). A bundled scenario is named by its file
+stem in ``scenarios/``; any other TOML file is named by its path. ``--set key=value`` overrides
+apply dotted keys to the table before validation, values parsed as TOML.
+"""
+
+import dataclasses
+import tomllib
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+from quadmfc.attitude import AttitudeParams
+from quadmfc.controllers import REGISTRY
+from quadmfc.resources import scenarios_dir
+from quadmfc.schema import (
+    ConfigError,
+    Vec3,
+    all_non_negative,
+    from_table,
+    non_negative,
+    param,
+    positive,
+    to_toml,
+)
+from quadmfc.vehicle import MASS_KG
+
+
+@dataclass(frozen=True)
+class Rates:
+    """Loop rates. Each slower rate must divide the faster: substeps are whole numbers."""
+
+    physics_hz: int = param(1000, "MuJoCo step rate, Hz (timestep 1/physics_hz)", positive,
+                            "a positive integer")
+    attitude_hz: int = param(500, "attitude loop and mixer rate, Hz", positive,
+                             "a positive integer")
+    position_hz: int = param(100, "position loop (PD/iPD) rate, Hz; the flight log's rate",
+                             positive, "a positive integer")
+
+    @property
+    def sim_dt(self) -> float:
+        return 1.0 / self.physics_hz
+
+    @property
+    def ctrl_dt(self) -> float:
+        """The attitude loop's period, s."""
+        return 1.0 / self.attitude_hz
+
+    @property
+    def pos_dt(self) -> float:
+        return 1.0 / self.position_hz
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per attitude tick."""
+        return self.physics_hz // self.attitude_hz
+
+    @property
+    def attitude_per_position(self) -> int:
+        return self.attitude_hz // self.position_hz
+
+
+@dataclass(frozen=True)
+class Start:
+    on_floor: bool = param(True, "start at rest on the floor below position_m (its z ignored); "
+                                 "false: hovering at position_m, rotors at m g / 4")
+    position_m: Vec3 = param((0.0, 0.0, 0.0), "start position, m, world ENU")
+    yaw_deg: float = param(0.0, "start yaw, deg")
+
+
+@dataclass(frozen=True)
+class ReferenceSpec:
+    """``step``: the target from t = 0 (a set point). ``waypoints``: from the start position
+    through each waypoint in turn, each move a quintic (position, velocity and acceleration
+    continuous, zero velocity and acceleration at the waypoints) of ``segment_s`` seconds, then a
+    hold of ``hold_s``; the last waypoint is held to the end."""
+
+    kind: str = param("step", "step or waypoints", choices=("step", "waypoints"))
+    target_m: Vec3 = param((0.0, 0.0, 1.0), "set point (kind step), m")
+    waypoints_m: tuple[Vec3, ...] = param((), "waypoints (kind waypoints), m")
+    segment_s: float = param(5.0, "duration of each move (kind waypoints), s", positive,
+                             "a positive number")
+    hold_s: float = param(0.0, "hold at each waypoint (kind waypoints), s", non_negative,
+                          "a number >= 0")
+    yaw_deg: float = param(0.0, "yaw to hold, deg")
+
+
+@dataclass(frozen=True)
+class Payload:
+    mass_kg: float = param(0.0, "extra mass rigidly attached, kg; unknown to the controllers",
+                           non_negative, "a mass >= 0")
+    offset_m: Vec3 = param((0.0, 0.0, -0.03), "where, in the body frame, m")
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """An external force on the body's centre of mass, world frame, over [start_s, start_s +
+    duration_s). Both times are rounded to physics steps."""
+
+    start_s: float = param(0.0, "when it starts, s", non_negative, "a time >= 0")
+    duration_s: float = param(0.01, "how long, s", positive, "a positive duration")
+    force_n: Vec3 = param((0.0, 0.0, 0.0), "force, N, world ENU")
+
+
+@dataclass(frozen=True)
+class Noise:
+    """White Gaussian noise on what the position loop measures, drawn per flight from its seed."""
+
+    position_std_m: float = param(0.0, "position noise std, m", non_negative, "a number >= 0")
+    velocity_std_mps: float = param(0.0, "velocity noise std, m/s", non_negative,
+                                    "a number >= 0")
+
+
+@dataclass(frozen=True)
+class Limits:
+    tilt_max_deg: float = param(30.0, "largest desired tilt the position loop may ask, deg",
+                                lambda v: 0 < v < 90, "an angle in (0, 90)")
+    nominal_mass_kg: float = param(MASS_KG, "the mass the controllers believe in, kg",
+                                   positive, "a positive mass")
+    crash_speed_mps: float = param(2.0, "touching the floor faster than this is a crash, m/s",
+                                   positive, "a positive speed")
+    max_distance_m: float = param(100.0, "farther than this from the origin is a divergence, m",
+                                  positive, "a positive distance")
+
+
+CONTROLLER_KINDS = MappingProxyType({name: params for name, (_, params) in REGISTRY.items()})
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str = param("scenario", "the scenario's name")
+    description: str = param("", "one line for `quadmfc scenarios`")
+    duration_s: float = param(20.0, "flight time, s", positive, "a positive duration")
+    seed: int = param(0, "seed of the measurement noise", lambda v: v >= 0, "an integer >= 0")
+    controllers: tuple[str, ...] = param(
+        ("pd", "ipd"), "what `quadmfc compare` flies by default",
+        lambda v: len(v) > 0 and all(c in REGISTRY for c in v),
+        "a non-empty list of " + ", ".join(REGISTRY),
+    )
+    rates: Rates = param(Rates(), "loop rates")
+    start: Start = param(Start(), "initial state")
+    reference: ReferenceSpec = param(ReferenceSpec(), "what to track")
+    payload: Payload = param(Payload(), "extra payload")
+    disturbance: tuple[Disturbance, ...] = param((), "external force pulses")
+    noise: Noise = param(Noise(), "measurement noise")
+    limits: Limits = param(Limits(), "limits and failure thresholds")
+    attitude: AttitudeParams = param(AttitudeParams(), "attitude inner loop")
+    controller: Mapping[str, Any] = param(
+        MappingProxyType({k: v() for k, v in CONTROLLER_KINDS.items()}),
+        "gains of each position controller", kinds=CONTROLLER_KINDS,
+    )
+
+
+def bundled() -> dict[str, Path]:
+    """Bundled scenario name -> file."""
+    return {p.stem: p for p in sorted(scenarios_dir().glob("*.toml"))}
+
+
+def resolve_path(name_or_path: str) -> Path:
+    """A bundled scenario's file, or the TOML file at that path; ConfigError if neither."""
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise ConfigError(str(path), "", "no such scenario file")
+        return path
+    files = bundled()
+    if name_or_path in files:
+        return files[name_or_path]
+    raise ConfigError(
+        name_or_path, "", "unknown scenario; bundled: " + ", ".join(files) + " (or a .toml path)"
+    )
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """``key.sub=value`` -> (dotted key, value parsed as TOML; a bare word is a string)."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ConfigError("--set", text, "expected KEY=VALUE, e.g. duration_s=10")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()
+    return key, value
+
+
+def apply_overrides(table: dict[str, Any], overrides: Iterable[tuple[str, Any]]) -> None:
+    for key, value in overrides:
+        node = table
+        *parents, last = key.split(".")
+        for part in parents:
+            child = node.setdefault(part, {})
+            if not isinstance(child, dict):
+                raise ConfigError("--set", key, f"{part} is not a table")
+            node = child
+        node[last] = value
+
+
+def load(name_or_path: str, overrides: Iterable[str] = (), seed: int | None = None) -> Scenario:
+    """Read, override and validate a scenario; ConfigError names the file, key and expectation."""
+    path = resolve_path(name_or_path)
+    try:
+        table = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(str(path), "", f"TOML syntax error: {err}") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise ConfigError(str(path), "", f"cannot read: {err}") from None
+    table.setdefault("name", path.stem)
+    parsed = [parse_override(o) for o in overrides]
+    apply_overrides(table, parsed)
+    if seed is not None:
+        table["seed"] = seed
+    source = str(path) if not parsed else f"{path} (with --set)"
+    scenario = from_table(Scenario, table, source)
+    check(scenario, source)
+    return scenario
+
+
+def check(s: Scenario, source: str) -> None:
+    """The constraints between fields."""
+    r = s.rates
+    if r.physics_hz % r.attitude_hz:
+        raise ConfigError(source, "rates.attitude_hz",
+                          f"got {r.attitude_hz}, expected a divisor of physics_hz={r.physics_hz}")
+    if r.attitude_hz % r.position_hz:
+        raise ConfigError(source, "rates.position_hz",
+                          f"got {r.position_hz}, expected a divisor of "
+                          f"attitude_hz={r.attitude_hz}")
+    if s.duration_s < r.pos_dt:
+        raise ConfigError(source, "duration_s",
+                          f"got {s.duration_s}, expected at least one position period")
+    if s.reference.kind == "waypoints" and not s.reference.waypoints_m:
+        raise ConfigError(source, "reference.waypoints_m",
+                          "expected at least one waypoint for kind = \"waypoints\"")
+    ipd = s.controller["ipd"]
+    if ipd.estimator == "algebraic":
+        periods = ipd.window_s * r.position_hz
+        if abs(periods - round(periods)) > 1e-9 or round(periods) < 2 or round(periods) % 2:
+            raise ConfigError(source, "controller.ipd.window_s",
+                              f"got {ipd.window_s}, expected an even number (>= 2) of "
+                              f"position periods ({r.pos_dt} s)")
+    for i, d in enumerate(s.disturbance):
+        if d.duration_s < r.sim_dt:
+            raise ConfigError(source, f"disturbance[{i}].duration_s",
+                              f"got {d.duration_s}, expected at least one physics step "
+                              f"({r.sim_dt} s)")
+
+
+def with_changes(s: Scenario, **changes: Any) -> Scenario:
+    """A copy with top-level fields replaced (for tests and sweeps)."""
+    return dataclasses.replace(s, **changes)
+
+
+def dump(s: Scenario) -> str:
+    """The fully resolved scenario as TOML that ``load`` accepts back."""
+    return to_toml(s)

@@ -1,0 +1,259 @@
+"""Frozen dataclasses from TOML tables, and back: the one place that checks a config's types.
+
+A config class is a frozen dataclass whose fields are declared with :func:`param` (default, unit
+or meaning, an optional check). :func:`from_table` builds it from a ``tomllib`` table and rejects
+unknown keys, wrong types and impossible values with a :class:`ConfigError` that names the source
+file, the dotted key and what was expected. :func:`to_toml` writes a config back as TOML that
+:func:`from_table` accepts.
+
+Supported field types: ``bool``, ``int``, ``float`` (an int is accepted), ``str``, ``Vec3``,
+tuples of those, nested config classes, tuples of config classes (TOML arrays of tables) and
+``Mapping[str, config class]`` (a table of tables, one class per key, see ``param(kinds=...)``).
+"""
+
+import dataclasses
+import math
+import types
+import typing
+from collections.abc import Callable, Mapping
+from typing import Any
+
+Vec3 = tuple[float, float, float]
+
+
+class ConfigError(ValueError):
+    """Bad input, with where it came from: ``str(err)`` is the one line to show the user."""
+
+    def __init__(self, source: str, key: str, message: str):
+        self.source, self.key, self.message = source, key, message
+        where = f"{source}: {key}" if key else source
+        super().__init__(f"{where}: {message}")
+
+
+def param(
+    default: Any,
+    doc: str,
+    check: Callable[[Any], bool] | None = None,
+    expect: str = "",
+    choices: tuple[str, ...] = (),
+    kinds: Mapping[str, type] | None = None,
+) -> Any:
+    """A config field: ``doc`` gives the unit or meaning; ``check(value)`` must hold, else the
+    error says ``expect``; ``choices`` restricts a string; ``kinds`` gives, for a mapping
+    field, the config class of each allowed key."""
+    meta = {"doc": doc, "check": check, "expect": expect, "choices": choices, "kinds": kinds}
+    if isinstance(default, (dict, list, set)):
+        raise TypeError("mutable defaults are not allowed; use a tuple or MappingProxyType")
+    if dataclasses.is_dataclass(default) or isinstance(default, Mapping):
+        return dataclasses.field(default_factory=lambda: default, metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
+
+
+def positive(v: float) -> bool:
+    return v > 0
+
+
+def non_negative(v: float) -> bool:
+    return v >= 0
+
+
+def all_positive(v: tuple[float, ...]) -> bool:
+    return all(x > 0 for x in v)
+
+
+def all_non_negative(v: tuple[float, ...]) -> bool:
+    return all(x >= 0 for x in v)
+
+
+def _type_name(tp: Any) -> str:
+    if tp is float:
+        return "a number"
+    if tp is int:
+        return "an integer"
+    if tp is bool:
+        return "true or false"
+    if tp is str:
+        return "a string"
+    if tp == Vec3:
+        return "a list of 3 numbers"
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin is tuple and len(args) == 2 and args[1] is Ellipsis:
+        inner = args[0]
+        if dataclasses.is_dataclass(inner):
+            return "an array of tables"
+        return f"a list of ({_type_name(inner)})"
+    if dataclasses.is_dataclass(tp) or origin in (Mapping, dict):
+        return "a table"
+    return str(tp)
+
+
+def _convert(tp: Any, value: Any, source: str, key: str, meta: Mapping[str, Any]) -> Any:
+    def bad(expected: str | None = None) -> ConfigError:
+        return ConfigError(
+            source, key, f"got {_show(value)}, expected {expected or _type_name(tp)}"
+        )
+
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise bad()
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise bad()
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise bad()
+        if not math.isfinite(value):
+            raise bad("a finite number")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise bad()
+        choices = meta.get("choices") or ()
+        if choices and value not in choices:
+            raise bad("one of " + ", ".join(repr(c) for c in choices))
+        return value
+    if tp == Vec3:
+        if not isinstance(value, list) or len(value) != 3:
+            raise bad()
+        return tuple(_convert(float, v, source, key, {}) for v in value)
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin is tuple and len(args) == 2 and args[1] is Ellipsis:
+        if not isinstance(value, list):
+            raise bad()
+        inner = args[0]
+        if dataclasses.is_dataclass(inner):
+            return tuple(
+                from_table(inner, v, source, f"{key}[{i}]") for i, v in enumerate(value)
+            )
+        return tuple(_convert(inner, v, source, f"{key}[{i}]", meta) for i, v in enumerate(value))
+    if dataclasses.is_dataclass(tp):
+        return from_table(tp, value, source, key)
+    if origin in (Mapping, dict):
+        kinds = meta["kinds"]
+        if not isinstance(value, dict):
+            raise bad()
+        unknown = sorted(set(value) - set(kinds))
+        if unknown:
+            raise ConfigError(
+                source, f"{key}.{unknown[0]}",
+                "unknown key; allowed: " + ", ".join(sorted(kinds)),
+            )
+        return types.MappingProxyType(
+            {k: from_table(cls, value.get(k, {}), source, f"{key}.{k}") for k, cls in kinds.items()}
+        )
+    raise TypeError(f"unsupported config type {tp!r}")
+
+
+def _show(value: Any) -> str:
+    text = repr(value) if not isinstance(value, bool) else str(value).lower()
+    return text if len(text) < 60 else text[:57] + "..."
+
+
+def from_table(cls: type, table: Any, source: str, prefix: str = "") -> Any:
+    """Build the frozen config ``cls`` from a TOML table; raise ConfigError on bad input."""
+    if not isinstance(table, dict):
+        raise ConfigError(source, prefix, f"got {_show(table)}, expected a table")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    hints = typing.get_type_hints(cls)
+    for key in table:
+        if key not in fields:
+            where = f"{prefix}.{key}" if prefix else key
+            raise ConfigError(
+                source, where, "unknown key; allowed: " + ", ".join(fields)
+            )
+    values = {}
+    for name, f in fields.items():
+        if name not in table:
+            continue
+        key = f"{prefix}.{name}" if prefix else name
+        value = _convert(hints[name], table[name], source, key, f.metadata)
+        check = f.metadata.get("check")
+        if check is not None and not check(value):
+            raise ConfigError(
+                source, key, f"got {_show(table[name])}, expected {f.metadata['expect']}"
+            )
+        values[name] = value
+    return cls(**values)
+
+
+def to_table(obj: Any) -> dict[str, Any]:
+    """The config as plain TOML-ready values (lists for tuples), every default filled in."""
+
+    def plain(v: Any) -> Any:
+        if dataclasses.is_dataclass(v):
+            return to_table(v)
+        if isinstance(v, Mapping):
+            return {k: plain(x) for k, x in v.items()}
+        if isinstance(v, tuple):
+            return [plain(x) for x in v]
+        return v
+
+    return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+
+
+def to_toml(obj: Any) -> str:
+    """TOML text of a config: scalars first, then sub-tables, arrays of tables last."""
+    lines: list[str] = []
+    _write_table(to_table(obj), [], lines, _docs(type(obj)))
+    return "\n".join(lines).strip() + "\n"
+
+
+def _docs(cls: type, prefix: str = "") -> dict[str, str]:
+    """Dotted key -> doc string of every field, nested classes included."""
+    out: dict[str, str] = {}
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        key = f"{prefix}{f.name}"
+        out[key] = f.metadata.get("doc", "")
+        tp = hints[f.name]
+        args = typing.get_args(tp)
+        if dataclasses.is_dataclass(tp):
+            out.update(_docs(tp, key + "."))
+        elif args and dataclasses.is_dataclass(args[0]):
+            out.update(_docs(args[0], key + "[]."))
+        elif f.metadata.get("kinds"):
+            for k, sub in f.metadata["kinds"].items():
+                out.update(_docs(sub, f"{key}.{k}."))
+    return out
+
+
+def _write_table(
+    table: dict[str, Any], path: list[str], lines: list[str], docs: dict[str, str]
+) -> None:
+    def dotted(k: str) -> str:
+        return ".".join([*path, k])
+
+    subtables = {k: v for k, v in table.items() if isinstance(v, dict)}
+    arrays = {
+        k: v for k, v in table.items()
+        if isinstance(v, list) and v and all(isinstance(x, dict) for x in v)
+    }
+    for key, value in table.items():
+        if key in subtables or key in arrays:
+            continue
+        doc = docs.get(dotted(key), "")
+        comment = f"  # {doc}" if doc else ""
+        lines.append(f"{key} = {_value(value)}{comment}")
+    for key, value in subtables.items():
+        lines.append("")
+        lines.append(f"[{dotted(key)}]")
+        _write_table(value, [*path, key], lines, docs)
+    for key, items in arrays.items():
+        for item in items:
+            lines.append("")
+            lines.append(f"[[{dotted(key)}]]")
+            _write_table(item, [*path, key + "[]"], lines, docs)
+
+
+def _value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} as TOML")
