@@ -123,6 +123,11 @@ class Limits:
                                    positive, "a positive mass")
     crash_speed_mps: float = param(2.0, "touching the floor faster than this is a crash, m/s",
                                    positive, "a positive speed")
+    chatter_thrust_n: float = param(
+        3.5, "a thrust command whose tick-to-tick change averages more than this over the last "
+             "second means an unstable position loop (diverged), N", positive, "a positive force")
+    chatter_tilt_deg: float = param(
+        10.0, "the same for the desired tilt, deg per tick", positive, "a positive angle")
     max_distance_m: float = param(100.0, "farther than this from the origin is a divergence, m",
                                   positive, "a positive distance")
 

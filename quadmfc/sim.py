@@ -164,6 +164,13 @@ def fly(
                             f"force {list(d.force_n)} N for {d.duration_s} s "
                             f"({np.linalg.norm(d.force_n) * d.duration_s:.3g} N s)"))
 
+    # chatter: mean |change per tick| of the thrust and tilt commands over the last second
+    window = max(1, r.position_hz)
+    chatter = np.zeros((window, n, 2))
+    chatter_sum = np.zeros((n, 2))
+    chatter_limit = np.array([s.limits.chatter_thrust_n, np.deg2rad(s.limits.chatter_tilt_deg)])
+    prev_cmd = None
+
     sat_now = np.zeros(n, dtype=bool)
     was_saturated = np.zeros(n, dtype=bool)
     A, substeps = r.attitude_per_position, r.substeps
@@ -204,9 +211,27 @@ def fly(
                     L["f_hat"][:, k] = pos_ctrl.f_hat
                     L["e_est"][:, k] = acc_true - pos_ctrl.f_input - pos_ctrl.f_hat
 
+                now = np.column_stack([cmd.thrust, cmd.attitude[:, 0], cmd.attitude[:, 1]])
+                if prev_cmd is not None:
+                    slot = chatter[k % window]
+                    chatter_sum -= slot
+                    slot[:, 0] = np.abs(now[:, 0] - prev_cmd[:, 0])
+                    slot[:, 1] = np.hypot(*(now[:, 1:] - prev_cmd[:, 1:]).T)
+                    chatter_sum += slot
+                prev_cmd = now
+                chattering = (chatter_sum / window > chatter_limit).any(axis=1)
+                ended |= chattering
+
                 for i in np.flatnonzero(ended & alive):
-                    status[i] = ended_status(ended_reason(s, pos[i], vel[i], quat[i],
-                                                           b.warning[i, bad_qacc, 1] > 0), tk)
+                    if chattering[i]:
+                        mean = chatter_sum[i] / window
+                        reason = ("diverged", f"the position loop is unstable: its commands "
+                                  f"chatter (mean change per tick over the last second "
+                                  f"{mean[0]:.2f} N thrust, {np.rad2deg(mean[1]):.1f} deg tilt)")
+                    else:
+                        reason = ended_reason(s, pos[i], vel[i], quat[i],
+                                              b.warning[i, bad_qacc, 1] > 0)
+                    status[i] = ended_status(reason, tk)
                     events.append(Event(tk, int(i), status[i].code, status[i].message))
                 if ended.any():
                     alive &= ~ended

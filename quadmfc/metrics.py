@@ -1,0 +1,140 @@
+"""Metrics of a flight, per axis (x, y, z) and in 3D, from a flight log.
+
+Definitions (e = x - x_d, world frame, sampled at the position-loop rate, integrals by the
+rectangle rule over the samples):
+- ``rmse`` sqrt(mean e^2); 3D: sqrt(mean |e|^2). ``max_abs_error`` max |e|; 3D: max |e|.
+- Step responses (``reference.kind = "step"``), measured from the start position x_0 towards
+  the target, progress p = (x - x_0) / (x_d - x_0) (3D: projected on the step direction):
+  ``overshoot_pct`` 100 max(p - 1, 0); ``rise_time_s`` from p = 0.1 to p = 0.9;
+  ``settling_time_s`` the time after which |e| stays within 2 % of |x_d - x_0|. An axis that does
+  not move (|x_d - x_0| < 1 cm) or a waypoint reference gives None for these.
+- ``steady_state_error`` the mean error over the last second (per axis signed; 3D the norm).
+- ``iae`` int |e| dt, ``ise`` int e^2 dt, ``itae`` int t |e| dt (3D with |e|).
+- ``control_effort`` int a_c^2 dt, a_c the commanded acceleration: x, y the horizontal
+  acceleration command as applied, z thrust_cmd / m_nominal - g, so PD and iPD (whose z input is a
+  thrust) compare in one unit, m^2/s^3; 3D their sum.
+- ``rotor_energy_j`` int sum_i k_M T_i w_i dt, the shaft work against the rotors' drag torque
+  (3D only).
+- ``saturation_fraction`` the fraction of position periods in which a rotor hit a limit.
+- With disturbances: ``disturbance_peak_m`` the largest |e| from the disturbance's start to the
+  next one (or the end), and ``recovery_time_s`` the time from its start until |e| is back within
+  ``RECOVERY_BAND_M`` and stays (None if it never is).
+A flight that ended early (status not ok) gets None everywhere: its numbers would describe a
+different flight from the one asked for.
+"""
+
+import math
+
+import numpy as np
+
+from quadmfc.flightlog import FlightLog
+from quadmfc.vehicle import K_M, G
+
+AXES = ("x", "y", "z", "3d")
+RECOVERY_BAND_M = 0.02
+SETTLING_BAND = 0.02
+Metrics = dict[str, dict[str, float | None]]
+
+
+def _clean(v: float) -> float | None:
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def _row(per_axis, total=None) -> dict[str, float | None]:
+    values = list(per_axis) + [total]
+    return {a: (None if v is None else _clean(v)) for a, v in zip(AXES, values, strict=True)}
+
+
+def _settling(t: np.ndarray, err: np.ndarray, band: float) -> float:
+    outside = np.flatnonzero(np.abs(err) > band)
+    if len(outside) == 0:
+        return 0.0
+    if outside[-1] == len(t) - 1:
+        return math.nan
+    return float(t[outside[-1] + 1])
+
+
+def _step(t: np.ndarray, progress: np.ndarray, err: np.ndarray, size: float) -> tuple:
+    over = 100.0 * max(float(progress.max()) - 1.0, 0.0)
+    i10 = np.flatnonzero(progress >= 0.1)
+    i90 = np.flatnonzero(progress >= 0.9)
+    rise = float(t[i90[0]] - t[i10[0]]) if len(i10) and len(i90) else math.nan
+    settle = _settling(t, err, SETTLING_BAND * size)
+    return over, rise, settle
+
+
+def compute(log: FlightLog, flight: int = 0) -> Metrics:
+    """The metrics of one flight of ``log``."""
+    names = ("rmse", "max_abs_error", "overshoot_pct", "rise_time_s", "settling_time_s",
+             "steady_state_error", "iae", "ise", "itae", "control_effort", "rotor_energy_j",
+             "saturation_fraction")
+    s = log.scenario
+    if s.disturbance:
+        names += ("disturbance_peak_m", "recovery_time_s")
+    if not log.status[flight].ok:
+        return {name: _row([None] * 3) for name in names}
+
+    t, dt = log.t, s.rates.pos_dt
+    e = log.error[flight]
+    norm = np.linalg.norm(e, axis=1)
+    out: Metrics = {}
+    out["rmse"] = _row(np.sqrt(np.mean(e**2, axis=0)), np.sqrt(np.mean(norm**2)))
+    out["max_abs_error"] = _row(np.abs(e).max(axis=0), norm.max())
+
+    step = [None] * 4, [None] * 4, [None] * 4
+    if s.reference.kind == "step":
+        x0 = log.pos[flight, 0]
+        delta = np.asarray(s.reference.target_m) - x0
+        rows = ([], [], [])
+        for a in range(3):
+            if abs(delta[a]) < 0.01:
+                vals = (None, None, None)
+            else:
+                progress = (log.pos[flight, :, a] - x0[a]) / delta[a]
+                vals = _step(t, progress, e[:, a], abs(delta[a]))
+            for r, v in zip(rows, vals, strict=True):
+                r.append(v)
+        size = float(np.linalg.norm(delta))
+        if size >= 0.01:
+            progress = (log.pos[flight] - x0) @ (delta / size) / size
+            vals = _step(t, progress, norm, size)
+        else:
+            vals = (None, None, None)
+        for r, v in zip(rows, vals, strict=True):
+            r.append(v)
+        step = rows
+    out["overshoot_pct"] = _row(step[0][:3], step[0][3])
+    out["rise_time_s"] = _row(step[1][:3], step[1][3])
+    out["settling_time_s"] = _row(step[2][:3], step[2][3])
+
+    last = t >= t[-1] + dt - 1.0
+    mean_e = e[last].mean(axis=0)
+    out["steady_state_error"] = _row(mean_e, np.linalg.norm(mean_e))
+    out["iae"] = _row(np.abs(e).sum(axis=0) * dt, norm.sum() * dt)
+    out["ise"] = _row((e**2).sum(axis=0) * dt, (norm**2).sum() * dt)
+    out["itae"] = _row((t[:, None] * np.abs(e)).sum(axis=0) * dt, (t * norm).sum() * dt)
+
+    a_cmd = log.u[flight].copy()
+    a_cmd[:, 2] = log.thrust_cmd[flight] / s.limits.nominal_mass_kg - G
+    effort = (a_cmd**2).sum(axis=0) * dt
+    out["control_effort"] = _row(effort, effort.sum())
+    power = (K_M * log.rotor_thrust[flight] * log.rotor_speed[flight]).sum(axis=1)
+    out["rotor_energy_j"] = _row([None] * 3, power.sum() * dt)
+    out["saturation_fraction"] = _row([None] * 3, log.saturated[flight].mean())
+
+    if s.disturbance:
+        peaks, recoveries = [], []
+        starts = sorted(d.start_s for d in s.disturbance)
+        for i, t0 in enumerate(starts):
+            t1 = starts[i + 1] if i + 1 < len(starts) else math.inf
+            window = (t >= t0) & (t < t1)
+            if not window.any():
+                continue
+            peaks.append(norm[window].max())
+            rec = _settling(t[window] - t0, norm[window], RECOVERY_BAND_M)
+            recoveries.append(rec)
+        out["disturbance_peak_m"] = _row([None] * 3, max(peaks) if peaks else math.nan)
+        out["recovery_time_s"] = _row([None] * 3, max(recoveries) if recoveries else math.nan)
+    return out
+
