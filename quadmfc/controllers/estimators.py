@@ -7,9 +7,15 @@ applied over the last period (after saturation, notes: "the input actually appli
   F_hat = x''_hat - lambda u_{k-1} (paper eq. 26 as corrected in the notes).
 - ``algebraic``: the Fliess-Join sliding-window estimator for v = 2 on measured position,
   F_hat = (60/T^5) int_0^T [(T^2 - 6 T s + 6 s^2) y(s) - (lambda/2) s^2 (T - s)^2 u(s)] ds,
-  s from the oldest sample of the window (notes). The y part uses Simpson's rule (the window must
-  hold an even number of periods); u is piecewise constant between samples, so its part is
-  integrated exactly, interval by interval. It estimates the window's mean F, about T/2 old.
+  s from the oldest sample of the window (notes). The y part uses Simpson's rule in its product
+  form: y is interpolated by Simpson's piecewise quadratics (panels of two periods, so the window
+  must hold an even number of periods) and the known polynomial kernel is integrated exactly
+  against them. Plain Simpson on the product kernel * y, a degree-4 polynomial for y = F s^2/2,
+  is off by 24 (dt/T)^4 (0.24 % at 11 samples, 150 % at 3); the product form is exact for any
+  quadratic y. u is piecewise constant between samples, so its part is integrated exactly,
+  interval by interval. It estimates the window's mean F, about T/2 old.
+- Sums over the window are row sums, not matrix products: BLAS may order a product's additions
+  differently with the batch size, and a flight must not change with the company it keeps.
 """
 
 from typing import Protocol
@@ -47,9 +53,24 @@ def algebraic_weights(samples: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError("the algebraic window needs an even number (>= 2) of periods")
     T = intervals * dt
     s = np.arange(samples) * dt
-    simpson = np.ones(samples)
-    simpson[1:-1:2], simpson[2:-1:2] = 4.0, 2.0
-    w_y = 60.0 / T**5 * (dt / 3.0) * simpson * (T**2 - 6.0 * T * s + 6.0 * s**2)
+
+    def kernel(x: np.ndarray) -> np.ndarray:
+        return T**2 - 6.0 * T * x + 6.0 * x**2
+
+    # 3-point Gauss-Legendre is exact for kernel (deg 2) x Lagrange quadratic (deg 2)
+    nodes, weights = np.polynomial.legendre.leggauss(3)
+    w_y = np.zeros(samples)
+    for p in range(0, intervals, 2):
+        a, c = s[p], s[p + 2]
+        x = 0.5 * (c - a) * nodes + 0.5 * (a + c)
+        gw = 0.5 * (c - a) * weights * kernel(x)
+        pts = s[p : p + 3]
+        for j in range(3):
+            others = [pts[i] for i in range(3) if i != j]
+            lagrange = (x - others[0]) * (x - others[1]) / (
+                (pts[j] - others[0]) * (pts[j] - others[1]))
+            w_y[p + j] += gw @ lagrange
+    w_y *= 60.0 / T**5
 
     def antiderivative(x: np.ndarray) -> np.ndarray:  # of s^2 (T - s)^2
         return T**2 * x**3 / 3.0 - T * x**4 / 2.0 + x**5 / 5.0
@@ -66,7 +87,7 @@ class Algebraic:
         m = self.samples
         # Ring buffers: slot k % m holds sample k. Row r of the weight tables is the weights
         # rotated so that the newest sample written at slot r sits last.
-        self._wy = np.stack([np.roll(w_y, r + 1) for r in range(m)])
+        self._wy = np.stack([np.roll(w_y, r + 1) for r in range(m)])  # (m, m)
         self._wu = np.stack([np.roll(np.append(w_u, 0.0), r + 1) for r in range(m)])
         self._y = np.zeros((m, n * 3))
         self._u = np.zeros((m, n * 3))
@@ -87,8 +108,8 @@ class Algebraic:
         # previous slot; this slot's u is unknown yet and weighted 0 until the next tick.
         self._u[(r - 1) % m] = u_prev.reshape(-1)
         self._k += 1
-        y_part = (self._wy[r] @ self._y).reshape(self._n, 3)
-        u_part = (self._wu[r] @ self._u).reshape(self._n, 3)
+        y_part = (self._wy[r][:, None] * self._y).sum(axis=0).reshape(self._n, 3)
+        u_part = (self._wu[r][:, None] * self._u).sum(axis=0).reshape(self._n, 3)
         return y_part + self.lam * u_part
 
 def make(name: str, lam: np.ndarray, dt: float, n: int, window_s: float) -> Estimator:

@@ -1,0 +1,290 @@
+"""Figures like the paper's, controllers overlaid: flight 0 of each log, labelled by controller.
+
+Panels (:func:`panels` gives the keys, in the order of ``Figure.axes``; each axes' label,
+``ax.get_label()``, is its key):
+
+* every scenario: ``x``, ``y``, ``z``: position against the reference vs time (paper Figs. 5-7,
+  and Fig. 8 for the square);
+* a scenario with an external force inside the flown time (hover's impulse): ``impulse``, a
+  close-up of the axis the force pushes along, from 1 s before to 5 s after its start (Fig. 5);
+* a ``waypoints`` reference (the square) also: ``xy``, the path seen from above against the
+  reference path (Fig. 9); ``roll_d``, ``pitch_d``, desired roll and pitch (Fig. 10);
+  ``e_est_x``, ``e_est_y``, ``e_est_z``, the estimation error e_est, only if a controller has
+  an estimate of F (``f_hat`` not all NaN, the iPD; Fig. 11); ``err_x``, ``err_y``, ``err_z``
+  and ``err_norm``, the tracking error per axis and its norm (Fig. 12).
+
+So a step reference gives 3 axes (4 with an impulse), a waypoints reference 10, or 13 with the
+e_est panels (one more with an impulse). A flight that ended early is marked in its legend label
+(``pd (diverged at t = 3.20 s)``) and with a cross where its samples stop. Angles are in rad,
+as in the log; each controller line holds the log's own samples (NaN after an early end).
+
+matplotlib is imported by the functions, never at module import, and only its Agg canvas is
+used (no pyplot, no global backend change).
+"""
+
+import os
+import secrets
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from quadmfc.flightlog import FlightLog
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+FORMATS = {".png": "png", ".svg": "svg"}
+AXES = "xyz"
+IMPULSE_BEFORE_S = 1.0
+IMPULSE_AFTER_S = 5.0
+REFERENCE_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.2}
+
+
+def label(log: FlightLog) -> str:
+    """The legend label of flight 0 of ``log``: its controller, and how it ended if not ok."""
+    st = log.status[0]
+    return log.controller if st.ok else f"{log.controller} ({st.code} at t = {st.t_s:.2f} s)"
+
+
+def _check(logs: Sequence[FlightLog]) -> None:
+    if not logs:
+        raise ValueError("no flight logs to plot")
+    first = logs[0].scenario
+    for log in logs[1:]:
+        if log.scenario.name != first.name or log.scenario.reference != first.reference:
+            raise ValueError(
+                f"cannot overlay flights of different scenarios: {first.name!r} and "
+                f"{log.scenario.name!r} (or their references differ)"
+            )
+
+
+def _reference_log(logs: Sequence[FlightLog]) -> FlightLog:
+    """The longest log: its reference covers every flight's time."""
+    return max(logs, key=lambda g: len(g.t))
+
+
+def _impulse(logs: Sequence[FlightLog]) -> tuple[float, int] | None:
+    """(start time, axis) of the first external force that starts inside the flown time."""
+    ref = _reference_log(logs)
+    t_end = float(ref.t[-1]) if len(ref.t) else 0.0
+    for d in sorted(ref.scenario.disturbance, key=lambda d: d.start_s):
+        if d.start_s <= t_end and any(d.force_n):
+            return float(d.start_s), int(np.argmax(np.abs(d.force_n)))
+    return None
+
+
+def _has_estimate(log: FlightLog) -> bool:
+    return bool(np.isfinite(log.f_hat[0]).any())
+
+
+def rows(logs: Sequence[FlightLog]) -> list[list[str]]:
+    """The panel keys, row by row, as laid out in the figure."""
+    _check(logs)
+    impulse = _impulse(logs) is not None
+    if logs[0].scenario.reference.kind != "waypoints":
+        return [["x", "y"], ["z", "impulse"]] if impulse else [["x"], ["y"], ["z"]]
+    out = [["x", "y", "z"], ["xy", "roll_d", "pitch_d"]]
+    if any(_has_estimate(g) for g in logs):
+        out.append(["e_est_x", "e_est_y", "e_est_z"])
+    out.append(["err_x", "err_y", "err_z"])
+    out.append(["err_norm", "impulse"] if impulse else ["err_norm"])
+    return out
+
+
+def panels(logs: Sequence[FlightLog]) -> list[str]:
+    """The panel keys, in the order of the figure's axes (see the module's doc)."""
+    return [key for row in rows(logs) for key in row]
+
+
+def build(logs: Sequence[FlightLog]) -> "Figure":
+    """The figure for these logs (same scenario), not yet saved."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    layout = rows(logs)
+    ref = _reference_log(logs)
+    s = ref.scenario
+    wide = max(len(r) for r in layout)
+    width = {1: 11.0, 2: 13.0}.get(wide, 15.0)
+    fig = Figure(figsize=(width, 1.0 + 2.9 * len(layout)), layout="constrained")
+    FigureCanvasAgg(fig)
+    ncols = int(np.lcm.reduce([len(r) for r in layout]))
+    grid = fig.add_gridspec(len(layout), ncols)
+    colors = [f"C{i}" for i in range(len(logs))]
+    impulse = _impulse(logs)
+    for r, row in enumerate(layout):
+        span = ncols // len(row)
+        for c, key in enumerate(row):
+            ax = fig.add_subplot(grid[r, c * span : (c + 1) * span], label=key)
+            _draw(ax, key, logs, ref, colors, impulse)
+            ax.grid(True, alpha=0.3)
+
+    controllers = " vs ".join(g.controller for g in logs)
+    title = f"Scenario {s.name!r}: {controllers}"
+    if s.description:
+        title += f"\n{s.description}"
+    fig.suptitle(title, fontsize=12)
+    handles, labels = fig.axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 6),
+               frameon=False)
+    return fig
+
+
+_YLABEL = {
+    "x": "x [m]", "y": "y [m]", "z": "z [m]",
+    "roll_d": r"desired roll $\phi_d$ [rad]", "pitch_d": r"desired pitch $\theta_d$ [rad]",
+    "e_est_x": r"$e_{est,x}$ [m/s$^2$]", "e_est_y": r"$e_{est,y}$ [m/s$^2$]",
+    "e_est_z": r"$e_{est,z}$ [m/s$^2$]",
+    "err_x": r"$e_x = x - x_d$ [m]", "err_y": r"$e_y = y - y_d$ [m]",
+    "err_z": r"$e_z = z - z_d$ [m]", "err_norm": r"$\|e\|$ [m]",
+}
+_TITLE = {
+    "x": "x response", "y": "y response", "z": "z response",
+    "roll_d": "desired roll", "pitch_d": "desired pitch",
+    "e_est_x": "estimation error x", "e_est_y": "estimation error y",
+    "e_est_z": "estimation error z",
+    "err_x": "tracking error x", "err_y": "tracking error y", "err_z": "tracking error z",
+    "err_norm": "tracking error norm",
+}
+
+
+def series(log: FlightLog, key: str) -> np.ndarray | None:
+    """Flight 0's samples drawn in time panel ``key`` (K,), or None if ``log`` has none."""
+    if key in ("x", "y", "z"):
+        return log.pos[0, :, AXES.index(key)]
+    if key in ("roll_d", "pitch_d"):
+        return log.attitude_cmd[0, :, ("roll_d", "pitch_d").index(key)]
+    if key.startswith("e_est_"):
+        return log.e_est[0, :, AXES.index(key[-1])] if _has_estimate(log) else None
+    if key.startswith("err_"):
+        e = log.error[0]
+        return np.linalg.norm(e, axis=1) if key == "err_norm" else e[:, AXES.index(key[-1])]
+    raise KeyError(key)
+
+
+def _reference(log: FlightLog, key: str) -> np.ndarray | None:
+    if key in ("x", "y", "z"):
+        return log.ref_pos[:, AXES.index(key)]
+    return None
+
+
+def _draw(ax: Any, key: str, logs: Sequence[FlightLog], ref: FlightLog, colors: list[str],
+          impulse: tuple[float, int] | None) -> None:
+    if key == "xy":
+        _draw_path(ax, logs, ref, colors)
+        return
+    if key == "impulse":
+        assert impulse is not None
+        _draw_impulse(ax, logs, ref, colors, impulse)
+        return
+    r = _reference(ref, key)
+    if r is not None:
+        ax.plot(ref.t, r, label="reference", **REFERENCE_STYLE)
+    elif key.startswith("err_") or key.startswith("e_est_"):
+        ax.axhline(0.0, color="black", linewidth=0.6)
+    for log, color in zip(logs, colors, strict=True):
+        y = series(log, key)
+        if y is None:
+            continue
+        ax.plot(log.t, y, color=color, linewidth=1.3, label=label(log))
+        _mark_end(ax, log, log.t, y, color)
+    if impulse is not None:
+        ax.axvline(impulse[0], color="grey", linestyle=":", linewidth=1.0)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(_YLABEL[key])
+    ax.set_title(_TITLE[key], fontsize=10)
+    ax.set_xlim(float(ref.t[0]), float(ref.t[-1]))
+
+
+def _mark_end(ax: Any, log: FlightLog, x: np.ndarray, y: np.ndarray, color: str) -> None:
+    """A cross at the last finite sample of a flight that ended early."""
+    if log.status[0].ok:
+        return
+    finite = np.flatnonzero(np.isfinite(x) & np.isfinite(y))
+    if finite.size:
+        i = finite[-1]
+        ax.plot([x[i]], [y[i]], marker="x", markersize=9, markeredgewidth=2, color=color,
+                linestyle="none", label="_end")
+
+
+def _draw_path(ax: Any, logs: Sequence[FlightLog], ref: FlightLog, colors: list[str]) -> None:
+    ax.plot(ref.ref_pos[:, 0], ref.ref_pos[:, 1], label="reference", **REFERENCE_STYLE)
+    wp = np.array(ref.scenario.reference.waypoints_m, dtype=float).reshape(-1, 3)
+    ax.plot(wp[:, 0], wp[:, 1], linestyle="none", marker="o", markersize=5, color="black",
+            label="_waypoints")
+    for log, color in zip(logs, colors, strict=True):
+        x, y = log.pos[0, :, 0], log.pos[0, :, 1]
+        ax.plot(x, y, color=color, linewidth=1.3, label=label(log))
+        _mark_end(ax, log, x, y, color)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title("path from above (xy)", fontsize=10)
+    ax.set_aspect("equal", adjustable="datalim")
+
+
+def impulse_window(logs: Sequence[FlightLog]) -> tuple[float, float] | None:
+    """The time span (s) of the ``impulse`` panel, or None without one."""
+    imp = _impulse(logs)
+    if imp is None:
+        return None
+    ref = _reference_log(logs)
+    return max(float(ref.t[0]), imp[0] - IMPULSE_BEFORE_S), min(float(ref.t[-1]),
+                                                                 imp[0] + IMPULSE_AFTER_S)
+
+
+def _draw_impulse(ax: Any, logs: Sequence[FlightLog], ref: FlightLog, colors: list[str],
+                  impulse: tuple[float, int]) -> None:
+    t0, axis = impulse
+    lo, hi = impulse_window(logs) or (t0, t0)
+    name = AXES[axis]
+
+    def window(t: np.ndarray) -> np.ndarray:
+        return (t >= lo) & (t <= hi)
+
+    w = window(ref.t)
+    ax.plot(ref.t[w], ref.ref_pos[w, axis], label="reference", **REFERENCE_STYLE)
+    for log, color in zip(logs, colors, strict=True):
+        w = window(log.t)
+        x, y = log.t[w], log.pos[0, w, axis]
+        ax.plot(x, y, color=color, linewidth=1.3, label=label(log))
+        _mark_end(ax, log, x, y, color)
+    force = ref.scenario.disturbance
+    d = next(d for d in force if float(d.start_s) == t0)
+    impulse_ns = float(np.linalg.norm(d.force_n)) * d.duration_s
+    ax.axvline(t0, color="grey", linestyle=":", linewidth=1.0,
+               label=f"impulse {impulse_ns:.3g} N s")
+    ax.legend(handles=[ax.get_lines()[-1]], loc="lower right", fontsize=8)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(f"{name} [m]")
+    ax.set_title(f"{name} around the impulse at t = {t0:g} s", fontsize=10)
+    ax.set_xlim(lo, hi)
+
+
+def _format(path: Path) -> str:
+    fmt = FORMATS.get(path.suffix.lower())
+    if fmt is None:
+        raise ValueError(
+            f"cannot save a figure to {str(path)!r}: unknown extension {path.suffix!r}; "
+            "use .png or .svg"
+        )
+    return fmt
+
+
+def figure(logs: Sequence[FlightLog], path: Path) -> Path:
+    """Draw the scenario's figure for ``logs`` (overlaid) and save it to ``path``: PNG or SVG
+    by its extension, else ValueError. Written to a temporary file beside ``path`` and moved
+    into place. Returns ``path``."""
+    path = Path(path)
+    fmt = _format(path)
+    fig = build(logs)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
+    try:
+        fig.savefig(tmp, format=fmt, dpi=120)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
