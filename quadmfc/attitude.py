@@ -18,9 +18,8 @@ while the torque saturates. Why these defaults:
   saturation.
 - yaw w_n = 6 rad/s, zeta = 0.9: yaw torque is only k_M times a thrust difference (at most about
   0.1 N m), so a gentle yaw loop leaves the rotors for roll, pitch and thrust.
-Angles are ZYX Euler (yaw, pitch, roll) from the MuJoCo quaternion (w, x, y, z); the body rates
-p, q, r (qvel[3:6], body frame) stand for the Euler rates, the small-angle relation of the
-paper's eq. 6.
+The desired attitude is given as ZYX Euler angles (yaw, pitch, roll), the paper's convention;
+the body rates p, q, r (MuJoCo's free-joint qvel[3:6], body frame) are what the rate loop damps.
 """
 
 from dataclasses import dataclass
@@ -47,19 +46,61 @@ class AttitudeParams:
     yaw_damping: float = param(0.9, "yaw damping ratio", positive, "a positive number")
 
 
+# euler_from_quat in a dozen array operations: the products q_i q_j of the quaternion, then the
+# five combinations the ZYX angles need (sin/cos of roll, sin pitch, sin/cos of yaw).
+_QQ_A = np.array([1, 5, 2, 3, 10])  # w x, x x, w y, w z, y y  (index 4 i + j of q_i q_j)
+_QQ_B = np.array([11, 10, 13, 6, 15])  # y z, y y, z x, x y, z z
+_QQ_SIGN = np.array([1.0, 1.0, -1.0, 1.0, 1.0])
+_QQ_SCALE = np.array([2.0, -2.0, 2.0, 2.0, -2.0])
+_QQ_OFFSET = np.array([0.0, 1.0, 0.0, 0.0, 1.0])
+
+
 def euler_from_quat(q: np.ndarray) -> np.ndarray:
-    """ZYX Euler angles (roll, pitch, yaw), rad, (n, 3), from MuJoCo quaternions (n, 4) w x y z."""
-    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
-    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return np.stack([roll, pitch, yaw], axis=1)
+    """ZYX Euler angles (roll, pitch, yaw), rad, (n, 3), from MuJoCo quaternions (n, 4) w x y z.
+
+    roll = atan2(2 (w x + y z), 1 - 2 (x^2 + y^2)), pitch = asin(2 (w y - z x)),
+    yaw = atan2(2 (w z + x y), 1 - 2 (y^2 + z^2)).
+    """
+    qq = (q[:, :, None] * q[:, None, :]).reshape(-1, 16)
+    v = (qq[:, _QQ_A] + qq[:, _QQ_B] * _QQ_SIGN) * _QQ_SCALE + _QQ_OFFSET
+    out = np.empty((len(q), 3))
+    out[:, 0::2] = np.arctan2(v[:, 0::3], v[:, 1::3])
+    out[:, 1] = np.arcsin(np.minimum(np.maximum(v[:, 2], -1.0), 1.0))
+    return out
+
+
+def quat_from_euler(euler: np.ndarray) -> np.ndarray:
+    """Quaternions (n, 4) w x y z of ZYX Euler angles (n, 3): q = q_z(yaw) q_y(pitch) q_x(roll)."""
+    c, s = np.cos(0.5 * euler), np.sin(0.5 * euler)
+    cr, cp, cy = c.T
+    sr, sp, sy = s.T
+    return np.stack([
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    ], axis=1)
+
+
+# conj(q) (x) p = M(q) p with M(q)[i, j] = sign[i, j] * q[index[i, j]] (Hamilton product)
+_CONJ_INDEX = np.array([[0, 1, 2, 3], [1, 0, 3, 2], [2, 3, 0, 1], [3, 2, 1, 0]])
+_CONJ_SIGN = np.array([[1.0, 1.0, 1.0, 1.0], [-1.0, 1.0, 1.0, -1.0],
+                       [-1.0, -1.0, 1.0, 1.0], [-1.0, 1.0, -1.0, 1.0]])
+
+
+def _conjugate_product_matrix(q: np.ndarray) -> np.ndarray:
+    """(n, 4, 4) M with M @ p = conj(q) (x) p, for quaternions (n, 4) w x y z."""
+    return q[:, _CONJ_INDEX] * _CONJ_SIGN
 
 
 class AttitudeController:
-    """``update(euler (n,3), rates (n,3), target (n,3)) -> body torques (n,3)`` in N m.
+    """``set_target(attitude (n,3))`` at the position-loop rate (desired roll, pitch, yaw, rad);
+    ``update(quat (n,4) w x y z, rates (n,3) body rad/s) -> body torques (n,3) N m`` at the
+    attitude rate; ``dt`` is the attitude-loop period (s).
 
-    ``target`` holds the desired roll, pitch, yaw (rad); ``dt`` is the attitude-loop period (s).
+    The angle error is the rotation vector of q_d^-1 q (body axes), taken the short way round,
+    the short way round: for small errors it is the roll, pitch and yaw errors themselves, and it needs no trigonometry at the attitude rate (the desired
+    quaternion changes only at the position-loop rate).
     """
 
     def __init__(self, params: AttitudeParams, inertia: np.ndarray, n: int, dt: float):
@@ -71,22 +112,35 @@ class AttitudeController:
         # w_n^2 = k_rate k_angle and 2 zeta w_n = k_rate.
         self.k_rate = inertia * 2.0 * zeta * wn  # N m s / rad
         self.k_angle = wn / (2.0 * zeta)  # 1/s
+        self._minus_k_angle = -self.k_angle
         self.kp = self.k_rate * self.k_angle  # = J w_n^2, N m / rad
         self._max_rate = np.deg2rad(params.max_rate_dps)
         ki_rate = np.array([params.roll_pitch_integral_rps] * 2 + [0.0])
         self._ki_dt = self.kp * ki_rate * dt  # integral accumulated in N m
+        self._use_integral = bool(np.any(ki_rate > 0))
         self._i_limit = self.kp * np.deg2rad(params.integral_limit_deg)
         self._integral = np.zeros((n, 3))
+        self._target = _conjugate_product_matrix(np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)))
 
     def reset(self) -> None:
         self._integral[:] = 0.0
 
-    def update(self, euler: np.ndarray, rates: np.ndarray, target: np.ndarray) -> np.ndarray:
-        err = target - euler
-        # yaw error on the short way round
-        err[:, 2] = (err[:, 2] + np.pi) % (2.0 * np.pi) - np.pi
-        integral = self._integral
-        integral += self._ki_dt * err
-        np.clip(integral, -self._i_limit, self._i_limit, out=integral)
-        rate_d = np.clip(self.k_angle * err, -self._max_rate, self._max_rate)
-        return self.k_rate * (rate_d - rates) + integral
+    def set_target(self, attitude: np.ndarray) -> None:
+        self._target = _conjugate_product_matrix(quat_from_euler(attitude))
+
+    def update(self, quat: np.ndarray, rates: np.ndarray) -> np.ndarray:
+        # conj(q_d) (x) q, as a row sum: a stacked matmul may round differently with the batch
+        # size (it did: tests/test_controller_contract.py), and a flight must not change with
+        # the company it keeps
+        q_err = (self._target * quat[:, None, :]).sum(axis=2)
+        # actual minus desired, small-angle rotation vector 2 vec(q_err), the short way round
+        err = q_err[:, 1:] * np.copysign(2.0, q_err[:, :1])
+        rate_d = np.minimum(np.maximum(self._minus_k_angle * err, -self._max_rate),
+                            self._max_rate)
+        torque = self.k_rate * (rate_d - rates)
+        if self._use_integral:
+            integral = self._integral
+            integral -= self._ki_dt * err
+            np.clip(integral, -self._i_limit, self._i_limit, out=integral)
+            torque += integral
+        return torque

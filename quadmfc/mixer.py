@@ -23,26 +23,34 @@ class Mixer:
 
     def __init__(self, geometry: RotorGeometry):
         inv = geometry.thrusts_of_wrench
-        # Elementwise products rather than a matmul: BLAS may sum in an order that depends on the
-        # batch size, and a flight must not change with the company it keeps.
         self._collective = inv[:, 0].copy()
         self._roll = inv[:, 1].copy()
         self._pitch = inv[:, 2].copy()
         self._yaw = inv[:, 3].copy()
+        self._torques = inv[:, 1:].T.copy()[None]  # (1, 3, 4)
         self._tmax = geometry.thrust_max_n
+        self._tmax_min = float(geometry.thrust_max_n.min())
         self.saturated: np.ndarray | None = None  # (n,) bool, this tick
+        self.any_saturated = False
+        self._none: np.ndarray = np.zeros(0, dtype=bool)
 
     def mix(self, thrust: np.ndarray, torque: np.ndarray) -> np.ndarray:
-        att = torque[:, 0:1] * self._roll + torque[:, 1:2] * self._pitch
-        base = thrust[:, None] * self._collective
-        yaw = torque[:, 2:3] * self._yaw
-        out = base + att + yaw
-        tmax = self._tmax
-        sat = ((out < 0.0) | (out > tmax)).any(axis=1)
-        self.saturated = sat
-        if not sat.any():
+        # A sum over the small axis rather than a matmul: BLAS may order a product's additions
+        # differently with the batch size, and a flight must not change with its company.
+        out = thrust[:, None] * self._collective + (torque[:, :, None] * self._torques).sum(axis=1)
+        if out.min() >= 0.0 and out.max() <= self._tmax_min:
+            if len(self._none) != len(out):
+                self._none = np.zeros(len(out), dtype=bool)
+            self.saturated, self.any_saturated = self._none, False
             return out
-        return self._saturate(base, att, yaw)
+        sat = ((out < 0.0) | (out > self._tmax)).any(axis=1)
+        self.saturated, self.any_saturated = sat, bool(sat.any())
+        limited = self._saturate(
+            thrust[:, None] * self._collective,
+            torque[:, 0:1] * self._roll + torque[:, 1:2] * self._pitch,
+            torque[:, 2:3] * self._yaw,
+        )
+        return np.where(sat[:, None], limited, out)
 
     def _saturate(self, base: np.ndarray, att: np.ndarray, yaw: np.ndarray) -> np.ndarray:
         tmax = self._tmax

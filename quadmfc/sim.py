@@ -190,10 +190,11 @@ def fly(
                 ended = _check(s, pos, vel, quat, vz_prev, airborne, rest_z,
                                b.warning[:, bad_qacc, 1] > 0)
                 vz_prev = vel[:, 2]
-                lift = ~airborne & (pos[:, 2] > rest_z + TAKEOFF_HEIGHT_M)
-                for i in np.flatnonzero(lift & alive):
-                    events.append(Event(tk, int(i), "takeoff", "airborne"))
-                airborne |= lift
+                lift = ~airborne & (pos[:, 2] > rest_z + TAKEOFF_HEIGHT_M) & alive
+                if lift.any():
+                    for i in np.flatnonzero(lift):
+                        events.append(Event(tk, int(i), "takeoff", "airborne"))
+                    airborne |= lift
 
                 meas_pos, meas_vel = pos, vel
                 if noise is not None:
@@ -222,7 +223,7 @@ def fly(
                 chattering = (chatter_sum / window > chatter_limit).any(axis=1)
                 ended |= chattering
 
-                for i in np.flatnonzero(ended & alive):
+                for i in np.flatnonzero(ended & alive) if ended.any() else ():
                     if chattering[i]:
                         mean = chatter_sum[i] / window
                         reason = ("diverged", f"the position loop is unstable: its commands "
@@ -240,12 +241,12 @@ def fly(
                     ids = np.flatnonzero(alive)
 
                 sat_now[:] = False
-                for j in range(A):
-                    if j:
-                        euler = euler_from_quat(qpos[:, 3:7])
-                    torque = att_ctrl.update(euler, qvel[:, 3:6], cmd.attitude)
+                att_ctrl.set_target(cmd.attitude)
+                for _ in range(A):
+                    torque = att_ctrl.update(qpos[:, 3:7], qvel[:, 3:6])
                     f = mixer.mix(cmd.thrust, torque)
-                    sat_now |= mixer.saturated
+                    if mixer.any_saturated:
+                        sat_now |= mixer.saturated
                     ctrl[:] = f
                     dynprm[:, :, 0] = np.where(f > act, TAU_UP_S, TAU_DOWN_S)
                     run = runs.get(tick)
@@ -256,10 +257,11 @@ def fly(
                             xfrc[:, body_id, 0:3] = force
                             b.step(ids, nstep)
                     tick += 1
-                saturated[:, k] = sat_now & alive
-                for i in np.flatnonzero(sat_now & ~was_saturated & alive):
-                    events.append(Event(tk, int(i), "saturation", "a rotor hit its limit"))
-                was_saturated[:] = sat_now
+                if sat_now.any() or was_saturated.any():
+                    saturated[:, k] = sat_now & alive
+                    for i in np.flatnonzero(sat_now & ~was_saturated & alive):
+                        events.append(Event(tk, int(i), "saturation", "a rotor hit its limit"))
+                    was_saturated[:] = sat_now
                 if progress is not None and k % every == 0:
                     progress(k / n_ticks)
     except KeyboardInterrupt:
