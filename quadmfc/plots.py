@@ -40,6 +40,12 @@ AXES = "xyz"
 IMPULSE_BEFORE_S = 1.0
 IMPULSE_AFTER_S = 5.0
 REFERENCE_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.2}
+STARTUP_S = 0.1  # e_est panels are scaled to the samples after this (see _limit_to_after_startup)
+# Smallest y range of a panel, in its unit: round-off must not look like a response.
+MIN_SPAN = {"x": 0.1, "y": 0.1, "z": 0.1, "impulse": 0.1,  # m
+            "err_x": 0.01, "err_y": 0.01, "err_z": 0.01, "err_norm": 0.01,  # m
+            "roll_d": 0.01, "pitch_d": 0.01,  # rad
+            "e_est_x": 1e-3, "e_est_y": 1e-3, "e_est_z": 1e-3}  # m/s^2
 
 
 def label(log: FlightLog) -> str:
@@ -192,10 +198,46 @@ def _draw(ax: Any, key: str, logs: Sequence[FlightLog], ref: FlightLog, colors: 
         _mark_end(ax, log, log.t, y, color)
     if impulse is not None:
         ax.axvline(impulse[0], color="grey", linestyle=":", linewidth=1.0)
+    title = _TITLE[key]
+    if key.startswith("e_est_") and _limit_to_after_startup(ax, logs, key):
+        title += f" (first {STARTUP_S:g} s off scale)"
+    _min_span(ax, MIN_SPAN.get(key, 0.0))
     ax.set_xlabel("t [s]")
     ax.set_ylabel(_YLABEL[key])
-    ax.set_title(_TITLE[key], fontsize=10)
+    ax.set_title(title, fontsize=10)
     ax.set_xlim(float(ref.t[0]), float(ref.t[-1]))
+
+
+def _min_span(ax: Any, span: float) -> None:
+    """Widen the y range to at least ``span`` around its centre: a flat line stays flat instead
+    of showing round-off at 1e-18 m."""
+    lo, hi = ax.get_ylim()
+    if hi - lo < span:
+        mid = 0.5 * (lo + hi)
+        ax.set_ylim(mid - 0.5 * span, mid + 0.5 * span)
+
+
+def _limit_to_after_startup(ax: Any, logs: Sequence[FlightLog], key: str) -> bool:
+    """Scale an e_est panel to the samples after the first ``STARTUP_S`` (the estimate has no
+    history at the first ticks, whose e_est is of the order of g); True if that hid samples."""
+    inside, before = [], []
+    for log in logs:
+        y = series(log, key)
+        if y is None:
+            continue
+        late = log.t >= log.t[0] + STARTUP_S
+        inside.append(y[late & np.isfinite(y)])
+        before.append(y[~late & np.isfinite(y)])
+    kept = np.concatenate(inside) if inside else np.empty(0)
+    early = np.concatenate(before) if before else np.empty(0)
+    if kept.size == 0:
+        return False
+    lo, hi = float(kept.min()), float(kept.max())
+    if early.size == 0 or (early.min() >= lo and early.max() <= hi):
+        return False
+    pad = 0.08 * (hi - lo) if hi > lo else 1e-3
+    ax.set_ylim(lo - pad, hi + pad)
+    return True
 
 
 def _mark_end(ax: Any, log: FlightLog, x: np.ndarray, y: np.ndarray, color: str) -> None:
@@ -212,8 +254,8 @@ def _mark_end(ax: Any, log: FlightLog, x: np.ndarray, y: np.ndarray, color: str)
 def _draw_path(ax: Any, logs: Sequence[FlightLog], ref: FlightLog, colors: list[str]) -> None:
     ax.plot(ref.ref_pos[:, 0], ref.ref_pos[:, 1], label="reference", **REFERENCE_STYLE)
     wp = np.array(ref.scenario.reference.waypoints_m, dtype=float).reshape(-1, 3)
-    ax.plot(wp[:, 0], wp[:, 1], linestyle="none", marker="o", markersize=5, color="black",
-            label="_waypoints")
+    ax.plot(wp[:, 0], wp[:, 1], linestyle=":", linewidth=0.8, marker="o", markersize=5,
+            color="grey", label="_waypoints")
     for log, color in zip(logs, colors, strict=True):
         x, y = log.pos[0, :, 0], log.pos[0, :, 1]
         ax.plot(x, y, color=color, linewidth=1.3, label=label(log))
@@ -256,6 +298,7 @@ def _draw_impulse(ax: Any, logs: Sequence[FlightLog], ref: FlightLog, colors: li
     ax.axvline(t0, color="grey", linestyle=":", linewidth=1.0,
                label=f"impulse {impulse_ns:.3g} N s")
     ax.legend(handles=[ax.get_lines()[-1]], loc="lower right", fontsize=8)
+    _min_span(ax, MIN_SPAN["impulse"])
     ax.set_xlabel("t [s]")
     ax.set_ylabel(f"{name} [m]")
     ax.set_title(f"{name} around the impulse at t = {t0:g} s", fontsize=10)

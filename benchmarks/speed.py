@@ -1,0 +1,106 @@
+"""How fast quadmfc flies, against bare MuJoCo measured in the same run.
+
+    python benchmarks/speed.py            # the figures of the README (about a minute)
+    python benchmarks/speed.py --quick    # shorter flights, same measurements
+
+1. ``square`` with the iPD, one flight, no recording: real-time factor, and the ratio of the
+   flight's wall time to bare ``mj_step`` over the same model and number of physics steps, both
+   as a Python loop (one ``mj_step`` call a step) and as one ``mj_step(m, d, nstep)`` call (C).
+2. ``hover`` flown by 1000 flights at once through ``mujoco.batch.Batch`` with the same
+   controller code: drone-seconds per wall second, and the ratio to bare ``Batch.step`` of the
+   same model and batch size, both in one call and in calls of ``substeps`` steps (the closed
+   loop's own call pattern, so the difference is the controllers' Python).
+Each timing is the best of ``--repeat`` runs.
+"""
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import mujoco  # noqa: E402
+from mujoco import batch as mjbatch  # noqa: E402
+
+from quadmfc import scenario, sim  # noqa: E402
+from quadmfc.vehicle import build_model  # noqa: E402
+
+
+def best(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def single(quick: bool, repeat: int) -> None:
+    s = scenario.load("square", ["duration_s=10"] if quick else [])
+    steps = int(round(s.duration_s * s.rates.physics_hz))
+    model = build_model(s.rates.sim_dt)
+    key = model.key("hover").id
+
+    def bare_python() -> None:
+        d = mujoco.MjData(model)
+        mujoco.mj_resetDataKeyframe(model, d, key)
+        for _ in range(steps):
+            mujoco.mj_step(model, d)
+
+    def bare_c() -> None:
+        d = mujoco.MjData(model)
+        mujoco.mj_resetDataKeyframe(model, d, key)
+        mujoco.mj_step(model, d, nstep=steps)
+
+    fly = best(lambda: sim.fly(s, "ipd"), repeat)
+    py, c = best(bare_python, repeat), best(bare_c, repeat)
+    print(f"square, iPD, 1 flight, {s.duration_s:g} s = {steps} physics steps, no recording")
+    print(f"  flight loop          {fly * 1e3:8.1f} ms   {s.duration_s / fly:6.1f}x real time")
+    print(f"  bare mj_step, Python {py * 1e3:8.1f} ms   ({py / steps * 1e6:.2f} us/step)"
+          f"   ratio {fly / py:5.2f}")
+    print(f"  bare mj_step, C      {c * 1e3:8.1f} ms   ({c / steps * 1e6:.2f} us/step)"
+          f"   ratio {fly / c:5.2f}")
+
+
+def batch(quick: bool, repeat: int, n: int) -> None:
+    s = scenario.load("hover", ["duration_s=2"] if quick else [])
+    steps = int(round(s.duration_s * s.rates.physics_hz))
+    model = build_model(s.rates.sim_dt)
+    threads = os.cpu_count() or 1
+
+    def bare(nstep: int) -> None:
+        # in flight from the hover keyframe: no floor contacts, so cheaper physics than the
+        # closed loop's take-off, and the ratio errs against quadmfc
+        b = mjbatch.Batch(model, n, nthread=threads)
+        b.reset(keyframe=model.key("hover").id)
+        for _ in range(steps // nstep):
+            b.step(nstep=nstep)
+
+    fly = best(lambda: sim.fly(s, "ipd", n=n), repeat)
+    one = best(lambda: bare(steps), repeat)
+    sub = best(lambda: bare(s.rates.substeps), repeat)
+    drone_s = n * s.duration_s
+    print(f"hover, iPD, {n} flights in one Batch on {threads} threads, {s.duration_s:g} s each")
+    print(f"  closed loop          {fly:8.2f} s   {drone_s / fly:9.0f} drone-s/s"
+          f"   {n * steps / fly / 1e6:5.2f} M drone-steps/s")
+    print(f"  bare Batch, 1 call   {one:8.2f} s   {drone_s / one:9.0f} drone-s/s"
+          f"   ratio {fly / one:5.2f}")
+    print(f"  bare Batch, {s.rates.substeps} steps/call {sub:6.2f} s   "
+          f"{drone_s / sub:9.0f} drone-s/s   ratio {fly / sub:5.2f}")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="shorter flights")
+    p.add_argument("--repeat", type=int, default=3, help="best of this many runs")
+    p.add_argument("--flights", type=int, default=1000, help="batch size")
+    a = p.parse_args()
+    print(f"quadmfc benchmark, mujoco {mujoco.__version__}, {os.cpu_count()} CPUs")
+    single(a.quick, a.repeat)
+    batch(a.quick, a.repeat if a.quick else 1, a.flights)
+
+
+if __name__ == "__main__":
+    main()

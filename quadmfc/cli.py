@@ -1,0 +1,330 @@
+"""The ``quadmfc`` command (and ``python cli.py`` from a checkout): fly, compare, inspect.
+
+Exit codes: 0 when the flights ran (a controller that diverged is a result, not an error),
+2 for bad input (one line on stderr, no traceback), 130 on Ctrl-C (files already written stay
+valid; outputs are written to a temporary file and renamed into place).
+
+Start-up stays lean: rerun, matplotlib, pyarrow and mujoco are imported only by the commands
+that use them.
+"""
+
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from quadmfc import __version__
+
+app = typer.Typer(
+    add_completion=False, no_args_is_help=True, rich_markup_mode=None,
+    pretty_exceptions_enable=False,
+    help="MuJoCo testbed for quadrotor position control: the paper's PD and model-free iPD.",
+)
+
+
+class BadInput(Exception):
+    """A one-line message for the user; exit code 2."""
+
+
+def _fail(message: str) -> None:
+    typer.echo(f"quadmfc: error: {message}", err=True)
+    raise typer.Exit(2)
+
+
+def _version(value: bool) -> None:
+    if value:
+        import mujoco
+        import numpy
+
+        typer.echo(f"quadmfc {__version__} (mujoco {mujoco.__version__}, "
+                   f"numpy {numpy.__version__})")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                          help="Print the version and exit.")] = False,
+) -> None:
+    """quadmfc: fly the paper's scenarios with PD, iPD and more; record, measure, plot."""
+
+
+SetOpt = Annotated[list[str] | None, typer.Option(
+    "--set", metavar="KEY=VALUE",
+    help="Override a scenario key (dotted, as in the TOML; value parsed as TOML). Repeatable.")]
+SeedOpt = Annotated[int | None, typer.Option(help="Seed of the measurement noise.")]
+OutOpt = Annotated[Path | None, typer.Option(
+    "--out", help="Recording path (.rrd); default runs/<scenario>-<ctrl>.rrd.")]
+NoRecordOpt = Annotated[bool, typer.Option("--no-record", help="Do not write a recording.")]
+JsonOpt = Annotated[Path | None, typer.Option("--json", help="Write machine-readable results.")]
+ExportOpt = Annotated[Path | None, typer.Option(
+    "--export", help="Write the flight log as a table (.parquet or .csv).")]
+PlotOpt = Annotated[Path | None, typer.Option(
+    "--plot", help="Draw the paper's figures for this scenario (.png or .svg).")]
+QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
+
+SUFFIXES = {"--out": (".rrd",), "--json": (".json",), "--export": (".parquet", ".csv"),
+            "--plot": (".png", ".svg")}
+
+
+def _load(name: str, sets: list[str] | None, seed: int | None):
+    from quadmfc import scenario
+    from quadmfc.schema import ConfigError
+
+    try:
+        return scenario.load(name, sets or [], seed=seed)
+    except ConfigError as err:
+        raise BadInput(str(err)) from None
+
+
+def _check_controllers(names: list[str]) -> None:
+    from quadmfc.controllers import REGISTRY
+
+    for name in names:
+        if name not in REGISTRY:
+            raise BadInput(f"--ctrl: unknown controller {name!r}; registered: "
+                           + ", ".join(sorted(REGISTRY)))
+
+
+def _check_writable(option: str, path: Path) -> None:
+    """Before any flying: the path has the right suffix and its folder can take a file."""
+    if path.suffix.lower() not in SUFFIXES[option]:
+        raise BadInput(f"{option} {path}: expected a file ending in "
+                       + " or ".join(SUFFIXES[option]))
+    if path.is_dir():
+        raise BadInput(f"{option} {path}: is a folder")
+    folder = path.parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".quadmfc-probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as err:
+        raise BadInput(f"{option} {path}: cannot write there ({err.strerror or err})") from None
+
+
+def _write_json(path: Path, data: Any) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _versions() -> dict[str, str]:
+    import mujoco
+    import numpy
+
+    out = {"quadmfc": __version__, "mujoco": mujoco.__version__, "numpy": numpy.__version__,
+           "python": sys.version.split()[0]}
+    try:
+        from importlib.metadata import version
+
+        out["rerun-sdk"] = version("rerun-sdk")
+    except Exception:  # noqa: BLE001 - a missing optional package is no error here
+        pass
+    return out
+
+
+def _result(log, metrics: dict) -> dict[str, Any]:
+    from quadmfc.schema import to_table
+
+    st = log.status[0]
+    return {
+        "scenario": log.scenario.name,
+        "controller": log.controller,
+        "status": st.code,
+        "status_message": st.message,
+        "end_time_s": st.t_s,
+        "seed": log.seeds[0],
+        "resolved_scenario": to_table(log.scenario),
+        "versions": _versions(),
+        "metrics": metrics,
+    }
+
+
+def _fly_all(scenario, controllers: list[str], quiet: bool) -> list:
+    from quadmfc import sim
+
+    show = not quiet and sys.stderr.isatty()
+    logs = []
+    for name in controllers:
+        if show:
+            with typer.progressbar(length=1000, label=f"{scenario.name} {name}",
+                                   file=sys.stderr) as bar:
+                done = [0]
+
+                def progress(fraction: float, bar=bar, done=done) -> None:
+                    step = int(fraction * 1000) - done[0]
+                    if step > 0:
+                        bar.update(step)
+                        done[0] += step
+
+                log = sim.fly(scenario, name, progress=progress)
+        else:
+            log = sim.fly(scenario, name)
+        logs.append(log)
+        if log.status[0].code == "interrupted":
+            break
+    return logs
+
+
+def _fmt(v: float | None) -> str:
+    if v is None:
+        return "-"
+    a = abs(v)
+    return f"{v:.4g}" if a == 0 or 1e-3 <= a < 1e5 else f"{v:.3e}"
+
+
+def _table(logs, metrics: list[dict]) -> str:
+    """Metrics side by side; with several controllers the better (lower |value|) is starred."""
+    heads = ["metric", "axis"] + [log.controller for log in logs]
+    rows = [heads]
+    for name in metrics[0]:
+        for axis in ("x", "y", "z", "3d"):
+            vals = [m[name][axis] for m in metrics]
+            if all(v is None for v in vals):
+                continue
+            cells = [_fmt(v) for v in vals]
+            known = [abs(v) for v in vals if v is not None]
+            if len(logs) > 1 and len(known) == len(vals) and len(set(known)) > 1:
+                best = min(known)
+                cells = [c + (" *" if abs(v) == best else "") for c, v in
+                         zip(cells, vals, strict=True)]
+            rows.append([name, axis, *cells])
+    widths = [max(len(r[i]) for r in rows) for i in range(len(heads))]
+
+    def line(r: list[str]) -> str:
+        return "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
+
+    out = [line(rows[0]), line(["-" * w for w in widths])]
+    out += [line(r) for r in rows[1:]]
+    out.append("")
+    out += [f"{log.controller}: {log.status[0].message}" for log in logs]
+    if len(logs) > 1:
+        out.append("* the better value (lower magnitude)")
+    return "\n".join(out)
+
+
+def _fly_and_report(name, controllers, sets, seed, out, no_record, json_path, export, plot,
+                    quiet, default_out: str) -> None:
+    try:
+        scenario = _load(name, sets, seed)
+        _check_controllers(controllers)
+        record_path = None if no_record else (out or Path("runs") / default_out.format(
+            scenario=scenario.name))
+        for option, path in (("--out", record_path), ("--json", json_path),
+                             ("--export", export), ("--plot", plot)):
+            if path is not None:
+                _check_writable(option, path)
+    except BadInput as err:
+        _fail(str(err))
+
+    from quadmfc import metrics as metrics_mod
+
+    logs = _fly_all(scenario, controllers, quiet)
+    metrics = [metrics_mod.compute(log) for log in logs]
+    interrupted = any(log.status[0].code == "interrupted" for log in logs)
+    written = []
+    if record_path is not None:
+        from quadmfc import recording
+
+        recording.write(logs, record_path, title=f"{scenario.name}: "
+                        + " vs ".join(log.controller for log in logs))
+        written.append(record_path)
+    if json_path is not None:
+        results = [_result(log, m) for log, m in zip(logs, metrics, strict=True)]
+        _write_json(json_path, results if len(controllers) > 1 else results[0])
+        written.append(json_path)
+    if export is not None:
+        from quadmfc.export import export as export_logs
+
+        export_logs(logs, export)
+        written.append(export)
+    if plot is not None:
+        from quadmfc.plots import figure
+
+        figure(logs, plot)
+        written.append(plot)
+    if not quiet:
+        typer.echo(_table(logs, metrics))
+        for path in written:
+            typer.echo(f"wrote {path}")
+        if record_path is not None:
+            typer.echo(f"open the recording with: rerun {record_path}")
+    if interrupted:
+        typer.echo("quadmfc: interrupted; the flight so far is in the files above", err=True)
+        raise typer.Exit(130)
+
+
+@app.command()
+def run(
+    scenario: Annotated[str, typer.Argument(help="A bundled scenario's name or a TOML path.")],
+    ctrl: Annotated[str, typer.Option("--ctrl", help="The position controller.")] = "ipd",
+    sets: SetOpt = None, seed: SeedOpt = None, out: OutOpt = None,
+    no_record: NoRecordOpt = False, json_path: JsonOpt = None, export: ExportOpt = None,
+    plot: PlotOpt = None, quiet: QuietOpt = False,
+) -> None:
+    """Fly one scenario with one controller: a recording, a metrics table, and more on request."""
+    _fly_and_report(scenario, [ctrl], sets, seed, out, no_record, json_path, export, plot,
+                    quiet, "{scenario}-" + ctrl + ".rrd")
+
+
+@app.command()
+def compare(
+    scenario: Annotated[str, typer.Argument(help="A bundled scenario's name or a TOML path.")],
+    ctrl: Annotated[list[str] | None, typer.Option(
+        "--ctrl", help="A controller to fly (repeatable); default the scenario's list.")] = None,
+    sets: SetOpt = None, seed: SeedOpt = None, out: OutOpt = None,
+    no_record: NoRecordOpt = False, json_path: JsonOpt = None, export: ExportOpt = None,
+    plot: PlotOpt = None, quiet: QuietOpt = False,
+) -> None:
+    """Fly one scenario with several controllers: one overlaid recording, a side-by-side table."""
+    controllers = ctrl
+    if not controllers:
+        try:
+            controllers = list(_load(scenario, sets, seed).controllers)
+        except BadInput as err:
+            _fail(str(err))
+    _fly_and_report(scenario, controllers, sets, seed, out, no_record, json_path, export, plot,
+                    quiet, "{scenario}-compare.rrd")
+
+
+@app.command()
+def scenarios() -> None:
+    """List the bundled scenarios."""
+    from quadmfc import scenario as scenario_mod
+
+    files = scenario_mod.bundled()
+    width = max(len(n) for n in files)
+    for name in files:
+        s = scenario_mod.load(name)
+        typer.echo(f"{name.ljust(width)}  {s.description}")
+
+
+@app.command()
+def show(
+    scenario: Annotated[str, typer.Argument(help="A bundled scenario's name or a TOML path.")],
+    sets: SetOpt = None, seed: SeedOpt = None,
+) -> None:
+    """Print the fully resolved scenario, every default filled in, as TOML `run` accepts."""
+    from quadmfc import scenario as scenario_mod
+
+    try:
+        s = _load(scenario, sets, seed)
+    except BadInput as err:
+        _fail(str(err))
+    typer.echo(scenario_mod.dump(s), nl=False)
+
+
+def main() -> None:
+    try:
+        app()
+    except KeyboardInterrupt:
+        typer.echo("quadmfc: interrupted", err=True)
+        sys.exit(130)
