@@ -98,9 +98,10 @@ class AttitudeController:
     ``update(quat (n,4) w x y z, rates (n,3) body rad/s) -> body torques (n,3) N m`` at the
     attitude rate; ``dt`` is the attitude-loop period (s).
 
-    The angle error is the rotation vector of q_d^-1 q (body axes), taken the short way round,
-    the short way round: for small errors it is the roll, pitch and yaw errors themselves, and it needs no trigonometry at the attitude rate (the desired
-    quaternion changes only at the position-loop rate).
+    The angle error is the rotation vector of q_d^-1 q (body axes), taken the short way round:
+    for small errors it is the roll, pitch and yaw errors themselves, and it needs no
+    trigonometry at the attitude rate (the desired quaternion changes only at the position-loop
+    rate).
     """
 
     def __init__(self, params: AttitudeParams, inertia: np.ndarray, n: int, dt: float):

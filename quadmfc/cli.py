@@ -97,9 +97,13 @@ def _check_writable(option: str, path: Path) -> None:
                        + " or ".join(SUFFIXES[option]))
     if path.is_dir():
         raise BadInput(f"{option} {path}: is a folder")
-    folder = path.parent
+    # probe the nearest existing folder; create nothing until there is something to write
+    folder = path.parent.resolve()
+    while not folder.exists():
+        folder = folder.parent
     try:
-        folder.mkdir(parents=True, exist_ok=True)
+        if not folder.is_dir():
+            raise NotADirectoryError(f"{folder} is not a folder")
         fd, probe = tempfile.mkstemp(dir=folder, prefix=".quadmfc-probe-")
         os.close(fd)
         os.unlink(probe)
@@ -108,6 +112,7 @@ def _check_writable(option: str, path: Path) -> None:
 
 
 def _write_json(path: Path, data: Any) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")
     try:
         tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")

@@ -4,32 +4,40 @@
 one timeline ``sim_time`` (a duration timeline, seconds from the start of the flight), with a
 default blueprint and the recording properties (scenario, its resolved TOML, seed, gains,
 package versions, how each flight ended). Everything time-varying is sent column-wise with
-``send_columns`` straight from the flight log's arrays; geometry, the floor and the reference
-path are static. Samples that are NaN (after a flight ended early) are left out.
+``send_columns`` straight from the flight log's arrays; the vehicle geometry, the floor and the
+reference path are static. Samples that are NaN (after a flight ended early) are left out.
 
-Frames: world ENU, z up (``/world`` is ``RIGHT_HAND_Z_UP``); body x forward, y left, z up, the
-MJCF's geometry. Quaternions: MuJoCo stores w x y z, rerun takes x y z w, so the body
-orientation is logged as ``quat[..., [1, 2, 3, 0]]``.
+Frames: world ENU, z up (``/world`` is ``RIGHT_HAND_Z_UP``); body x forward, y left, z up, as
+the MJCF. Quaternions: MuJoCo stores w x y z, rerun takes x y z w, so the body orientation is
+logged as ``quat[..., [1, 2, 3, 0]]``.
 
 Entities (``<c>`` is the controller name, e.g. ``pd``, ``ipd``; a repeated name gets ``_2``...):
 
-- ``world/floor``, ``world/reference`` (static path), ``world/<c>/quad`` (Transform3D:
-  translation = pos, quaternion) with static children ``hub``, ``arms``, ``rotors``;
-  ``world/<c>/trail`` (one segment per sample; the 3D view shows everything up to the time
-  cursor, so the trail grows), ``world/<c>/disturbance`` (Arrows3D, 0.01 m/N, pointing at the
-  vehicle at the ticks where a force acts).
-- ``plots/position/{x,y,z}/{<c>,reference}`` m, ``plots/error/{x,y,z}/<c>`` m,
-  ``plots/attitude_cmd/{roll,pitch}/<c>`` deg, ``plots/thrust/<c>`` N,
-  ``plots/rotor_speed/<c>/rotor{0..3}`` rad/s, and for controllers with an estimate
-  ``plots/f_hat/{x,y,z}/<c>``, ``plots/e_est/{x,y,z}/<c>`` m/s^2.
-- ``events/<c>``: TextLog ``"<kind>: <text>"`` of each event (level ERROR for diverged, crashed,
-  flipped; WARN for saturation, interrupted; else INFO), plus ``end: <status>`` if it flew.
+- 3D: ``world/floor``, ``world/reference`` (the reference path and, as points, where it rests),
+  ``world/<c>/quad`` (Transform3D: translation = pos, quaternion) with the static geometry
+  ``world/<c>/quad/{hub,arms,rotors}``; ``world/<c>/trail`` (one segment per sample: the 3D
+  view shows everything up to the time cursor, so the trail grows as time plays);
+  ``world/<c>/disturbance`` (Arrows3D pointing at the vehicle, 0.005 m per N, at the samples
+  where ``log.disturbance`` is non-zero).
+- Plots (Scalars): ``plots/position/{x,y,z}/<c>`` and ``plots/position/{x,y,z}/reference`` m,
+  ``plots/error/{x,y,z}/<c>`` m, ``plots/attitude_cmd/{roll,pitch}/<c>`` deg,
+  ``plots/thrust/<c>`` N, ``plots/rotor_speed/<c>/rotor{0..3}`` rad/s, and for controllers
+  with an estimate (``f_hat`` not all NaN) ``plots/f_hat/{x,y,z}/<c>`` and
+  ``plots/e_est/{x,y,z}/<c>`` m/s^2.
+- ``events/<c>``: TextLog ``"[<c>] <kind>: <text>"`` of each event (level ERROR for diverged,
+  crashed, flipped; WARN for saturation, interrupted; else INFO), and ``"[<c>] end: <message>"``
+  at the end of a flight that flew the whole scenario.
+- Properties: ``scenario`` (title, name, description, seed, duration_s, toml, controllers),
+  ``versions`` and ``flight_<c>`` (status, message, seed, payload, ``gains.*``).
+
+The reference is the first log's: a comparison flies one scenario.
 """
 
 import os
 import platform
 import uuid
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -47,15 +55,23 @@ from quadmfc.vehicle import ARM_M
 APP_ID = "quadmfc"
 TIMELINE = "sim_time"
 AXES = ("x", "y", "z")
-ARROW_M_PER_N = 0.01
+ARROW_M_PER_N = 0.005
 
-_COLORS = {"pd": (235, 120, 40), "ipd": (40, 140, 235)}
-_PALETTE = ((60, 180, 90), (200, 70, 200), (220, 200, 40), (40, 200, 200), (230, 60, 60))
-_REFERENCE_COLOR = (170, 170, 170)
+Color = tuple[int, int, int]
+_COLORS: dict[str, Color] = {"pd": (235, 120, 40), "ipd": (40, 140, 235)}
+_PALETTE: tuple[Color, ...] = (
+    (60, 180, 90), (200, 70, 200), (220, 200, 40), (40, 200, 200), (230, 60, 60),
+)
+_REFERENCE_COLOR: Color = (170, 170, 170)
 _LEVELS = {
     "diverged": rr.TextLogLevel.ERROR, "crashed": rr.TextLogLevel.ERROR,
     "flipped": rr.TextLogLevel.ERROR, "saturation": rr.TextLogLevel.WARN,
     "interrupted": rr.TextLogLevel.WARN,
+}
+# A plot whose data spans less than this is shown over this span (not zoomed into round-off).
+_MIN_SPAN = {
+    "position": 0.05, "error": 0.02, "attitude_cmd": 1.0, "thrust": 0.5, "rotor_speed": 10.0,
+    "f_hat": 0.5, "e_est": 0.5,
 }
 
 # The MJCF's visual geometry (models/*.xml), body frame.
@@ -69,8 +85,8 @@ ROTOR_POSITIONS_M = ((ARM_M, 0.0, 0.0), (0.0, ARM_M, 0.0), (-ARM_M, 0.0, 0.0), (
 def write(logs: Sequence[FlightLog], path: Path, *, title: str) -> Path:
     """Write one recording of flight 0 of each log to ``path`` (.rrd) and return ``path``.
 
-    The file appears whole or not at all: it is written to a temporary file in the same folder
-    and moved into place; on any failure (Ctrl-C included) the temporary file is removed.
+    The file appears whole or not at all: the recording goes to a temporary file in the same
+    folder, moved into place when complete; on any failure (Ctrl-C included) it is removed.
     """
     if not logs:
         raise ValueError("no flight log to record")
@@ -78,21 +94,27 @@ def write(logs: Sequence[FlightLog], path: Path, *, title: str) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     flights = [log if log.n == 1 else log.flight(0) for log in logs]
     names = _names([f.controller for f in flights])
+    colors = _colors(names)
+    series = _reference_series(flights[0])
+    for log, name, color in zip(flights, names, colors, strict=True):
+        series += _flight_series(log, name, color)
 
+    rec: rr.RecordingStream | None = rr.RecordingStream(APP_ID)
+    if not rr.is_enabled(rec):
+        raise RuntimeError("rerun logging is disabled (environment variable RERUN=off?)")
     tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:12]}.tmp")
-    rec = None
     try:
-        rec = rr.RecordingStream(APP_ID, send_properties=True)
-        if not rr.is_enabled(rec):
-            raise RuntimeError("rerun logging is disabled (environment variable RERUN=off?)")
-        rec.save(tmp, default_blueprint=_blueprint(flights, names))
+        rec.save(tmp, default_blueprint=_blueprint(flights, series))
         rec.send_recording_name(title)
         _properties(rec, flights, names, title)
         _world(rec, flights)
-        for log, name, color in zip(flights, names, _colors(names), strict=True):
-            _flight(rec, log, name, color)
+        for log, name, color in zip(flights, names, colors, strict=True):
+            _flight_3d(rec, log, name, color)
+            _events(rec, log, name)
+        for s in series:
+            _send_series(rec, s)
         rec.flush()
-        rec.disconnect()
+        rec.disconnect()  # finalizes the file (footer)
         rec = None
         os.replace(tmp, path)
     except BaseException:
@@ -116,19 +138,30 @@ def _names(controllers: Sequence[str]) -> list[str]:
     return out
 
 
-def _colors(names: Sequence[str]) -> list[tuple[int, int, int]]:
+def _colors(names: Sequence[str]) -> list[Color]:
     others = iter(_PALETTE * (len(names) // len(_PALETTE) + 1))
     return [_COLORS.get(n) or next(others) for n in names]
 
 
-def _shade(color: tuple[int, int, int], f: float) -> tuple[int, int, int]:
+def _shade(color: Color, f: float) -> Color:
     """``color`` blended towards white by ``f`` in [0, 1]."""
     r, g, b = (int(round(c + (255 - c) * f)) for c in color)
     return r, g, b
 
 
+def _finite_rows(a: np.ndarray) -> np.ndarray:
+    return a[np.isfinite(a).all(axis=1)]
+
+
 def _has_estimate(log: FlightLog) -> bool:
     return bool(np.isfinite(log.f_hat).any())
+
+
+def _time(t: np.ndarray) -> rr.TimeColumn:
+    """``sim_time`` at ``t`` s, rounded to whole nanoseconds (rerun would truncate 2.05 s to
+    2.049999999 s)."""
+    ns = np.round(np.asarray(t, dtype=float) * 1e9).astype(np.int64)
+    return rr.TimeColumn(TIMELINE, duration=ns.astype("timedelta64[ns]"))
 
 
 # --- properties ---------------------------------------------------------------------------------
@@ -164,7 +197,7 @@ def _properties(rec: rr.RecordingStream, flights: Sequence[FlightLog], names: Se
             "end_t_s": float(st.t_s), "seed": int(log.seeds[0]),
             "payload_mass_kg": float(log.payload_mass_kg[0]),
         }
-        if log.scenario is not s:
+        if log.scenario != s:
             props["scenario"] = log.scenario.name
             props["scenario_toml"] = scenario_mod.dump(log.scenario)
         gains = log.scenario.controller.get(log.controller)
@@ -178,56 +211,62 @@ def _properties(rec: rr.RecordingStream, flights: Sequence[FlightLog], names: Se
 
 def _world(rec: rr.RecordingStream, flights: Sequence[FlightLog]) -> None:
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    ref = flights[0].ref_pos
-    pts = [ref[np.isfinite(ref).all(axis=1)]]
-    for log in flights:
-        p = log.pos[0]
-        pts.append(p[np.isfinite(p).all(axis=1)])
-    allp = np.concatenate(pts)
+    first = flights[0]
+    ref = _finite_rows(first.ref_pos)
+    allp = np.concatenate([ref, *[_finite_rows(f.pos[0]) for f in flights]])
     lo, hi = allp[:, :2].min(axis=0) - 1.0, allp[:, :2].max(axis=0) + 1.0
     rec.log("world/floor", rr.Boxes3D(
         centers=[[*(lo + hi) / 2, -0.005]], half_sizes=[[*(hi - lo) / 2, 0.005]],
         colors=[(70, 78, 88)], fill_mode="solid",
     ), static=True)
     rec.log("world/reference", rr.LineStrips3D(
-        [pts[0]], colors=[_REFERENCE_COLOR], radii=[0.008], labels=["reference"],
+        [ref], colors=[_REFERENCE_COLOR], radii=[0.004],
     ), static=True)
+    # Where the reference rests (set point, waypoints): it is a point, invisible as a path.
+    rest = np.linalg.norm(first.ref_vel, axis=1) == 0
+    targets = np.unique(np.round(_finite_rows(first.ref_pos[rest]), 6), axis=0)
+    if len(targets):
+        rec.log("world/reference/targets", rr.Points3D(
+            targets, colors=[_REFERENCE_COLOR], radii=[0.025],
+        ), static=True)
 
 
-def _vehicle(rec: rr.RecordingStream, base: str, color: tuple[int, int, int]) -> None:
+def _vehicle(rec: rr.RecordingStream, base: str, name: str, color: Color) -> None:
     """The body geometry, static, in the body frame."""
     rec.log(f"{base}/hub", rr.Boxes3D(
-        half_sizes=[HUB_HALF_SIZE_M], colors=[color], fill_mode="solid",
+        half_sizes=[HUB_HALF_SIZE_M], colors=[color], fill_mode="solid", labels=[name],
+        show_labels=True,
     ), static=True)
-    # Capsules run from their origin along their local +z: turn z onto x (about y) and y.
+    # A capsule runs from its origin along its local +z: turn z onto x (about y), onto y.
     rec.log(f"{base}/arms", rr.Capsules3D(
         lengths=[2 * ARM_M, 2 * ARM_M], radii=[ARM_RADIUS_M, ARM_RADIUS_M],
         translations=[(-ARM_M, 0.0, 0.0), (0.0, -ARM_M, 0.0)],
         rotation_axis_angles=[rr.RotationAxisAngle(axis=(0, 1, 0), degrees=90),
                               rr.RotationAxisAngle(axis=(1, 0, 0), degrees=-90)],
-        colors=[(80, 80, 80)],
+        colors=[(90, 90, 90)],
     ), static=True)
-    # Rotor 0 and 2 (cw) red, 1 and 3 (ccw) blue, as the MJCF.
+    # The rotor discs in the controller's colour, the front one (rotor 0, +x) darker.
+    light = _shade(color, 0.5)
     rec.log(f"{base}/rotors", rr.Cylinders3D(
         lengths=[0.006] * 4, radii=[ROTOR_RADIUS_M] * 4,
         centers=[(x, y, z + ROTOR_HEIGHT_M) for x, y, z in ROTOR_POSITIONS_M],
-        colors=[(230, 77, 51, 150), (51, 153, 230, 150)] * 2, fill_mode="solid",
+        colors=[(*color, 230), (*light, 150), (*light, 150), (*light, 150)],
+        fill_mode="solid",
     ), static=True)
 
 
-def _flight(rec: rr.RecordingStream, log: FlightLog, name: str,
-            color: tuple[int, int, int]) -> None:
+def _flight_3d(rec: rr.RecordingStream, log: FlightLog, name: str, color: Color) -> None:
     t = log.t
     pos, quat = log.pos[0], log.quat[0]
     ok = np.isfinite(pos).all(axis=1) & np.isfinite(quat).all(axis=1)
 
     base = f"world/{name}/quad"
-    _vehicle(rec, base, color)
+    _vehicle(rec, base, name, color)
     if ok.any():
         rec.send_columns(base, indexes=[_time(t[ok])], columns=rr.Transform3D.columns(
             translation=pos[ok], quaternion=quat[ok][:, [1, 2, 3, 0]],
         ))
-    # The trail: sample k carries the segment from k-1 to k.
+    # The trail: sample k carries the segment from sample k-1 to k.
     seg = ok[1:] & ok[:-1]
     if seg.any():
         rec.log(f"world/{name}/trail", rr.LineStrips3D.from_fields(
@@ -239,63 +278,82 @@ def _flight(rec: rr.RecordingStream, log: FlightLog, name: str,
     hit = ok & np.any(force != 0, axis=1)
     if hit.any():
         vec = force[hit] * ARROW_M_PER_N
+        rec.log(f"world/{name}/disturbance", rr.Arrows3D.from_fields(
+            colors=[(240, 40, 40)], radii=[0.012]), static=True)
         rec.send_columns(f"world/{name}/disturbance", indexes=[_time(t[hit])],
                          columns=rr.Arrows3D.columns(
                              vectors=vec, origins=pos[hit] - vec,
                              labels=[f"{n:.0f} N" for n in np.linalg.norm(force[hit], axis=1)],
                          ))
-        rec.log(f"world/{name}/disturbance", rr.Arrows3D.from_fields(
-            colors=[(240, 40, 40)], radii=[0.015]), static=True)
 
-    # Time series.
-    err = log.error[0]
-    for i, ax in enumerate(AXES):
-        _series(rec, f"plots/position/{ax}/{name}", t, pos[:, i], name, color)
-        _series(rec, f"plots/error/{ax}/{name}", t, err[:, i], name, color)
-        _series(rec, f"plots/position/{ax}/reference", t, log.ref_pos[:, i], "reference",
-                _REFERENCE_COLOR, width=1.5)
+
+# --- time series --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Series:
+    entity: str
+    t: np.ndarray  # (K,) s
+    values: np.ndarray  # (K,), NaN where missing
+    label: str
+    color: Color
+    width: float = 2.0
+
+
+def _reference_series(log: FlightLog) -> list[_Series]:
+    return [_Series(f"plots/position/{ax}/reference", log.t, log.ref_pos[:, i], "reference",
+                    _REFERENCE_COLOR, 1.5) for i, ax in enumerate(AXES)]
+
+
+def _flight_series(log: FlightLog, name: str, color: Color) -> list[_Series]:
+    t, pos, err = log.t, log.pos[0], log.error[0]
     att = np.rad2deg(log.attitude_cmd[0])
-    _series(rec, f"plots/attitude_cmd/roll/{name}", t, att[:, 0], name, color)
-    _series(rec, f"plots/attitude_cmd/pitch/{name}", t, att[:, 1], name, color)
-    _series(rec, f"plots/thrust/{name}", t, log.thrust_cmd[0], name, color)
+    out = []
+    for i, ax in enumerate(AXES):
+        out.append(_Series(f"plots/position/{ax}/{name}", t, pos[:, i], name, color))
+        out.append(_Series(f"plots/error/{ax}/{name}", t, err[:, i], name, color))
+    out.append(_Series(f"plots/attitude_cmd/roll/{name}", t, att[:, 0], name, color))
+    out.append(_Series(f"plots/attitude_cmd/pitch/{name}", t, att[:, 1], name, color))
+    out.append(_Series(f"plots/thrust/{name}", t, log.thrust_cmd[0], name, color))
     w = log.rotor_speed[0]
     for j in range(w.shape[1]):
-        _series(rec, f"plots/rotor_speed/{name}/rotor{j}", t, w[:, j], f"{name} rotor {j}",
-                _shade(color, 0.22 * j))
+        out.append(_Series(f"plots/rotor_speed/{name}/rotor{j}", t, w[:, j], f"{name} rotor {j}",
+                           _shade(color, 0.22 * j), 1.5))
     if _has_estimate(log):
         for i, ax in enumerate(AXES):
-            _series(rec, f"plots/f_hat/{ax}/{name}", t, log.f_hat[0][:, i], name, color)
-            _series(rec, f"plots/e_est/{ax}/{name}", t, log.e_est[0][:, i], name, color)
-
-    _events(rec, log, name)
-
-
-def _time(t: np.ndarray) -> rr.TimeColumn:
-    return rr.TimeColumn(TIMELINE, duration=t)
+            out.append(_Series(f"plots/f_hat/{ax}/{name}", t, log.f_hat[0][:, i], name, color))
+            out.append(_Series(f"plots/e_est/{ax}/{name}", t, log.e_est[0][:, i], name, color))
+    return out
 
 
-def _series(rec: rr.RecordingStream, entity: str, t: np.ndarray, v: np.ndarray, label: str,
-            color: tuple[int, int, int], width: float = 2.0) -> None:
+def _send_series(rec: rr.RecordingStream, s: _Series) -> None:
     """One line of a time-series plot; NaN samples left out."""
-    ok = np.isfinite(v)
+    ok = np.isfinite(s.values)
     if not ok.any():
         return
-    rec.log(entity, rr.SeriesLines(names=[label], colors=[color], widths=[width]), static=True)
-    rec.send_columns(entity, indexes=[_time(t[ok])], columns=rr.Scalars.columns(scalars=v[ok]))
+    rec.log(s.entity, rr.SeriesLines(names=[s.label], colors=[s.color], widths=[s.width]),
+            static=True)
+    rec.send_columns(s.entity, indexes=[_time(s.t[ok])],
+                     columns=rr.Scalars.columns(scalars=s.values[ok]))
 
 
-def event_lines(log: FlightLog) -> list[tuple[float, str, str]]:
-    """(time, level, text) of each line ``write`` logs under ``events/<c>`` for flight 0."""
-    lines = [(e.t_s, str(_LEVELS.get(e.kind, rr.TextLogLevel.INFO)), f"{e.kind}: {e.text}")
-             for e in log.events if e.flight in (-1, 0)]
+# --- events -------------------------------------------------------------------------------------
+
+
+def _event_lines(log: FlightLog, name: str) -> list[tuple[float, str, str]]:
+    """(time, level, text) of each line logged under ``events/<name>`` for flight 0."""
+    lines = [
+        (e.t_s, str(_LEVELS.get(e.kind, rr.TextLogLevel.INFO)), f"[{name}] {e.kind}: {e.text}")
+        for e in log.events if e.flight in (-1, 0)
+    ]
     st = log.status[0]
     if st.ok:
-        lines.append((st.t_s, str(rr.TextLogLevel.INFO), f"end: {st.message}"))
+        lines.append((st.t_s, str(rr.TextLogLevel.INFO), f"[{name}] end: {st.message}"))
     return lines
 
 
 def _events(rec: rr.RecordingStream, log: FlightLog, name: str) -> None:
-    lines = event_lines(log)
+    lines = _event_lines(log, name)
     if not lines:
         return
     times, levels, texts = zip(*lines, strict=True)
@@ -306,15 +364,40 @@ def _events(rec: rr.RecordingStream, log: FlightLog, name: str) -> None:
 # --- the default layout -------------------------------------------------------------------------
 
 
-def _plot(origin: str, title: str, unit: str) -> rrb.TimeSeriesView:
-    return rrb.TimeSeriesView(origin=origin, name=f"{title} ({unit})",
-                              plot_legend=rrb.PlotLegend(corner="RightBottom"))
+def _plot(origin: str, title: str, unit: str, series: Sequence[_Series],
+          legend: bool = False) -> rrb.TimeSeriesView:
+    """A plot of the series under ``origin``; data that barely moves is shown over a minimum
+    span rather than magnified round-off."""
+    axis = None
+    vals = [s.values for s in series if s.entity.startswith(origin + "/")]
+    v = np.concatenate(vals) if vals else np.empty(0)
+    v = v[np.isfinite(v)]
+    span = _MIN_SPAN.get(origin.split("/")[1], 0.0)
+    if v.size and np.ptp(v) < span:
+        mid = (float(v.max()) + float(v.min())) / 2
+        axis = rrb.ScalarAxis(range=(mid - span / 2, mid + span / 2))
+    return rrb.TimeSeriesView(
+        origin=origin, name=f"{title} ({unit})", axis_y=axis,
+        plot_legend=rrb.PlotLegend(corner="RightBottom", visible=legend),
+    )
 
 
-def _blueprint(flights: Sequence[FlightLog], names: Sequence[str]) -> rrb.Blueprint:
+def _eye(flights: Sequence[FlightLog]) -> rrb.EyeControls3D:
+    """Look at the flown region from behind-left and above."""
+    pts = _finite_rows(np.concatenate([flights[0].ref_pos, *[f.pos[0] for f in flights]]))
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    centre = (lo + hi) / 2
+    size = max(float(np.max(hi - lo)), 1.2)
+    return rrb.EyeControls3D(kind="Orbital", look_target=centre,
+                             position=centre + size * np.array([-0.9, -1.5, 1.1]),
+                             eye_up=(0.0, 0.0, 1.0))
+
+
+def _blueprint(flights: Sequence[FlightLog], series: Sequence[_Series],
+               active_tab: int = 0) -> rrb.Blueprint:
     """Like the paper's figures: the 3D scene and the events on the left, the plots in tabs."""
     scene = rrb.Spatial3DView(
-        origin="world", name="3D (world ENU)",
+        origin="world", name="3D (world ENU, z up)", eye_controls=_eye(flights),
         time_ranges=rrb.VisibleTimeRange(
             TIMELINE, start=rrb.TimeRangeBoundary.infinite(),
             end=rrb.TimeRangeBoundary.cursor_relative(seconds=0.0),
@@ -322,34 +405,34 @@ def _blueprint(flights: Sequence[FlightLog], names: Sequence[str]) -> rrb.Bluepr
     )
     tracking = rrb.Grid(
         *[v for ax in AXES for v in (
-            _plot(f"plots/position/{ax}", f"{ax} vs reference", "m"),
-            _plot(f"plots/error/{ax}", f"error {ax}", "m"),
+            _plot(f"plots/position/{ax}", f"{ax} vs reference", "m", series, legend=True),
+            _plot(f"plots/error/{ax}", f"error {ax}", "m", series),
         )],
         grid_columns=2, name="Position & error",
     )
     commands = rrb.Grid(
-        _plot("plots/attitude_cmd/roll", "desired roll", "deg"),
-        _plot("plots/attitude_cmd/pitch", "desired pitch", "deg"),
-        _plot("plots/thrust", "thrust command", "N"),
-        _plot("plots/rotor_speed", "rotor speeds", "rad/s"),
+        _plot("plots/attitude_cmd/roll", "desired roll", "deg", series, legend=True),
+        _plot("plots/attitude_cmd/pitch", "desired pitch", "deg", series),
+        _plot("plots/thrust", "thrust command", "N", series),
+        _plot("plots/rotor_speed", "rotor speeds", "rad/s", series, legend=True),
         grid_columns=2, name="Commands",
     )
     tabs = [tracking, commands]
     if any(_has_estimate(f) for f in flights):
         tabs.append(rrb.Grid(
-            *[_plot(f"plots/e_est/{ax}", f"e_est {ax}", "m/s²") for ax in AXES],
-            *[_plot(f"plots/f_hat/{ax}", f"F_hat {ax}", "m/s²") for ax in AXES],
-            grid_columns=3, name="Estimator (iPD)",
+            *[_plot(f"plots/e_est/{ax}", f"e_est {ax}", "m/s²", series, legend=ax == "x")
+              for ax in AXES],
+            *[_plot(f"plots/f_hat/{ax}", f"F_hat {ax}", "m/s²", series) for ax in AXES],
+            grid_columns=3, name="Estimator",
         ))
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(scene, rrb.TextLogView(origin="events", name="Events"),
                          row_shares=[3, 1]),
-            rrb.Tabs(*tabs, active_tab=0),
+            rrb.Tabs(*tabs, active_tab=min(active_tab, len(tabs) - 1)),
             column_shares=[2, 3],
         ),
-        rrb.TimePanel(timeline=TIMELINE),
+        rrb.TimePanel(timeline=TIMELINE, state="collapsed", play_state="following"),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
-        collapse_panels=False,
     )

@@ -20,7 +20,6 @@ from quadmfc.resources import scenarios_dir
 from quadmfc.schema import (
     ConfigError,
     Vec3,
-    all_non_negative,
     from_table,
     non_negative,
     param,

@@ -1,0 +1,5 @@
+"""``python -m quadmfc`` is the ``quadmfc`` command."""
+
+from quadmfc.cli import main
+
+main()

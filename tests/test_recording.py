@@ -1,0 +1,268 @@
+"""The rerun recording, read back with rerun's own reader (``rerun.chunk.RrdReader``, 0.41)."""
+
+import dataclasses
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pytest
+from rerun.chunk import RrdReader
+
+from quadmfc import recording, scenario, sim
+from quadmfc.flightlog import Event, Status
+
+OVERRIDES = ["duration_s=3", "disturbance=[{start_s=1.0, duration_s=0.01, force_n=[0,0,-100]}]"]
+
+
+@pytest.fixture(scope="module")
+def logs():
+    s = scenario.load("hover", OVERRIDES)
+    return {c: sim.fly(s, c) for c in ("pd", "ipd")}
+
+
+@pytest.fixture(scope="module")
+def rrd(logs, tmp_path_factory):
+    path = tmp_path_factory.mktemp("rec") / "hover.rrd"
+    assert recording.write(list(logs.values()), path, title="hover: pd vs ipd") == path
+    return path
+
+
+class Recording:
+    """The chunks of an .rrd's recording store by entity path, and their rows."""
+
+    def __init__(self, path: Path):
+        self.reader = RrdReader(path)
+        self.chunks = defaultdict(list)
+        for chunk in self.reader.stream():
+            self.chunks[chunk.entity_path.lstrip("/")].append(chunk)
+
+    def rows(self, entity: str, component: str) -> tuple[np.ndarray, list]:
+        """Time-stamped rows of a component, sorted by time: (sim_time in ns, values)."""
+        times, values = [], []
+        for chunk in self.chunks[entity]:
+            batch = chunk.to_record_batch()
+            if chunk.is_static or component not in batch.schema.names:
+                continue
+            assert chunk.timeline_names == [recording.TIMELINE]
+            assert pa.types.is_duration(batch.schema.field(recording.TIMELINE).type)
+            times += batch.column(recording.TIMELINE).cast(pa.int64()).to_pylist()
+            values += batch.column(component).to_pylist()
+        order = np.argsort(times, kind="stable")
+        return np.asarray(times)[order], [values[i] for i in order]
+
+    def scalars(self, entity: str) -> tuple[np.ndarray, np.ndarray]:
+        t, v = self.rows(entity, "Scalars:scalars")
+        return t, np.array([row[0] for row in v])
+
+    def static(self, entity: str, component: str):
+        for chunk in self.chunks[entity]:
+            batch = chunk.to_record_batch()
+            if chunk.is_static and component in batch.schema.names:
+                return batch.column(component).to_pylist()[0]
+        raise KeyError(f"{entity}:{component}")
+
+    def prop(self, name: str, field: str) -> list:
+        return self.static(f"__properties/{name}", field)
+
+
+@pytest.fixture(scope="module")
+def rec(rrd):
+    return Recording(rrd)
+
+
+def ns(t) -> np.ndarray:
+    return np.round(np.asarray(t, dtype=float) * 1e9).astype(np.int64)
+
+
+def test_one_file_nothing_else(rrd):
+    assert [p.name for p in rrd.parent.iterdir()] == [rrd.name]
+
+
+def test_stores(rec):
+    (store,) = rec.reader.recordings()
+    assert store.application_id == "quadmfc"
+    assert len(rec.reader.blueprints()) == 1  # the default layout travels with the data
+
+
+def test_only_the_sim_time_timeline(rec):
+    timelines = {tuple(c.timeline_names) for cs in rec.chunks.values() for c in cs
+                 if not c.is_static}
+    assert timelines == {(recording.TIMELINE,)}
+
+
+@pytest.mark.parametrize("ctrl", ["pd", "ipd"])
+def test_positions_and_errors(rec, logs, ctrl):
+    log = logs[ctrl]
+    for i, ax in enumerate("xyz"):
+        ok = np.isfinite(log.pos[0, :, i])
+        t, v = rec.scalars(f"plots/position/{ax}/{ctrl}")
+        np.testing.assert_array_equal(t, ns(log.t[ok]))
+        np.testing.assert_array_equal(v, log.pos[0, ok, i])
+        t, v = rec.scalars(f"plots/error/{ax}/{ctrl}")
+        np.testing.assert_array_equal(v, log.error[0, ok, i])
+        t, v = rec.scalars(f"plots/position/{ax}/reference")
+        np.testing.assert_array_equal(t, ns(log.t))
+        np.testing.assert_array_equal(v, log.ref_pos[:, i])
+
+
+@pytest.mark.parametrize("ctrl", ["pd", "ipd"])
+def test_commands_and_rotors(rec, logs, ctrl):
+    log = logs[ctrl]
+    _, roll = rec.scalars(f"plots/attitude_cmd/roll/{ctrl}")
+    np.testing.assert_allclose(roll, np.rad2deg(log.attitude_cmd[0, :, 0]))
+    _, thrust = rec.scalars(f"plots/thrust/{ctrl}")
+    np.testing.assert_array_equal(thrust, log.thrust_cmd[0])
+    for j in range(4):
+        _, w = rec.scalars(f"plots/rotor_speed/{ctrl}/rotor{j}")
+        np.testing.assert_allclose(w, log.rotor_speed[0, :, j])
+
+
+@pytest.mark.parametrize("ctrl", ["pd", "ipd"])
+def test_quad_transform_xyzw(rec, logs, ctrl):
+    log = logs[ctrl]
+    t, trans = rec.rows(f"world/{ctrl}/quad", "Transform3D:translation")
+    _, quat = rec.rows(f"world/{ctrl}/quad", "Transform3D:quaternion")
+    np.testing.assert_array_equal(t, ns(log.t))
+    np.testing.assert_array_equal(np.array([r[0] for r in trans]),
+                                  log.pos[0].astype(np.float32))
+    q = np.array([r[0] for r in quat])
+    wxyz = log.quat[0].astype(np.float32)
+    np.testing.assert_array_equal(q[:, 3], wxyz[:, 0])  # w last in rerun
+    np.testing.assert_array_equal(q[:, :3], wxyz[:, 1:])
+    assert {"hub", "arms", "rotors"} <= {
+        e.rsplit("/", 1)[1] for e in rec.chunks if e.startswith(f"world/{ctrl}/quad/")
+    }
+    np.testing.assert_allclose(rec.static(f"world/{ctrl}/quad/hub", "Boxes3D:half_sizes"),
+                               [[0.05, 0.05, 0.02]])
+
+
+def test_e_est_only_for_ipd(rec, logs):
+    log = logs["ipd"]
+    for i, ax in enumerate("xyz"):
+        ok = np.isfinite(log.e_est[0, :, i])
+        t, v = rec.scalars(f"plots/e_est/{ax}/ipd")
+        np.testing.assert_array_equal(t, ns(log.t[ok]))
+        np.testing.assert_array_equal(v, log.e_est[0, ok, i])
+        _, f = rec.scalars(f"plots/f_hat/{ax}/ipd")
+        np.testing.assert_array_equal(f, log.f_hat[0, np.isfinite(log.f_hat[0, :, i]), i])
+    assert not [e for e in rec.chunks if e.startswith(("plots/e_est/", "plots/f_hat/"))
+                and e.endswith("/pd")]
+
+
+@pytest.mark.parametrize("ctrl", ["pd", "ipd"])
+def test_events(rec, logs, ctrl):
+    log = logs[ctrl]
+    t, texts = rec.rows(f"events/{ctrl}", "TextLog:text")
+    expected = [(e.t_s, f"[{ctrl}] {e.kind}: {e.text}") for e in log.events if e.flight in (-1, 0)]
+    if log.status[0].ok:
+        expected.append((log.status[0].t_s, f"[{ctrl}] end: {log.status[0].message}"))
+    expected.sort(key=lambda x: x[0])
+    np.testing.assert_array_equal(t, ns([e[0] for e in expected]))
+    assert [x[0] for x in texts] == [e[1] for e in expected]
+    assert any("impulse" in x[0] for x in texts)
+
+
+@pytest.mark.parametrize("ctrl", ["pd", "ipd"])
+def test_disturbance_arrow(rec, logs, ctrl):
+    log = logs[ctrl]
+    t, vec = rec.rows(f"world/{ctrl}/disturbance", "Arrows3D:vectors")
+    k = np.flatnonzero(np.any(log.disturbance != 0, axis=1))
+    np.testing.assert_array_equal(t, ns(log.t[k]))
+    np.testing.assert_allclose(np.array([r[0] for r in vec]),
+                               log.disturbance[k] * recording.ARROW_M_PER_N)
+
+
+def test_static_scene(rec, logs):
+    ref = rec.static("world/reference", "LineStrips3D:strips")[0]
+    np.testing.assert_allclose(ref, logs["pd"].ref_pos, atol=1e-6)
+    assert rec.static("world/floor", "Boxes3D:half_sizes")
+
+
+def test_properties(rec, logs):
+    assert rec.prop("scenario", "name") == ["hover"]
+    assert rec.prop("scenario", "seed") == [logs["pd"].scenario.seed]
+    assert rec.prop("scenario", "toml") == [scenario.dump(logs["pd"].scenario)]
+    assert rec.prop("scenario", "title") == ["hover: pd vs ipd"]
+    assert rec.prop("versions", "rerun") == ["0.41.0"]
+    assert rec.prop("flight_ipd", "message") == [logs["ipd"].status[0].message]
+    assert rec.prop("flight_pd", "gains.kp") == list(logs["pd"].scenario.controller["pd"].kp)
+    assert rec.static("__properties", "RecordingInfo:name") == ["hover: pd vs ipd"]
+
+
+def test_nan_after_the_end_left_out(logs, tmp_path):
+    log = logs["ipd"]
+    k = 120  # the flight "ends" here
+    cut = {}
+    for f in dataclasses.fields(log):
+        v = getattr(log, f.name)
+        if isinstance(v, np.ndarray) and v.ndim >= 2 and v.shape[0] == 1 and v.dtype.kind == "f":
+            v = v.copy()
+            v[:, k:] = np.nan
+            cut[f.name] = v
+    st = Status("diverged", float(log.t[k]), f"diverged at t = {log.t[k]:.2f} s: test")
+    ended = dataclasses.replace(log, status=(st,), **cut,
+                                events=log.events + (Event(st.t_s, 0, st.code, st.message),))
+    path = recording.write([ended], tmp_path / "cut.rrd", title="cut")
+    r = Recording(path)
+    t, v = r.scalars("plots/position/x/ipd")
+    np.testing.assert_array_equal(t, ns(log.t[:k]))
+    np.testing.assert_array_equal(v, log.pos[0, :k, 0])
+    t, _ = r.rows("world/ipd/quad", "Transform3D:translation")
+    assert len(t) == k
+    _, texts = r.rows("events/ipd", "TextLog:text")
+    _, levels = r.rows("events/ipd", "TextLog:level")
+    assert [x[0] for x in texts][-1] == f"[ipd] diverged: {st.message}"
+    assert levels[-1] == ["ERROR"]
+    assert r.prop("flight_ipd", "status") == ["diverged"]
+
+
+@pytest.mark.parametrize("exc", [RuntimeError("boom"), KeyboardInterrupt()])
+def test_failed_write_leaves_nothing(logs, tmp_path, monkeypatch, exc):
+    def fail(*args, **kwargs):
+        raise exc
+
+    monkeypatch.setattr(recording, "_events", fail)
+    with pytest.raises(type(exc)):
+        recording.write([logs["pd"]], tmp_path / "x.rrd", title="x")
+    assert list(tmp_path.iterdir()) == []
+    # an existing recording is left as it was
+    old = tmp_path / "old.rrd"
+    old.write_bytes(b"previous")
+    with pytest.raises(type(exc)):
+        recording.write([logs["pd"]], old, title="x")
+    assert [p.name for p in tmp_path.iterdir()] == ["old.rrd"]
+    assert old.read_bytes() == b"previous"
+
+
+def test_same_controller_twice_and_many_flights(tmp_path):
+    s = scenario.load("hover", ["duration_s=0.5"])
+    batch = sim.fly(s, "pd", n=2, seeds=[1, 2])
+    path = recording.write([batch, batch], tmp_path / "two.rrd", title="two")
+    r = Recording(path)
+    assert "world/pd/quad" in r.chunks and "world/pd_2/quad" in r.chunks
+    t, _ = r.scalars("plots/position/z/pd_2")
+    assert len(t) == batch.pos.shape[1]
+    assert r.prop("flight_pd", "seed") == [1]
+
+
+def test_30_s_flight_writes_fast(logs, tmp_path):
+    log = logs["ipd"]
+    reps = 10  # 3 s x 10: 3000 samples, as a 30 s flight
+    long = {}
+    for f in dataclasses.fields(log):
+        v = getattr(log, f.name)
+        if f.name == "t":
+            v = np.arange(len(v) * reps) * (v[1] - v[0])
+        elif isinstance(v, np.ndarray) and v.ndim >= 2 and v.shape[0] == 1:
+            v = np.concatenate([v] * reps, axis=1)
+        elif isinstance(v, np.ndarray) and v.shape[0] == len(log.t):
+            v = np.concatenate([v] * reps, axis=0)
+        long[f.name] = v
+    long_log = dataclasses.replace(log, **long)
+    assert long_log.pos.shape[1] == 3000
+    t0 = time.perf_counter()
+    recording.write([long_log, dataclasses.replace(long_log, controller="pd")],
+                    tmp_path / "long.rrd", title="long")
+    assert time.perf_counter() - t0 < 1.0
