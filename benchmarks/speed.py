@@ -2,6 +2,7 @@
 
     python benchmarks/speed.py            # the figures of the README (about a minute)
     python benchmarks/speed.py --quick    # shorter flights, same measurements
+    python benchmarks/speed.py --readme   # and put the figures into README.md
 
 1. ``square`` with the iPD, one flight, no recording: real-time factor, and the ratio of the
    flight's wall time to bare ``mj_step`` over the same model and number of physics steps, both
@@ -14,6 +15,8 @@ Each timing is the best of ``--repeat`` runs.
 """
 
 import argparse
+import contextlib
+import io
 import os
 import sys
 import time
@@ -26,6 +29,7 @@ from mujoco import batch as mjbatch  # noqa: E402
 
 from quadmfc import scenario, sim  # noqa: E402
 from quadmfc.vehicle import build_model  # noqa: E402
+from scripts import readme  # noqa: E402
 
 
 def best(fn, repeat: int) -> float:
@@ -96,10 +100,16 @@ def main() -> None:
     p.add_argument("--quick", action="store_true", help="shorter flights")
     p.add_argument("--repeat", type=int, default=3, help="best of this many runs")
     p.add_argument("--flights", type=int, default=1000, help="batch size")
+    p.add_argument("--readme", action="store_true", help="write the figures into README.md")
     a = p.parse_args()
-    print(f"quadmfc benchmark, mujoco {mujoco.__version__}, {os.cpu_count()} CPUs")
-    single(a.quick, a.repeat)
-    batch(a.quick, a.repeat if a.quick else 1, a.flights)
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        print(f"quadmfc benchmark, mujoco {mujoco.__version__}, {os.cpu_count()} CPUs")
+        single(a.quick, a.repeat)
+        batch(a.quick, a.repeat if a.quick else 1, a.flights)
+    print(out.getvalue(), end="")
+    if a.readme:
+        readme.replace("speed", "```\n$ python benchmarks/speed.py\n" + out.getvalue() + "```")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,78 @@
+"""The README's generated blocks: the paper's scenarios flown with PD and iPD, and the
+resolved ``hover`` scenario as the scenario-file reference.
+
+    python scripts/results.py            # print them
+    python scripts/results.py --write    # put them into README.md
+    python scripts/results.py --check    # exit 1 if README.md differs from what flies today
+"""
+
+import argparse
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from quadmfc import metrics, scenario, sim  # noqa: E402
+from scripts import readme  # noqa: E402
+
+# (scenario, metric, axis, what the row says, paper figure)
+ROWS = [
+    ("hover", "disturbance_peak_m", "3d", "peak deviation after the 1 N s impulse, m", "5"),
+    ("hover", "recovery_time_s", "3d", "back within 2 cm after the impulse, s", "5"),
+    ("setpoint", "settling_time_s", "3d", "2 % settling to (-1, 1, 2), s", "6"),
+    ("setpoint", "overshoot_pct", "z", "z overshoot, %", "6"),
+    ("setpoint", "rmse", "3d", "RMSE, m", "6"),
+    ("payload", "steady_state_error", "z", "z steady-state error with +0.2 kg, m", "7"),
+    ("payload", "rmse", "3d", "RMSE, m", "7"),
+    ("square", "rmse", "3d", "RMSE along the 2 m square, m", "9, 12"),
+    ("square", "max_abs_error", "3d", "largest error along the square, m", "9, 12"),
+    ("square", "control_effort", "3d", "control effort, m^2/s^3", "10"),
+]
+
+
+def fmt(v: float | None) -> str:
+    return "diverged" if v is None else f"{v:.3g}"
+
+
+def table() -> str:
+    cache = {}
+    for name in dict.fromkeys(r[0] for r in ROWS):
+        s = scenario.load(name)
+        cache[name] = {c: metrics.compute(sim.fly(s, c)) for c in ("pd", "ipd")}
+    lines = ["| scenario | measure | PD | iPD | paper Fig. |", "|---|---|---|---|---|"]
+    for name, metric, axis, text, fig in ROWS:
+        pd, ipd = (cache[name][c][metric][axis] for c in ("pd", "ipd"))
+        lines.append(f"| `{name}` | {text} | {fmt(pd)} | {fmt(ipd)} | {fig} |")
+    return "\n".join(lines)
+
+
+def blocks() -> dict[str, str]:
+    return {"results": table(),
+            "scenario": "```toml\n" + scenario.dump(scenario.load("hover")) + "```"}
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--write", action="store_true")
+    g.add_argument("--check", action="store_true")
+    a = p.parse_args()
+    stale = []
+    for name, text in blocks().items():
+        if a.write:
+            readme.replace(name, text)
+        elif a.check:
+            if readme.block(name) != text.strip():
+                stale.append(name)
+        else:
+            print(text)
+    if stale:
+        print(f"README.md's {', '.join(stale)} block is stale; "
+              "run python scripts/results.py --write")
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
