@@ -71,6 +71,99 @@ def _disturbance_runs(
     return runs, force[: steps : r.substeps]
 
 
+class _Monitor:
+    """Decides when a flight must end, and collects the events of the recording.
+
+    Checked every position tick: non-finite state or MuJoCo's bad-acceleration warning,
+    farther than ``limits.max_distance_m`` (diverged), body z pointing down (flipped), back on
+    the floor faster than ``limits.crash_speed_mps`` after take-off (crashed). Every
+    ``CHATTER_EVERY`` ticks: the mean change per tick of the thrust and tilt commands over the
+    last second beyond ``limits.chatter_*`` (diverged: an unstable position loop, which the
+    motor lag can hide from the state for a long while).
+    """
+
+    CHATTER_EVERY = 10
+
+    def __init__(self, s: Scenario, n: int, rest_z: float, on_floor: bool):
+        self.s, self.rest_z = s, rest_z
+        self.alive = np.ones(n, dtype=bool)
+        self.airborne = np.full(n, not on_floor)
+        self.status: list[Status | None] = [None] * n
+        self.events: list[Event] = []
+        self._vz = np.zeros(n)
+        self._far2 = s.limits.max_distance_m**2
+        self._window = max(1, s.rates.position_hz)
+        self._was_saturated = np.zeros(n, dtype=bool)
+        self._any_was_saturated = False
+
+    def check(self, k: int, t: float, qpos: np.ndarray, qvel: np.ndarray, bad_qacc: np.ndarray,
+              thrust_log: np.ndarray, attitude_log: np.ndarray) -> bool:
+        """Update the status at tick ``k``; True if some flight ended now."""
+        pos, vz = qpos[:, 0:3], qvel[:, 2]
+        finite = np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1)
+        up = 1.0 - 2.0 * (qpos[:, 4] ** 2 + qpos[:, 5] ** 2)  # body z . world z
+        far = (pos * pos).sum(axis=1) > self._far2
+        low = pos[:, 2] < self.rest_z + 0.02
+        crash = self.airborne & low & (self._vz < -self.s.limits.crash_speed_mps)
+        self._vz = vz.copy()
+        lift = ~self.airborne & (pos[:, 2] > self.rest_z + TAKEOFF_HEIGHT_M) & self.alive
+        if lift.any():
+            for i in np.flatnonzero(lift):
+                self.events.append(Event(t, int(i), "takeoff", "airborne"))
+            self.airborne |= lift
+        codes = {}
+        for i in np.flatnonzero((~finite | bad_qacc | far | (up < 0) | crash) & self.alive):
+            if not finite[i] or bad_qacc[i]:
+                codes[i] = ("diverged", "the state went non-finite (MuJoCo: bad acceleration)")
+            elif far[i]:
+                codes[i] = ("diverged", f"{np.linalg.norm(pos[i]):.1f} m from the origin, "
+                            f"beyond limits.max_distance_m = {self.s.limits.max_distance_m}")
+            elif up[i] < 0:
+                codes[i] = ("flipped", "tilted past 90 degrees")
+            else:
+                codes[i] = ("crashed",
+                            f"hit the floor faster than {self.s.limits.crash_speed_mps} m/s")
+        if k >= self._window and k % self.CHATTER_EVERY == 0:
+            codes.update(self._chatter(k, thrust_log, attitude_log, codes))
+        for i, (code, why) in codes.items():
+            self.status[i] = Status(code, float(t), f"{code} at t = {t:.2f} s: {why}")
+            self.events.append(Event(float(t), int(i), code, self.status[i].message))
+            self.alive[i] = False
+        return bool(codes)
+
+    def _chatter(self, k, thrust_log, attitude_log, known) -> dict:
+        lim = self.s.limits
+        span = slice(k - self._window, k + 1)
+        d_thrust = np.abs(np.diff(thrust_log[:, span], axis=1)).mean(axis=1)
+        d_tilt = np.linalg.norm(np.diff(attitude_log[:, span, :2], axis=1), axis=2).mean(axis=1)
+        bad = (d_thrust > lim.chatter_thrust_n) | (d_tilt > np.deg2rad(lim.chatter_tilt_deg))
+        return {
+            i: ("diverged", f"the position loop is unstable: its commands chatter (mean change "
+                f"per tick over the last second {d_thrust[i]:.2f} N thrust, "
+                f"{np.rad2deg(d_tilt[i]):.1f} deg tilt)")
+            for i in np.flatnonzero(bad & self.alive) if i not in known
+        }
+
+    def saturation(self, t: float, now: np.ndarray) -> None:
+        """An event when a flight's rotors start saturating (``now``: this period, (n,))."""
+        any_now = bool(now.any())
+        if not (any_now or self._any_was_saturated):
+            return
+        for i in np.flatnonzero(now & ~self._was_saturated & self.alive):
+            self.events.append(Event(t, int(i), "saturation", "a rotor hit its limit"))
+        self._was_saturated = now.copy()
+        self._any_was_saturated = any_now
+
+    def interrupt(self, t: float) -> None:
+        for i in np.flatnonzero(self.alive):
+            self.status[i] = Status(INTERRUPTED, t, f"interrupted at t = {t:.2f} s")
+            self.events.append(Event(t, int(i), INTERRUPTED, self.status[i].message))
+
+    def final(self, duration: float) -> tuple[Status, ...]:
+        return tuple(st if st is not None else Status(OK, duration, "flew the whole scenario")
+                     for st in self.status)
+
+
 def fly(
     scenario: Scenario,
     controller: str,
@@ -115,8 +208,7 @@ def fly(
     qpos[:, 0:3] = start
     qpos[:, 3:7] = _quat_from_yaw(np.deg2rad(s.start.yaw_deg))
     total_mass = float(model.body(BODY).mass[0]) + masses
-    hover = total_mass * G / 4.0
-    act[:] = 0.0 if s.start.on_floor else hover[:, None]
+    act[:] = 0.0 if s.start.on_floor else (total_mass * G / 4.0)[:, None]
     ctrl[:] = act
     b.forward()
 
@@ -124,7 +216,6 @@ def fly(
     t = np.arange(n_ticks) * r.pos_dt
     traj = sample(s.reference, start, t)
     runs, dist_at_tick = _disturbance_runs(s, n_ticks * r.attitude_per_position)
-    dist_log = dist_at_tick[:: r.attitude_per_position]
 
     setup = controllers.Setup(
         n=n, dt=r.pos_dt, nominal_mass_kg=s.limits.nominal_mass_kg,
@@ -136,109 +227,57 @@ def fly(
     att_ctrl = AttitudeController(s.attitude, np.array(INERTIA_KGM2), n, r.ctrl_dt)
     mixer = Mixer(geometry)
     has_f = pos_ctrl.f_hat is not None
-
     noise = _noise(s, seeds, n_ticks)
 
     def nan(*shape: int) -> np.ndarray:
-        return np.full(shape, np.nan)
+        return np.full((n, n_ticks, *shape), np.nan)
 
-    L = {
-        "pos": nan(n, n_ticks, 3), "vel": nan(n, n_ticks, 3), "quat": nan(n, n_ticks, 4),
-        "euler": nan(n, n_ticks, 3), "thrust_cmd": nan(n, n_ticks),
-        "attitude_cmd": nan(n, n_ticks, 3), "u": nan(n, n_ticks, 3),
-        "rotor_thrust": nan(n, n_ticks, 4), "acc_true": nan(n, n_ticks, 3),
-        "f_hat": nan(n, n_ticks, 3), "e_est": nan(n, n_ticks, 3),
-    }
+    log_qpos, log_qvel, log_euler, log_acc = nan(7), nan(6), nan(3), nan(3)
+    log_thrust, log_att, log_u, log_rotor = nan(), nan(3), nan(3), nan(4)
+    log_fhat, log_eest = nan(3), nan(3)
     saturated = np.zeros((n, n_ticks), dtype=bool)
-    events: list[Event] = []
-    status: list[Status | None] = [None] * n
-    alive = np.ones(n, dtype=bool)
-    airborne = np.zeros(n, dtype=bool) if s.start.on_floor else np.ones(n, dtype=bool)
-    vz_prev = np.zeros(n)
-    ids = None  # all flights
-    bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
+
+    mon = _Monitor(s, n, rest_z, s.start.on_floor)
     if s.payload.mass_kg > 0 or payload_mass_kg is not None:
-        events.append(Event(0.0, -1, "payload", f"payload {masses.max():.3g} kg attached"))
+        mon.events.append(Event(0.0, -1, "payload", f"payload {masses.max():.3g} kg attached"))
     for d in s.disturbance:
-        events.append(Event(d.start_s, -1, "impulse",
-                            f"force {list(d.force_n)} N for {d.duration_s} s "
-                            f"({np.linalg.norm(d.force_n) * d.duration_s:.3g} N s)"))
-
-    # chatter: mean |change per tick| of the thrust and tilt commands over the last second
-    window = max(1, r.position_hz)
-    chatter = np.zeros((window, n, 2))
-    chatter_sum = np.zeros((n, 2))
-    chatter_limit = np.array([s.limits.chatter_thrust_n, np.deg2rad(s.limits.chatter_tilt_deg)])
-    prev_cmd = None
-
+        mon.events.append(Event(d.start_s, -1, "impulse",
+                                f"force {list(d.force_n)} N for {d.duration_s} s "
+                                f"({np.linalg.norm(d.force_n) * d.duration_s:.3g} N s)"))
+    bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
     sat_now = np.zeros(n, dtype=bool)
-    was_saturated = np.zeros(n, dtype=bool)
     A, substeps = r.attitude_per_position, r.substeps
     every = max(1, n_ticks // 100)
-    tick = 0
-    k = 0
+    ids = None  # all flights, until some end
+    tick = k = 0
     try:
         with np.errstate(all="ignore"):
             for k in range(n_ticks):
                 tk = t[k]
-                pos = qpos[:, 0:3].copy()
-                vel = qvel[:, 0:3].copy()
-                quat = qpos[:, 3:7].copy()
-                euler = euler_from_quat(quat)
-                acc_true = qacc[:, 0:3].copy()
-
-                ended = _check(s, pos, vel, quat, vz_prev, airborne, rest_z,
-                               b.warning[:, bad_qacc, 1] > 0)
-                vz_prev = vel[:, 2]
-                lift = ~airborne & (pos[:, 2] > rest_z + TAKEOFF_HEIGHT_M) & alive
-                if lift.any():
-                    for i in np.flatnonzero(lift):
-                        events.append(Event(tk, int(i), "takeoff", "airborne"))
-                    airborne |= lift
-
-                meas_pos, meas_vel = pos, vel
+                # measure: the state at t_k, straight into the log
+                log_qpos[:, k] = qpos
+                log_qvel[:, k] = qvel
+                pos, vel = log_qpos[:, k, 0:3], log_qvel[:, k, 0:3]
+                euler = euler_from_quat(log_qpos[:, k, 3:7])
+                log_euler[:, k] = euler
+                log_acc[:, k] = qacc[:, 0:3]
+                log_rotor[:, k] = act
                 if noise is not None:
-                    meas_pos = pos + noise[0][:, k]
-                    meas_vel = vel + noise[1][:, k]
+                    pos, vel = pos + noise[0][:, k], vel + noise[1][:, k]
                 cmd = pos_ctrl.update(
-                    controllers.Measurement(tk, meas_pos, meas_vel, euler),
+                    controllers.Measurement(tk, pos, vel, euler),
                     controllers.Reference(traj.pos[k], traj.vel[k], traj.acc[k], traj.yaw),
                 )
-                L["pos"][:, k], L["vel"][:, k], L["quat"][:, k] = pos, vel, quat
-                L["euler"][:, k], L["acc_true"][:, k] = euler, acc_true
-                L["thrust_cmd"][:, k], L["attitude_cmd"][:, k] = cmd.thrust, cmd.attitude
-                L["u"][:, k], L["rotor_thrust"][:, k] = cmd.u, act
+                log_thrust[:, k], log_att[:, k], log_u[:, k] = cmd.thrust, cmd.attitude, cmd.u
                 if has_f:
-                    L["f_hat"][:, k] = pos_ctrl.f_hat
-                    L["e_est"][:, k] = acc_true - pos_ctrl.f_input - pos_ctrl.f_hat
+                    log_fhat[:, k] = pos_ctrl.f_hat
+                    log_eest[:, k] = log_acc[:, k] - pos_ctrl.f_input - pos_ctrl.f_hat
 
-                now = np.column_stack([cmd.thrust, cmd.attitude[:, 0], cmd.attitude[:, 1]])
-                if prev_cmd is not None:
-                    slot = chatter[k % window]
-                    chatter_sum -= slot
-                    slot[:, 0] = np.abs(now[:, 0] - prev_cmd[:, 0])
-                    slot[:, 1] = np.hypot(*(now[:, 1:] - prev_cmd[:, 1:]).T)
-                    chatter_sum += slot
-                prev_cmd = now
-                chattering = (chatter_sum / window > chatter_limit).any(axis=1)
-                ended |= chattering
-
-                for i in np.flatnonzero(ended & alive) if ended.any() else ():
-                    if chattering[i]:
-                        mean = chatter_sum[i] / window
-                        reason = ("diverged", f"the position loop is unstable: its commands "
-                                  f"chatter (mean change per tick over the last second "
-                                  f"{mean[0]:.2f} N thrust, {np.rad2deg(mean[1]):.1f} deg tilt)")
-                    else:
-                        reason = ended_reason(s, pos[i], vel[i], quat[i],
-                                              b.warning[i, bad_qacc, 1] > 0)
-                    status[i] = ended_status(reason, tk)
-                    events.append(Event(tk, int(i), status[i].code, status[i].message))
-                if ended.any():
-                    alive &= ~ended
-                    if not alive.any():
+                if mon.check(k, tk, log_qpos[:, k], log_qvel[:, k],
+                             b.warning[:, bad_qacc, 1] > 0, log_thrust, log_att):
+                    if not mon.alive.any():
                         break
-                    ids = np.flatnonzero(alive)
+                    ids = np.flatnonzero(mon.alive)
 
                 sat_now[:] = False
                 att_ctrl.set_target(cmd.attitude)
@@ -257,28 +296,30 @@ def fly(
                             xfrc[:, body_id, 0:3] = force
                             b.step(ids, nstep)
                     tick += 1
-                if sat_now.any() or was_saturated.any():
-                    saturated[:, k] = sat_now & alive
-                    for i in np.flatnonzero(sat_now & ~was_saturated & alive):
-                        events.append(Event(tk, int(i), "saturation", "a rotor hit its limit"))
-                    was_saturated[:] = sat_now
+                if sat_now.any():
+                    saturated[:, k] = sat_now & mon.alive
+                mon.saturation(tk, sat_now)
                 if progress is not None and k % every == 0:
                     progress(k / n_ticks)
     except KeyboardInterrupt:
-        for i in np.flatnonzero(alive):
-            status[i] = Status(INTERRUPTED, float(t[k]), f"interrupted at t = {t[k]:.2f} s")
-            events.append(Event(float(t[k]), int(i), INTERRUPTED, status[i].message))
+        mon.interrupt(float(t[k]))
     if progress is not None:
         progress(1.0)
-    final = tuple(
-        st if st is not None else Status(OK, float(s.duration_s), "flew the whole scenario")
-        for st in status
-    )
+    # samples after a flight ended are NaN (the ending sample itself stays)
+    for i, st in enumerate(mon.status):
+        if st is not None:
+            end = int(round(st.t_s * r.position_hz)) + 1
+            for arr in (log_qpos, log_qvel, log_euler, log_acc, log_thrust, log_att, log_u,
+                        log_rotor, log_fhat, log_eest):
+                arr[i, end:] = np.nan
     return FlightLog(
         scenario=s, controller=controller, seeds=seeds, payload_mass_kg=masses, t=t,
-        ref_pos=traj.pos, ref_vel=traj.vel, ref_acc=traj.acc, disturbance=dist_log,
-        saturated=saturated, status=final, events=tuple(sorted(events, key=lambda e: e.t_s)),
-        **L,
+        ref_pos=traj.pos, ref_vel=traj.vel, ref_acc=traj.acc,
+        disturbance=dist_at_tick[::A], pos=log_qpos[..., 0:3], vel=log_qvel[..., 0:3],
+        quat=log_qpos[..., 3:7], euler=log_euler, thrust_cmd=log_thrust, attitude_cmd=log_att,
+        u=log_u, rotor_thrust=log_rotor, acc_true=log_acc, f_hat=log_fhat, e_est=log_eest,
+        saturated=saturated, status=mon.final(float(s.duration_s)),
+        events=tuple(sorted(mon.events, key=lambda e: e.t_s)),
     )
 
 
@@ -292,28 +333,3 @@ def _noise(s: Scenario, seeds: Sequence[int], n_ticks: int):
         pos.append(rng.normal(0.0, s.noise.position_std_m, (n_ticks, 3)))
         vel.append(rng.normal(0.0, s.noise.velocity_std_mps, (n_ticks, 3)))
     return np.stack(pos), np.stack(vel)
-
-
-def _check(s, pos, vel, quat, vz_prev, airborne, rest_z, bad_qacc) -> np.ndarray:
-    """(n,) bool: the flight must end now (see ``ended_reason``)."""
-    finite = np.isfinite(pos).all(axis=1) & np.isfinite(vel).all(axis=1)
-    up = 1.0 - 2.0 * (quat[:, 1] ** 2 + quat[:, 2] ** 2)  # body z . world z
-    far = np.linalg.norm(pos, axis=1) > s.limits.max_distance_m
-    crash = airborne & (pos[:, 2] < rest_z + 0.02) & (vz_prev < -s.limits.crash_speed_mps)
-    return ~finite | bad_qacc | (up < 0) | far | crash
-
-
-def ended_reason(s, pos, vel, quat, bad_qacc) -> tuple[str, str]:
-    if not (np.isfinite(pos).all() and np.isfinite(vel).all()) or bad_qacc:
-        return "diverged", "the state went non-finite (MuJoCo: bad acceleration)"
-    if np.linalg.norm(pos) > s.limits.max_distance_m:
-        return "diverged", (f"{np.linalg.norm(pos):.1f} m from the origin, beyond "
-                            f"limits.max_distance_m = {s.limits.max_distance_m}")
-    if 1.0 - 2.0 * (quat[1] ** 2 + quat[2] ** 2) < 0:
-        return "flipped", "tilted past 90 degrees"
-    return "crashed", f"hit the floor faster than {s.limits.crash_speed_mps} m/s"
-
-
-def ended_status(reason: tuple[str, str], t: float) -> Status:
-    code, why = reason
-    return Status(code, float(t), f"{code} at t = {t:.2f} s: {why}")
