@@ -39,6 +39,10 @@ from quadmfc.vehicle import (
 )
 
 TAKEOFF_HEIGHT_M = 0.05  # above the resting height: airborne
+# Up to this many flights the batch keeps one MjData per flight (persistent): a call then saves
+# loading and saving each flight's state, which halves the cost of a small batch's step; above
+# it, memory (about 0.2 MB a flight) wins. Results are bit-identical either way.
+PERSISTENT_UP_TO = 256
 
 
 def _quat_from_yaw(yaw: float) -> np.ndarray:
@@ -191,7 +195,7 @@ def fly(
     model = build_model(r.sim_dt, s.payload.mass_kg, s.payload.offset_m)
     geometry = RotorGeometry.from_model(model)
     threads = nthread if nthread is not None else min(n, os.cpu_count() or 1)
-    b = mjbatch.Batch(model, n, nthread=threads)
+    b = mjbatch.Batch(model, n, nthread=threads, persistent=n <= PERSISTENT_UP_TO)
     if payload_mass_kg is not None:
         b.body(PAYLOAD).mass = masses[:, None]
         b.set_const()

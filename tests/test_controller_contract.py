@@ -79,3 +79,12 @@ def test_hover_start_stays_put(name):
     log = sim.fly(s, name)
     assert log.status[0].ok
     np.testing.assert_allclose(log.pos[0, -1], [0, 0, 1], atol=1e-3)
+
+
+def test_persistent_and_plain_batches_fly_the_same_bits(monkeypatch):
+    s = scenario.load("hover", ["duration_s=11"])
+    persistent = sim.fly(s, "ipd", n=2, seeds=[1, 2])
+    monkeypatch.setattr(sim, "PERSISTENT_UP_TO", 0)
+    plain = sim.fly(s, "ipd", n=2, seeds=[1, 2])
+    for field in ("pos", "quat", "rotor_thrust", "acc_true", "e_est"):
+        np.testing.assert_array_equal(getattr(persistent, field), getattr(plain, field))
