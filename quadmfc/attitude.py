@@ -69,17 +69,21 @@ def euler_from_quat(q: np.ndarray) -> np.ndarray:
     return out
 
 
+# quat_from_euler: q = q_z(yaw) q_y(pitch) q_x(roll) is trilinear in the half-angle cosines and
+# sines; P holds the 8 products (index 4 r + 2 p + y, 0 = cos, 1 = sin) and each component
+# of q is the sum of two of them.
+_HALF_INDEX = np.array([0, 0, 1, 1, 2, 2])
+_HALF_SHIFT = np.array([0.0, -0.5 * np.pi] * 3)  # cos(x - pi/2) = sin(x)
+_P_A = np.array([0, 4, 2, 1])  # c c c, s c c, c s c, c c s
+_P_B = np.array([7, 3, 5, 6])  # s s s, c s s, s c s, s s c
+_P_SIGN = np.array([1.0, -1.0, 1.0, -1.0])
+
+
 def quat_from_euler(euler: np.ndarray) -> np.ndarray:
     """Quaternions (n, 4) w x y z of ZYX Euler angles (n, 3): q = q_z(yaw) q_y(pitch) q_x(roll)."""
-    c, s = np.cos(0.5 * euler), np.sin(0.5 * euler)
-    cr, cp, cy = c.T
-    sr, sp, sy = s.T
-    return np.stack([
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    ], axis=1)
+    v = np.cos(0.5 * euler[:, _HALF_INDEX] + _HALF_SHIFT)  # cr sr cp sp cy sy
+    prod = (v[:, 0:2, None, None] * v[:, None, 2:4, None] * v[:, None, None, 4:6]).reshape(-1, 8)
+    return prod[:, _P_A] + prod[:, _P_B] * _P_SIGN
 
 
 # conj(q) (x) p = M(q) p with M(q)[i, j] = sign[i, j] * q[index[i, j]] (Hamilton product)
