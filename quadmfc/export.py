@@ -11,8 +11,6 @@ with the shortest text that reads back to the same double, NaN as ``nan``, boole
 ``true``/``false``. pyarrow writes both formats and is imported only when :func:`export` runs.
 """
 
-import os
-import secrets
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from quadmfc.atomic import replacing
 from quadmfc.flightlog import FlightLog
 
 FORMATS = {".parquet": "parquet", ".csv": "csv"}
@@ -162,10 +161,7 @@ def export(logs: Sequence[FlightLog], path: Path) -> Path:
     path = Path(path)
     fmt = _format(path)
     table = to_arrow(logs)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # Created by the writer (not mkstemp), so the file gets the umask's usual permissions.
-    tmp = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
-    try:
+    with replacing(path) as tmp:
         if fmt == "parquet":
             import pyarrow.parquet as pq
 
@@ -174,8 +170,4 @@ def export(logs: Sequence[FlightLog], path: Path) -> Path:
             import pyarrow.csv as pcsv
 
             pcsv.write_csv(table, str(tmp))
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     return path

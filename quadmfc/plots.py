@@ -22,14 +22,14 @@ matplotlib is imported by the functions, never at module import, and only its Ag
 used (no pyplot, no global backend change).
 """
 
-import os
-import secrets
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from quadmfc import style
+from quadmfc.atomic import replacing
 from quadmfc.flightlog import FlightLog
 
 if TYPE_CHECKING:
@@ -118,7 +118,7 @@ def build(logs: Sequence[FlightLog]) -> "Figure":
     FigureCanvasAgg(fig)
     ncols = int(np.lcm.reduce([len(r) for r in layout]))
     grid = fig.add_gridspec(len(layout), ncols)
-    colors = [f"C{i}" for i in range(len(logs))]
+    colors = [tuple(c / 255 for c in rgb) for rgb in style.colors([g.controller for g in logs])]
     impulse = _impulse(logs)
     for r, row in enumerate(layout):
         span = ncols // len(row)
@@ -176,7 +176,7 @@ def _reference(log: FlightLog, key: str) -> np.ndarray | None:
     return None
 
 
-def _draw(ax: Any, key: str, logs: Sequence[FlightLog], ref: FlightLog, colors: list[str],
+def _draw(ax: Any, key: str, logs: Sequence[FlightLog], ref: FlightLog, colors: list,
           impulse: tuple[float, int] | None) -> None:
     if key == "xy":
         _draw_path(ax, logs, ref, colors)
@@ -251,7 +251,7 @@ def _mark_end(ax: Any, log: FlightLog, x: np.ndarray, y: np.ndarray, color: str)
                 linestyle="none", label="_end")
 
 
-def _draw_path(ax: Any, logs: Sequence[FlightLog], ref: FlightLog, colors: list[str]) -> None:
+def _draw_path(ax: Any, logs: Sequence[FlightLog], ref: FlightLog, colors: list) -> None:
     ax.plot(ref.ref_pos[:, 0], ref.ref_pos[:, 1], label="reference", **REFERENCE_STYLE)
     wp = np.array(ref.scenario.reference.waypoints_m, dtype=float).reshape(-1, 3)
     ax.plot(wp[:, 0], wp[:, 1], linestyle=":", linewidth=0.8, marker="o", markersize=5,
@@ -276,7 +276,7 @@ def impulse_window(logs: Sequence[FlightLog]) -> tuple[float, float] | None:
                                                                  imp[0] + IMPULSE_AFTER_S)
 
 
-def _draw_impulse(ax: Any, logs: Sequence[FlightLog], ref: FlightLog, colors: list[str],
+def _draw_impulse(ax: Any, logs: Sequence[FlightLog], ref: FlightLog, colors: list,
                   impulse: tuple[float, int]) -> None:
     t0, axis = impulse
     lo, hi = impulse_window(logs) or (t0, t0)
@@ -322,12 +322,6 @@ def figure(logs: Sequence[FlightLog], path: Path) -> Path:
     path = Path(path)
     fmt = _format(path)
     fig = build(logs)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
-    try:
+    with replacing(path) as tmp:
         fig.savefig(tmp, format=fmt, dpi=120)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     return path

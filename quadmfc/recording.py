@@ -33,9 +33,7 @@ Entities (``<c>`` is the controller name, e.g. ``pd``, ``ipd``; a repeated name 
 The reference is the first log's: a comparison flies one scenario.
 """
 
-import os
 import platform
-import uuid
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,8 +46,11 @@ import rerun.blueprint as rrb
 
 import quadmfc
 from quadmfc import scenario as scenario_mod
+from quadmfc import style
+from quadmfc.atomic import replacing
 from quadmfc.flightlog import FlightLog
 from quadmfc.schema import to_table
+from quadmfc.style import Color
 from quadmfc.vehicle import ARM_M
 
 APP_ID = "quadmfc"
@@ -57,11 +58,6 @@ TIMELINE = "sim_time"
 AXES = ("x", "y", "z")
 ARROW_M_PER_N = 0.005
 
-Color = tuple[int, int, int]
-_COLORS: dict[str, Color] = {"pd": (235, 120, 40), "ipd": (40, 140, 235)}
-_PALETTE: tuple[Color, ...] = (
-    (60, 180, 90), (200, 70, 200), (220, 200, 40), (40, 200, 200), (230, 60, 60),
-)
 _REFERENCE_COLOR: Color = (170, 170, 170)
 _LEVELS = {
     "diverged": rr.TextLogLevel.ERROR, "crashed": rr.TextLogLevel.ERROR,
@@ -94,35 +90,35 @@ def write(logs: Sequence[FlightLog], path: Path, *, title: str) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     flights = [log if log.n == 1 else log.flight(0) for log in logs]
     names = _names([f.controller for f in flights])
-    colors = _colors(names)
+    colors = style.colors(names)
     series = _reference_series(flights[0])
     for log, name, color in zip(flights, names, colors, strict=True):
         series += _flight_series(log, name, color)
 
-    rec: rr.RecordingStream | None = rr.RecordingStream(APP_ID)
+    rec = rr.RecordingStream(APP_ID)
     if not rr.is_enabled(rec):
         raise RuntimeError("rerun logging is disabled (environment variable RERUN=off?)")
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:12]}.tmp")
-    try:
-        rec.save(tmp, default_blueprint=_blueprint(flights, series))
-        rec.send_recording_name(title)
-        _properties(rec, flights, names, title)
-        _world(rec, flights)
-        for log, name, color in zip(flights, names, colors, strict=True):
-            _flight_3d(rec, log, name, color)
-            _events(rec, log, name)
-        for s in series:
-            _send_series(rec, s)
-        rec.flush()
-        rec.disconnect()  # finalizes the file (footer)
-        rec = None
-        os.replace(tmp, path)
-    except BaseException:
-        if rec is not None:
-            rec.disconnect()
-        tmp.unlink(missing_ok=True)
-        raise
+    with replacing(path) as tmp:
+        try:
+            _write(rec, tmp, flights, names, colors, series, title)
+        finally:
+            rec.disconnect()  # finalizes the file (footer); harmless if already done
     return path
+
+
+def _write(rec: rr.RecordingStream, tmp: Path, flights: Sequence[FlightLog],
+           names: Sequence[str], colors: Sequence[Color], series: "list[_Series]",
+           title: str) -> None:
+    rec.save(tmp, default_blueprint=_blueprint(flights, series))
+    rec.send_recording_name(title)
+    _properties(rec, flights, names, title)
+    _world(rec, flights)
+    for log, name, color in zip(flights, names, colors, strict=True):
+        _flight_3d(rec, log, name, color)
+        _events(rec, log, name)
+    for s in series:
+        _send_series(rec, s)
+    rec.flush()
 
 
 def _names(controllers: Sequence[str]) -> list[str]:
@@ -136,11 +132,6 @@ def _names(controllers: Sequence[str]) -> list[str]:
             name = f"{base}_{k}"
         out.append(name)
     return out
-
-
-def _colors(names: Sequence[str]) -> list[Color]:
-    others = iter(_PALETTE * (len(names) // len(_PALETTE) + 1))
-    return [_COLORS.get(n) or next(others) for n in names]
 
 
 def _shade(color: Color, f: float) -> Color:
