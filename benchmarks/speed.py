@@ -11,7 +11,9 @@
    controller code: drone-seconds per wall second, and the ratio to bare ``Batch.step`` of the
    same model and batch size, both in one call and in calls of ``substeps`` steps (the closed
    loop's own call pattern, so the difference is the controllers' Python).
-Each timing is the best of ``--repeat`` runs.
+Both also say how much of the closed loop's own wall time was spent inside ``Batch.step``
+(physics of exactly the states flown, take-off contacts included): the rest is quadmfc's
+Python. Each timing is the best of ``--repeat`` runs.
 """
 
 import argparse
@@ -30,6 +32,38 @@ from mujoco import batch as mjbatch  # noqa: E402
 from quadmfc import scenario, sim  # noqa: E402
 from quadmfc.vehicle import build_model  # noqa: E402
 from scripts import readme  # noqa: E402
+
+
+class StepTimer:
+    """Accumulates the wall time spent inside ``Batch.step`` while installed."""
+
+    def __init__(self) -> None:
+        self.seconds = 0.0
+        self._step = mjbatch.Batch.step
+
+    def __enter__(self) -> "StepTimer":
+        step, timer = self._step, self
+
+        def timed(batch, *args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return step(batch, *args, **kwargs)
+            finally:
+                timer.seconds += time.perf_counter() - t0
+
+        mjbatch.Batch.step = timed
+        return self
+
+    def __exit__(self, *exc) -> None:
+        mjbatch.Batch.step = self._step
+
+
+def inside_step(fn) -> tuple[float, float]:
+    """(wall time of ``fn``, of which inside Batch.step), one run."""
+    with StepTimer() as timer:
+        t0 = time.perf_counter()
+        fn()
+        return time.perf_counter() - t0, timer.seconds
 
 
 def best(fn, repeat: int) -> float:
@@ -66,6 +100,9 @@ def single(quick: bool, repeat: int) -> None:
           f"   ratio {fly / py:5.2f}")
     print(f"  bare mj_step, C      {c * 1e3:8.1f} ms   ({c / steps * 1e6:.2f} us/step)"
           f"   ratio {fly / c:5.2f}")
+    total, stepping = inside_step(lambda: sim.fly(s, "ipd"))
+    print(f"  of one flight's {total * 1e3:.1f} ms, {stepping * 1e3:.1f} ms inside Batch.step:"
+          f" loop / stepping = {total / stepping:.2f}")
 
 
 def batch(quick: bool, repeat: int, n: int) -> None:
@@ -93,6 +130,9 @@ def batch(quick: bool, repeat: int, n: int) -> None:
           f"   ratio {fly / one:5.2f}")
     print(f"  bare Batch, {s.rates.substeps} steps/call {sub:6.2f} s   "
           f"{drone_s / sub:9.0f} drone-s/s   ratio {fly / sub:5.2f}")
+    total, stepping = inside_step(lambda: sim.fly(s, "ipd", n=n))
+    print(f"  of the closed loop's {total:.2f} s, {stepping:.2f} s inside Batch.step:"
+          f" loop / stepping = {total / stepping:.2f}")
 
 
 def main() -> None:

@@ -6,7 +6,6 @@ stem in ``scenarios/``; any other TOML file is named by its path. ``--set key=va
 apply dotted keys to the table before validation, values parsed as TOML.
 """
 
-import dataclasses
 import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -240,23 +239,17 @@ def check(s: Scenario, source: str) -> None:
     if s.reference.kind == "waypoints" and not s.reference.waypoints_m:
         raise ConfigError(source, "reference.waypoints_m",
                           "expected at least one waypoint for kind = \"waypoints\"")
-    ipd = s.controller["ipd"]
-    if ipd.estimator == "algebraic":
-        periods = ipd.window_s * r.position_hz
-        if abs(periods - round(periods)) > 1e-9 or round(periods) < 2 or round(periods) % 2:
-            raise ConfigError(source, "controller.ipd.window_s",
-                              f"got {ipd.window_s}, expected an even number (>= 2) of "
-                              f"position periods ({r.pos_dt} s)")
+    for name, params in s.controller.items():
+        # a controller whose parameters depend on the loop rate checks them itself
+        problem = params.check_rates(r) if hasattr(params, "check_rates") else None
+        if problem is not None:
+            key, message = problem
+            raise ConfigError(source, f"controller.{name}.{key}", message)
     for i, d in enumerate(s.disturbance):
         if d.duration_s < r.sim_dt:
             raise ConfigError(source, f"disturbance[{i}].duration_s",
                               f"got {d.duration_s}, expected at least one physics step "
                               f"({r.sim_dt} s)")
-
-
-def with_changes(s: Scenario, **changes: Any) -> Scenario:
-    """A copy with top-level fields replaced (for tests and sweeps)."""
-    return dataclasses.replace(s, **changes)
 
 
 def dump(s: Scenario) -> str:

@@ -10,6 +10,7 @@ z: u is the thrust itself in N (eq. 25, lambda_z = 5), no tilt compensation, no 
 """
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -31,6 +32,16 @@ class IPDParams:
     estimator: str = param("finite_difference", "estimator of F", choices=NAMES)
     window_s: float = param(0.1, "algebraic estimator's window, s (an even number of periods)",
                             positive, "a positive number")
+
+    def check_rates(self, rates: Any) -> tuple[str, str] | None:
+        """The algebraic window must hold an even number of position periods (Simpson)."""
+        if self.estimator != "algebraic":
+            return None
+        periods = self.window_s * rates.position_hz
+        if abs(periods - round(periods)) > 1e-9 or round(periods) < 2 or round(periods) % 2:
+            return "window_s", (f"got {self.window_s}, expected an even number (>= 2) of "
+                                f"position periods ({rates.pos_dt} s)")
+        return None
 
 
 class IPD:
