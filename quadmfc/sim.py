@@ -43,6 +43,7 @@ TAKEOFF_HEIGHT_M = 0.05  # above the resting height: airborne
 # loading and saving each flight's state, which halves the cost of a small batch's step; above
 # it, memory (about 0.2 MB a flight) wins. Results are bit-identical either way.
 PERSISTENT_UP_TO = 256
+SETTLE_S = 0.5  # a floor start first rests this long on its feet, rotors off
 
 
 def _quat_from_yaw(yaw: float) -> np.ndarray:
@@ -214,6 +215,10 @@ def fly(
     total_mass = float(model.body(BODY).mass[0]) + masses
     act[:] = 0.0 if s.start.on_floor else (total_mass * G / 4.0)[:, None]
     ctrl[:] = act
+    if s.start.on_floor:
+        # settle onto the soft floor contacts first, so that t = 0 is truly at rest
+        b.step(nstep=int(round(SETTLE_S / r.sim_dt)))
+        qvel[:] = 0.0
     b.forward()
 
     n_ticks = int(round(s.duration_s * r.position_hz))
