@@ -237,8 +237,10 @@ def _write_table(
         comment = f"  # {doc}" if doc else ""
         lines.append(f"{key} = {_value(value)}{comment}")
     for key, value in subtables.items():
-        lines.append("")
-        lines.append(f"[{dotted(key)}]")
+        if not value or not all(isinstance(v, dict) for v in value.values()):
+            # a table of tables only needs no header of its own
+            lines.append("")
+            lines.append(f"[{dotted(key)}]")
         _write_table(value, [*path, key], lines, docs)
     for key, items in arrays.items():
         for item in items:
