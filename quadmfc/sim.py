@@ -169,6 +169,80 @@ class _Monitor:
                      for st in self.status)
 
 
+class _Vehicles:
+    """The batch of vehicles and its bound fields: the physical side of the loop."""
+
+    def __init__(self, s: Scenario, masses: np.ndarray, per_flight_mass: bool,
+                 nthread: int | None):
+        r, n = s.rates, len(masses)
+        self.model = build_model(r.sim_dt, s.payload.mass_kg, s.payload.offset_m)
+        self.geometry = RotorGeometry.from_model(self.model)
+        threads = nthread if nthread is not None else min(n, os.cpu_count() or 1)
+        b = mjbatch.Batch(self.model, n, nthread=threads, persistent=n <= PERSISTENT_UP_TO)
+        if per_flight_mass:
+            b.body(PAYLOAD).mass = masses[:, None]
+            b.set_const()
+        b.reset()
+        self.batch = b
+        self.qpos, self.qvel, self.act = b.bind("qpos"), b.bind("qvel"), b.bind("act")
+        self.ctrl, self.qacc, self._xfrc = b.bind("ctrl"), b.bind("qacc"), b.bind("xfrc_applied")
+        self._tau = b.expand("actuator_dynprm")
+        self._body = self.model.body(BODY).id
+        self._bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
+
+        self.rest_z = float(self.model.body(BODY).pos[2])
+        start = np.array(s.start.position_m)
+        start[2] = self.rest_z if s.start.on_floor else start[2]
+        self.start = start
+        self.qpos[:, 0:3] = start
+        self.qpos[:, 3:7] = _quat_from_yaw(np.deg2rad(s.start.yaw_deg))
+        total_mass = float(self.model.body(BODY).mass[0]) + masses
+        self.act[:] = 0.0 if s.start.on_floor else (total_mass * G / 4.0)[:, None]
+        self.ctrl[:] = self.act
+        if s.start.on_floor:
+            # settle onto the soft floor contacts first, so that t = 0 is truly at rest
+            b.step(nstep=int(round(SETTLE_S / r.sim_dt)))
+            self.qvel[:] = 0.0
+        b.forward()
+
+    def bad_qacc(self) -> np.ndarray:
+        """(n,) bool: MuJoCo found the acceleration unusable (and reset the simulation)."""
+        return self.batch.warning[:, self._bad_qacc, 1] > 0
+
+    def actuate(self, thrusts: np.ndarray, ids, nstep: int,
+                runs: list[tuple[np.ndarray, int]] | None) -> None:
+        """Command the rotor thrusts (n, 4) N and step the flights ``ids`` ``nstep`` physics
+        steps, with the motor lag's up/down constant chosen per rotor, and the disturbance
+        force changing where ``runs`` says (per run: force, steps)."""
+        self.ctrl[:] = thrusts
+        self._tau[:, :, 0] = np.where(thrusts > self.act, TAU_UP_S, TAU_DOWN_S)
+        if runs is None:
+            self.batch.step(ids, nstep)
+            return
+        for force, steps in runs:
+            self._xfrc[:, self._body, 0:3] = force
+            self.batch.step(ids, steps)
+
+
+class _Buffers:
+    """The flight log's arrays while they fill, (n, K, ...), NaN until written."""
+
+    def __init__(self, n: int, n_ticks: int):
+        def nan(*shape: int) -> np.ndarray:
+            return np.full((n, n_ticks, *shape), np.nan)
+
+        self.qpos, self.qvel, self.euler, self.acc = nan(7), nan(6), nan(3), nan(3)
+        self.thrust, self.attitude, self.u, self.rotor = nan(), nan(3), nan(3), nan(4)
+        self.f_hat, self.e_est = nan(3), nan(3)
+        self.saturated = np.zeros((n, n_ticks), dtype=bool)
+
+    def end(self, flight: int, after: int) -> None:
+        """Flight ``flight`` ended at sample ``after - 1``: later samples are NaN."""
+        for arr in (self.qpos, self.qvel, self.euler, self.acc, self.thrust, self.attitude,
+                    self.u, self.rotor, self.f_hat, self.e_est):
+            arr[flight, after:] = np.nan
+
+
 def fly(
     scenario: Scenario,
     controller: str,
@@ -192,68 +266,34 @@ def fly(
     )
     if len(seeds) != n or masses.shape != (n,):
         raise ValueError("seeds and payload_mass_kg need one value per flight")
-
-    model = build_model(r.sim_dt, s.payload.mass_kg, s.payload.offset_m)
-    geometry = RotorGeometry.from_model(model)
-    threads = nthread if nthread is not None else min(n, os.cpu_count() or 1)
-    b = mjbatch.Batch(model, n, nthread=threads, persistent=n <= PERSISTENT_UP_TO)
-    if payload_mass_kg is not None:
-        b.body(PAYLOAD).mass = masses[:, None]
-        b.set_const()
-    b.reset()
-    qpos, qvel, act, ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("act"), b.bind("ctrl")
-    qacc, xfrc = b.bind("qacc"), b.bind("xfrc_applied")
-    dynprm = b.expand("actuator_dynprm")
-    body_id = model.body(BODY).id
-
-    # initial state
-    rest_z = float(model.body(BODY).pos[2])
-    start = np.array(s.start.position_m)
-    start[2] = rest_z if s.start.on_floor else start[2]
-    qpos[:, 0:3] = start
-    qpos[:, 3:7] = _quat_from_yaw(np.deg2rad(s.start.yaw_deg))
-    total_mass = float(model.body(BODY).mass[0]) + masses
-    act[:] = 0.0 if s.start.on_floor else (total_mass * G / 4.0)[:, None]
-    ctrl[:] = act
-    if s.start.on_floor:
-        # settle onto the soft floor contacts first, so that t = 0 is truly at rest
-        b.step(nstep=int(round(SETTLE_S / r.sim_dt)))
-        qvel[:] = 0.0
-    b.forward()
+    v = _Vehicles(s, masses, payload_mass_kg is not None, nthread)
+    qpos, qvel = v.qpos, v.qvel
 
     n_ticks = int(round(s.duration_s * r.position_hz))
     t = np.arange(n_ticks) * r.pos_dt
-    traj = sample(s.reference, start, t)
+    traj = sample(s.reference, v.start, t)
     runs, dist_at_tick = _disturbance_runs(s, n_ticks * r.attitude_per_position)
+    noise = _noise(s, seeds, n_ticks)
 
     setup = controllers.Setup(
         n=n, dt=r.pos_dt, nominal_mass_kg=s.limits.nominal_mass_kg,
         tilt_max_rad=float(np.deg2rad(s.limits.tilt_max_deg)),
-        thrust_max_n=float(geometry.thrust_max_n.sum()),
+        thrust_max_n=float(v.geometry.thrust_max_n.sum()),
     )
     pos_ctrl = controllers.make(controller, s.controller[controller], setup)
-    pos_ctrl.reset(qpos[:, 0:3].copy(), qvel[:, 0:3].copy(), act.sum(axis=1))
+    pos_ctrl.reset(qpos[:, 0:3].copy(), qvel[:, 0:3].copy(), v.act.sum(axis=1))
     att_ctrl = AttitudeController(s.attitude, np.array(INERTIA_KGM2), n, r.ctrl_dt)
-    mixer = Mixer(geometry)
+    mixer = Mixer(v.geometry)
     has_f = pos_ctrl.f_hat is not None
-    noise = _noise(s, seeds, n_ticks)
 
-    def nan(*shape: int) -> np.ndarray:
-        return np.full((n, n_ticks, *shape), np.nan)
-
-    log_qpos, log_qvel, log_euler, log_acc = nan(7), nan(6), nan(3), nan(3)
-    log_thrust, log_att, log_u, log_rotor = nan(), nan(3), nan(3), nan(4)
-    log_fhat, log_eest = nan(3), nan(3)
-    saturated = np.zeros((n, n_ticks), dtype=bool)
-
-    mon = _Monitor(s, n, rest_z, s.start.on_floor)
+    log = _Buffers(n, n_ticks)
+    mon = _Monitor(s, n, v.rest_z, s.start.on_floor)
     if s.payload.mass_kg > 0 or payload_mass_kg is not None:
         mon.events.append(Event(0.0, -1, "payload", f"payload {masses.max():.3g} kg attached"))
     for d in s.disturbance:
         mon.events.append(Event(d.start_s, -1, "impulse",
                                 f"force {list(d.force_n)} N for {d.duration_s} s "
                                 f"({np.linalg.norm(d.force_n) * d.duration_s:.3g} N s)"))
-    bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
     sat_now = np.zeros(n, dtype=bool)
     A, substeps = r.attitude_per_position, r.substeps
     every = max(1, n_ticks // 100)
@@ -264,49 +304,42 @@ def fly(
             for k in range(n_ticks):
                 tk = t[k]
                 # measure: the state at t_k, straight into the log
-                log_qpos[:, k] = qpos
-                log_qvel[:, k] = qvel
-                pos, vel = log_qpos[:, k, 0:3], log_qvel[:, k, 0:3]
-                euler = euler_from_quat(log_qpos[:, k, 3:7])
-                log_euler[:, k] = euler
-                log_acc[:, k] = qacc[:, 0:3]
-                log_rotor[:, k] = act
+                log.qpos[:, k] = qpos
+                log.qvel[:, k] = qvel
+                pos, vel = log.qpos[:, k, 0:3], log.qvel[:, k, 0:3]
+                euler = euler_from_quat(log.qpos[:, k, 3:7])
+                log.euler[:, k] = euler
+                log.acc[:, k] = v.qacc[:, 0:3]
+                log.rotor[:, k] = v.act
                 if noise is not None:
                     pos, vel = pos + noise[0][:, k], vel + noise[1][:, k]
                 cmd = pos_ctrl.update(
                     controllers.Measurement(tk, pos, vel, euler),
                     controllers.Reference(traj.pos[k], traj.vel[k], traj.acc[k], traj.yaw),
                 )
-                log_thrust[:, k], log_att[:, k], log_u[:, k] = cmd.thrust, cmd.attitude, cmd.u
+                log.thrust[:, k], log.attitude[:, k], log.u[:, k] = (cmd.thrust, cmd.attitude,
+                                                                     cmd.u)
                 if has_f:
-                    log_fhat[:, k] = pos_ctrl.f_hat
-                    log_eest[:, k] = log_acc[:, k] - pos_ctrl.f_input - pos_ctrl.f_hat
+                    log.f_hat[:, k] = pos_ctrl.f_hat
+                    log.e_est[:, k] = log.acc[:, k] - pos_ctrl.f_input - pos_ctrl.f_hat
 
-                if mon.check(k, tk, log_qpos[:, k], log_qvel[:, k],
-                             b.warning[:, bad_qacc, 1] > 0, log_thrust, log_att):
+                if mon.check(k, tk, log.qpos[:, k], log.qvel[:, k], v.bad_qacc(),
+                             log.thrust, log.attitude):
                     if not mon.alive.any():
                         break
                     ids = np.flatnonzero(mon.alive)
 
+                # the attitude loop, its command held for the position period
                 sat_now[:] = False
                 att_ctrl.set_target(cmd.attitude)
                 for _ in range(A):
-                    torque = att_ctrl.update(qpos[:, 3:7], qvel[:, 3:6])
-                    f = mixer.mix(cmd.thrust, torque)
+                    thrusts = mixer.mix(cmd.thrust, att_ctrl.update(qpos[:, 3:7], qvel[:, 3:6]))
                     if mixer.any_saturated:
                         sat_now |= mixer.saturated
-                    ctrl[:] = f
-                    dynprm[:, :, 0] = np.where(f > act, TAU_UP_S, TAU_DOWN_S)
-                    run = runs.get(tick)
-                    if run is None:
-                        b.step(ids, substeps)
-                    else:
-                        for force, nstep in run:
-                            xfrc[:, body_id, 0:3] = force
-                            b.step(ids, nstep)
+                    v.actuate(thrusts, ids, substeps, runs.get(tick))
                     tick += 1
                 if sat_now.any():
-                    saturated[:, k] = sat_now & mon.alive
+                    log.saturated[:, k] = sat_now & mon.alive
                 mon.saturation(tk, sat_now)
                 if progress is not None and k % every == 0:
                     progress(k / n_ticks)
@@ -314,20 +347,17 @@ def fly(
         mon.interrupt(float(t[k]))
     if progress is not None:
         progress(1.0)
-    # samples after a flight ended are NaN (the ending sample itself stays)
     for i, st in enumerate(mon.status):
         if st is not None:
-            end = int(round(st.t_s * r.position_hz)) + 1
-            for arr in (log_qpos, log_qvel, log_euler, log_acc, log_thrust, log_att, log_u,
-                        log_rotor, log_fhat, log_eest):
-                arr[i, end:] = np.nan
+            log.end(i, int(round(st.t_s * r.position_hz)) + 1)
     return FlightLog(
         scenario=s, controller=controller, seeds=seeds, payload_mass_kg=masses, t=t,
         ref_pos=traj.pos, ref_vel=traj.vel, ref_acc=traj.acc,
-        disturbance=dist_at_tick[::A], pos=log_qpos[..., 0:3], vel=log_qvel[..., 0:3],
-        quat=log_qpos[..., 3:7], euler=log_euler, thrust_cmd=log_thrust, attitude_cmd=log_att,
-        u=log_u, rotor_thrust=log_rotor, acc_true=log_acc, f_hat=log_fhat, e_est=log_eest,
-        saturated=saturated, status=mon.final(float(s.duration_s)),
+        disturbance=dist_at_tick[::A], pos=log.qpos[..., 0:3], vel=log.qvel[..., 0:3],
+        quat=log.qpos[..., 3:7], euler=log.euler, thrust_cmd=log.thrust,
+        attitude_cmd=log.attitude, u=log.u, rotor_thrust=log.rotor, acc_true=log.acc,
+        f_hat=log.f_hat, e_est=log.e_est, saturated=log.saturated,
+        status=mon.final(float(s.duration_s)),
         events=tuple(sorted(mon.events, key=lambda e: e.t_s)),
     )
 
