@@ -93,6 +93,7 @@ class _Monitor:
         self.s, self.rest_z = s, rest_z
         self.alive = np.ones(n, dtype=bool)
         self.airborne = np.full(n, not on_floor)
+        self._all_airborne = not on_floor
         self.status: list[Status | None] = [None] * n
         self.events: list[Event] = []
         self._vz = np.zeros(n)
@@ -104,30 +105,25 @@ class _Monitor:
     def check(self, k: int, t: float, qpos: np.ndarray, qvel: np.ndarray, bad_qacc: np.ndarray,
               thrust_log: np.ndarray, attitude_log: np.ndarray) -> bool:
         """Update the status at tick ``k``; True if some flight ended now."""
-        pos, vz = qpos[:, 0:3], qvel[:, 2]
-        finite = np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1)
-        up = 1.0 - 2.0 * (qpos[:, 4] ** 2 + qpos[:, 5] ** 2)  # body z . world z
-        far = (pos * pos).sum(axis=1) > self._far2
+        pos = qpos[:, 0:3]
+        # the common case in few operations: a NaN anywhere fails `fine` (comparisons with NaN
+        # are false); tilt past 90 degrees is qx^2 + qy^2 > 1/2 (body z . world z < 0)
+        fine = ((pos * pos).sum(axis=1) <= self._far2) & np.isfinite(qvel.sum(axis=1))
+        fine &= (qpos[:, 4:6] ** 2).sum(axis=1) <= 0.5
+        fine &= ~bad_qacc
         low = pos[:, 2] < self.rest_z + 0.02
-        crash = self.airborne & low & (self._vz < -self.s.limits.crash_speed_mps)
-        self._vz = vz.copy()
-        lift = ~self.airborne & (pos[:, 2] > self.rest_z + TAKEOFF_HEIGHT_M) & self.alive
-        if lift.any():
+        if low.any():
+            fine &= ~(self.airborne & low & (self._vz < -self.s.limits.crash_speed_mps))
+        self._vz = qvel[:, 2].copy()
+        if not self._all_airborne:
+            lift = ~self.airborne & (pos[:, 2] > self.rest_z + TAKEOFF_HEIGHT_M) & self.alive
             for i in np.flatnonzero(lift):
                 self.events.append(Event(t, int(i), "takeoff", "airborne"))
             self.airborne |= lift
+            self._all_airborne = bool(self.airborne.all())
         codes = {}
-        for i in np.flatnonzero((~finite | bad_qacc | far | (up < 0) | crash) & self.alive):
-            if not finite[i] or bad_qacc[i]:
-                codes[i] = ("diverged", "the state went non-finite (MuJoCo: bad acceleration)")
-            elif far[i]:
-                codes[i] = ("diverged", f"{np.linalg.norm(pos[i]):.1f} m from the origin, "
-                            f"beyond limits.max_distance_m = {self.s.limits.max_distance_m}")
-            elif up[i] < 0:
-                codes[i] = ("flipped", "tilted past 90 degrees")
-            else:
-                codes[i] = ("crashed",
-                            f"hit the floor faster than {self.s.limits.crash_speed_mps} m/s")
+        for i in np.flatnonzero(~fine & self.alive):
+            codes[i] = self._reason(qpos[i], qvel[i], bool(bad_qacc[i]))
         if k >= self._window and k % self.CHATTER_EVERY == 0:
             codes.update(self._chatter(k, thrust_log, attitude_log, codes))
         for i, (code, why) in codes.items():
@@ -135,6 +131,18 @@ class _Monitor:
             self.events.append(Event(float(t), int(i), code, self.status[i].message))
             self.alive[i] = False
         return bool(codes)
+
+    def _reason(self, qpos: np.ndarray, qvel: np.ndarray, bad_qacc: bool) -> tuple[str, str]:
+        """Why flight with state ``qpos`` (7,), ``qvel`` (6,) failed ``check``."""
+        if bad_qacc or not (np.isfinite(qpos).all() and np.isfinite(qvel).all()):
+            return "diverged", "the state went non-finite (MuJoCo: bad acceleration)"
+        distance = float(np.linalg.norm(qpos[0:3]))
+        if distance ** 2 > self._far2:
+            return "diverged", (f"{distance:.1f} m from the origin, beyond "
+                                f"limits.max_distance_m = {self.s.limits.max_distance_m}")
+        if qpos[4] ** 2 + qpos[5] ** 2 > 0.5:
+            return "flipped", "tilted past 90 degrees"
+        return "crashed", f"hit the floor faster than {self.s.limits.crash_speed_mps} m/s"
 
     def _chatter(self, k, thrust_log, attitude_log, known) -> dict:
         lim = self.s.limits
