@@ -87,7 +87,6 @@ def write(logs: Sequence[FlightLog], path: Path, *, title: str) -> Path:
     if not logs:
         raise ValueError("no flight log to record")
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     flights = [log if log.n == 1 else log.flight(0) for log in logs]
     names = _names([f.controller for f in flights])
     colors = style.colors(names)
@@ -384,8 +383,7 @@ def _eye(flights: Sequence[FlightLog]) -> rrb.EyeControls3D:
                              eye_up=(0.0, 0.0, 1.0))
 
 
-def _blueprint(flights: Sequence[FlightLog], series: Sequence[_Series],
-               active_tab: int = 0) -> rrb.Blueprint:
+def _blueprint(flights: Sequence[FlightLog], series: Sequence[_Series]) -> rrb.Blueprint:
     """Like the paper's figures: the 3D scene and the events on the left, the plots in tabs."""
     scene = rrb.Spatial3DView(
         origin="world", name="3D (world ENU, z up)", eye_controls=_eye(flights),
@@ -420,7 +418,7 @@ def _blueprint(flights: Sequence[FlightLog], series: Sequence[_Series],
         rrb.Horizontal(
             rrb.Vertical(scene, rrb.TextLogView(origin="events", name="Events"),
                          row_shares=[3, 1]),
-            rrb.Tabs(*tabs, active_tab=min(active_tab, len(tabs) - 1)),
+            rrb.Tabs(*tabs, active_tab=0),
             column_shares=[2, 3],
         ),
         rrb.TimePanel(timeline=TIMELINE, state="collapsed", play_state="following"),
