@@ -67,8 +67,6 @@ PlotOpt = Annotated[Path | None, typer.Option(
     "--plot", help="Draw the paper's figures for this scenario (.png or .svg).")]
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
 
-SUFFIXES = {"--out": (".rrd",), "--json": (".json",), "--export": (".parquet", ".csv"),
-            "--plot": (".png", ".svg")}
 
 
 def _load(name: str, sets: list[str] | None, seed: int | None):
@@ -92,9 +90,12 @@ def _check_controllers(names: list[str]) -> None:
 
 def _check_writable(option: str, path: Path) -> None:
     """Before any flying: the path has the right suffix and its folder can take a file."""
-    if path.suffix.lower() not in SUFFIXES[option]:
-        raise BadInput(f"{option} {path}: expected a file ending in "
-                       + " or ".join(SUFFIXES[option]))
+    from quadmfc import export, plots
+
+    suffixes = {"--out": (".rrd",), "--json": (".json",), "--export": tuple(export.FORMATS),
+                "--plot": tuple(plots.FORMATS)}[option]
+    if path.suffix.lower() not in suffixes:
+        raise BadInput(f"{option} {path}: expected a file ending in " + " or ".join(suffixes))
     if path.is_dir():
         raise BadInput(f"{option} {path}: is a folder")
     # probe the nearest existing folder; create nothing until there is something to write
@@ -112,7 +113,7 @@ def _check_writable(option: str, path: Path) -> None:
 
 
 def _write_json(path: Path, data: Any) -> None:
-    from quadmfc.atomic import replacing
+    from quadmfc.outfile import replacing
 
     with replacing(path) as tmp:
         tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")

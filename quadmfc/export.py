@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from quadmfc.atomic import replacing
 from quadmfc.flightlog import FlightLog
+from quadmfc.outfile import format_of, replacing
 
 FORMATS = {".parquet": "parquet", ".csv": "csv"}
 
@@ -92,16 +92,6 @@ def columns() -> list[str]:
     return [c.name for c in COLUMNS]
 
 
-def _format(path: Path) -> str:
-    fmt = FORMATS.get(path.suffix.lower())
-    if fmt is None:
-        raise ValueError(
-            f"cannot export to {str(path)!r}: unknown extension {path.suffix!r}; "
-            "use .parquet or .csv"
-        )
-    return fmt
-
-
 def _pyarrow() -> Any:
     try:
         import pyarrow
@@ -159,7 +149,7 @@ def export(logs: Sequence[FlightLog], path: Path) -> Path:
     CSV (``.csv``), else ValueError. Written to a temporary file beside ``path`` and moved into
     place, so a reader never sees half a file. Returns ``path``."""
     path = Path(path)
-    fmt = _format(path)
+    fmt = format_of(path, FORMATS, "export to")
     table = to_arrow(logs)
     with replacing(path) as tmp:
         if fmt == "parquet":

@@ -29,8 +29,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from quadmfc import style
-from quadmfc.atomic import replacing
 from quadmfc.flightlog import FlightLog
+from quadmfc.outfile import format_of, replacing
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -305,22 +305,12 @@ def _draw_impulse(ax: Any, logs: Sequence[FlightLog], ref: FlightLog, colors: li
     ax.set_xlim(lo, hi)
 
 
-def _format(path: Path) -> str:
-    fmt = FORMATS.get(path.suffix.lower())
-    if fmt is None:
-        raise ValueError(
-            f"cannot save a figure to {str(path)!r}: unknown extension {path.suffix!r}; "
-            "use .png or .svg"
-        )
-    return fmt
-
-
 def figure(logs: Sequence[FlightLog], path: Path) -> Path:
     """Draw the scenario's figure for ``logs`` (overlaid) and save it to ``path``: PNG or SVG
     by its extension, else ValueError. Written to a temporary file beside ``path`` and moved
     into place. Returns ``path``."""
     path = Path(path)
-    fmt = _format(path)
+    fmt = format_of(path, FORMATS, "save a figure to")
     fig = build(logs)
     with replacing(path) as tmp:
         fig.savefig(tmp, format=fmt, dpi=120)

@@ -47,8 +47,8 @@ import rerun.blueprint as rrb
 import quadmfc
 from quadmfc import scenario as scenario_mod
 from quadmfc import style
-from quadmfc.atomic import replacing
 from quadmfc.flightlog import FlightLog
+from quadmfc.outfile import replacing
 from quadmfc.schema import to_table
 from quadmfc.style import Color
 from quadmfc.vehicle import ARM_M
