@@ -52,7 +52,7 @@ class FlightLog:
     ref_pos: np.ndarray  # (K, 3) m
     ref_vel: np.ndarray  # (K, 3) m/s
     ref_acc: np.ndarray  # (K, 3) m/s^2
-    disturbance: np.ndarray  # (K, 3) N, force applied at t[k]
+    disturbance: np.ndarray  # (K, 3) N, mean external force over the period after t[k]
     pos: np.ndarray  # (n, K, 3) m, true (the controller saw pos + noise)
     vel: np.ndarray  # (n, K, 3) m/s
     quat: np.ndarray  # (n, K, 4) w x y z

@@ -54,7 +54,7 @@ def _disturbance_runs(
     s: Scenario, n_ticks: int
 ) -> tuple[dict[int, list[tuple[np.ndarray, int]]], np.ndarray]:
     """Attitude ticks whose physics steps see a force change -> runs of (force, nstep), and the
-    force at each physics step that starts an attitude tick."""
+    mean force over each position period (the log's: it keeps every impulse, however short)."""
     r = s.rates
     steps = n_ticks * r.substeps
     force = np.zeros((steps + 1, 3))
@@ -73,7 +73,8 @@ def _disturbance_runs(
             else:
                 out.append((f, 1))
         runs[tick] = out
-    return runs, force[: steps : r.substeps]
+    per_period = r.substeps * r.attitude_per_position
+    return runs, force[:steps].reshape(-1, per_period, 3).mean(axis=1)
 
 
 class _Monitor:
@@ -280,7 +281,7 @@ def fly(
     n_ticks = int(round(s.duration_s * r.position_hz))
     t = np.arange(n_ticks) * r.pos_dt
     traj = sample(s.reference, v.start, t)
-    runs, dist_at_tick = _disturbance_runs(s, n_ticks * r.attitude_per_position)
+    runs, mean_force = _disturbance_runs(s, n_ticks * r.attitude_per_position)
     noise = _noise(s, seeds, n_ticks)
 
     setup = controllers.Setup(
@@ -361,7 +362,7 @@ def fly(
     return FlightLog(
         scenario=s, controller=controller, seeds=seeds, payload_mass_kg=masses, t=t,
         ref_pos=traj.pos, ref_vel=traj.vel, ref_acc=traj.acc,
-        disturbance=dist_at_tick[::A], pos=log.qpos[..., 0:3], vel=log.qvel[..., 0:3],
+        disturbance=mean_force, pos=log.qpos[..., 0:3], vel=log.qvel[..., 0:3],
         quat=log.qpos[..., 3:7], euler=log.euler, thrust_cmd=log.thrust,
         attitude_cmd=log.attitude, u=log.u, rotor_thrust=log.rotor, acc_true=log.acc,
         f_hat=log.f_hat, e_est=log.e_est, saturated=log.saturated,

@@ -137,3 +137,17 @@ def test_same_scenario_and_seed_same_bits(ctrl):
     c = sim.fly(scenario.load("square", ["duration_s=4", "noise.position_std_m=0.01"], seed=8),
                 ctrl)
     assert not np.array_equal(a.pos, c.pos)
+
+
+def test_a_short_impulse_between_ticks_is_applied_and_logged_whole():
+    """50 N for one physics step (1 ms) at t = 2.003 s, inside a position period: the vehicle's
+    momentum jumps by 0.05 N s, and the log's mean force over that period keeps the impulse."""
+    s = scenario.load("hover", ["start.on_floor=false", "start.position_m=[0, 0, 1]",
+                                "disturbance=[{start_s = 2.003, duration_s = 0.001, "
+                                "force_n = [50.0, 0.0, 0.0]}]", "duration_s=2.05"])
+    log = sim.fly(s, "pd")
+    impulse = (log.disturbance * s.rates.pos_dt).sum(axis=0)
+    np.testing.assert_allclose(impulse, [0.05, 0.0, 0.0], rtol=1e-12)
+    assert np.flatnonzero(log.disturbance[:, 0]).tolist() == [200]
+    dv = log.vel[0, 201, 0] - log.vel[0, 200, 0]
+    assert dv == pytest.approx(0.05 / MASS_KG, rel=0.05)
