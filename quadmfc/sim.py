@@ -22,7 +22,7 @@ import numpy as np
 from mujoco import batch as mjbatch
 
 from quadmfc import controllers
-from quadmfc.attitude import AttitudeController, euler_from_quat
+from quadmfc.attitude import AttitudeController, euler_from_quat, quat_from_euler
 from quadmfc.flightlog import INTERRUPTED, OK, Event, FlightLog, Status
 from quadmfc.mixer import Mixer
 from quadmfc.reference import sample
@@ -44,10 +44,6 @@ TAKEOFF_HEIGHT_M = 0.05  # above the resting height: airborne
 # it, memory (about 0.2 MB a flight) wins. Results are bit-identical either way.
 PERSISTENT_UP_TO = 256
 SETTLE_S = 0.5  # a floor start first rests this long on its feet, rotors off
-
-
-def _quat_from_yaw(yaw: float) -> np.ndarray:
-    return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
 
 
 def _disturbance_runs(
@@ -204,7 +200,7 @@ class _Vehicles:
         start[2] = self.rest_z if s.start.on_floor else start[2]
         self.start = start
         self.qpos[:, 0:3] = start
-        self.qpos[:, 3:7] = _quat_from_yaw(np.deg2rad(s.start.yaw_deg))
+        self.qpos[:, 3:7] = quat_from_euler(np.array([[0.0, 0.0, np.deg2rad(s.start.yaw_deg)]]))
         total_mass = float(self.model.body(BODY).mass[0]) + masses
         self.act[:] = 0.0 if s.start.on_floor else (total_mass * G / 4.0)[:, None]
         self.ctrl[:] = self.act
