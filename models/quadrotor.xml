@@ -68,6 +68,12 @@
     <general name="rotor3" class="rotor" site="rotor3" gear="0 0 1 0 0 -0.016"/>
   </actuator>
 
+  <sensor>
+    <!-- Specific force (acceleration minus gravity) in the imu site's frame, m/s^2: at rest it
+         reads (0, 0, +9.81). The iPD's accelerometer estimator uses it. -->
+    <accelerometer name="accelerometer" site="imu"/>
+  </sensor>
+
   <keyframe>
     <!-- Hover at 1 m: each rotor's lagged thrust already at m g / 4 = 1.75599 N. -->
     <key name="hover" qpos="0 0 1 1 0 0 0" act="1.75599 1.75599 1.75599 1.75599"

@@ -44,6 +44,8 @@ _ARRAYS: tuple[tuple[tuple[str, ...], str, str, _Source, bool], ...] = (
      lambda g: g.quat, False),
     (("roll_rad", "pitch_rad", "yaw_rad"), "rad", "attitude, Euler angles",
      lambda g: g.euler, False),
+    (("p_radps", "q_radps", "r_radps"), "rad/s", "body angular velocity, body frame",
+     lambda g: g.omega, False),
     (("ref_x_m", "ref_y_m", "ref_z_m"), "m", "reference position", lambda g: g.ref_pos, True),
     (("ref_vx_mps", "ref_vy_mps", "ref_vz_mps"), "m/s", "reference velocity",
      lambda g: g.ref_vel, True),

@@ -57,6 +57,7 @@ class FlightLog:
     vel: np.ndarray  # (n, K, 3) m/s
     quat: np.ndarray  # (n, K, 4) w x y z
     euler: np.ndarray  # (n, K, 3) roll, pitch, yaw
+    omega: np.ndarray  # (n, K, 3) rad/s, body angular velocity, body frame
     thrust_cmd: np.ndarray  # (n, K) N, collective asked by the position loop
     attitude_cmd: np.ndarray  # (n, K, 3) desired roll, pitch, yaw
     u: np.ndarray  # (n, K, 3) position-loop input as applied (x, y m/s^2; z controller's own)

@@ -111,6 +111,8 @@ class Noise:
     position_std_m: float = param(0.0, "position noise std, m", non_negative, "a number >= 0")
     velocity_std_mps: float = param(0.0, "velocity noise std, m/s", non_negative,
                                     "a number >= 0")
+    accel_std_mps2: float = param(0.0, "accelerometer noise std, m/s^2", non_negative,
+                                  "a number >= 0")
 
 
 @dataclass(frozen=True)

@@ -191,6 +191,8 @@ class _Vehicles:
         self.batch = b
         self.qpos, self.qvel, self.act = b.bind("qpos"), b.bind("qvel"), b.bind("act")
         self.ctrl, self.qacc, self._xfrc = b.bind("ctrl"), b.bind("qacc"), b.bind("xfrc_applied")
+        # the accelerometer's reading, like qacc that of the last physics step
+        self.specific_force = b.sensor("accelerometer").data
         self._tau = b.expand("actuator_dynprm")
         self._body = self.model.body(BODY).id
         self._bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
@@ -316,10 +318,12 @@ def fly(
                 log.euler[:, k] = euler
                 log.acc[:, k] = v.qacc[:, 0:3]
                 log.rotor[:, k] = v.act
+                force = v.specific_force
                 if noise is not None:
                     pos, vel = pos + noise[0][:, k], vel + noise[1][:, k]
+                    force = force + noise[2][:, k]
                 cmd = pos_ctrl.update(
-                    controllers.Measurement(tk, pos, vel, euler),
+                    controllers.Measurement(tk, pos, vel, euler, log.qpos[:, k, 3:7], force),
                     controllers.Reference(traj.pos[k], traj.vel[k], traj.acc[k], traj.yaw),
                 )
                 log.thrust[:, k], log.attitude[:, k], log.u[:, k] = (cmd.thrust, cmd.attitude,
@@ -359,7 +363,7 @@ def fly(
         scenario=s, controller=controller, seeds=seeds, payload_mass_kg=masses, t=t,
         ref_pos=traj.pos, ref_vel=traj.vel, ref_acc=traj.acc,
         disturbance=mean_force, pos=log.qpos[..., 0:3], vel=log.qvel[..., 0:3],
-        quat=log.qpos[..., 3:7], euler=log.euler, thrust_cmd=log.thrust,
+        quat=log.qpos[..., 3:7], euler=log.euler, omega=log.qvel[..., 3:6], thrust_cmd=log.thrust,
         attitude_cmd=log.attitude, u=log.u, rotor_thrust=log.rotor, acc_true=log.acc,
         f_hat=log.f_hat, e_est=log.e_est, saturated=log.saturated,
         status=mon.final(float(s.duration_s)),
@@ -368,12 +372,15 @@ def fly(
 
 
 def _noise(s: Scenario, seeds: Sequence[int], n_ticks: int):
-    """Per-flight measurement noise (position, velocity), (n, K, 3) each, or None."""
-    if s.noise.position_std_m == 0 and s.noise.velocity_std_mps == 0:
+    """Per-flight measurement noise (position, velocity, specific force), (n, K, 3) each, or
+    None. Each flight draws from its own seed, so its noise does not depend on its batch."""
+    n = s.noise
+    if n.position_std_m == 0 and n.velocity_std_mps == 0 and n.accel_std_mps2 == 0:
         return None
-    pos, vel = [], []
+    out = [], [], []
     for seed in seeds:
         rng = np.random.default_rng(seed)
-        pos.append(rng.normal(0.0, s.noise.position_std_m, (n_ticks, 3)))
-        vel.append(rng.normal(0.0, s.noise.velocity_std_mps, (n_ticks, 3)))
-    return np.stack(pos), np.stack(vel)
+        for arr, std in zip(out, (n.position_std_m, n.velocity_std_mps, n.accel_std_mps2),
+                            strict=True):
+            arr.append(rng.normal(0.0, std, (n_ticks, 3)))
+    return tuple(np.stack(a) for a in out)

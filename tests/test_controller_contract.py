@@ -10,6 +10,14 @@ from quadmfc.vehicle import MASS_KG, G
 NAMES = sorted(controllers.REGISTRY)
 
 
+def at_rest(t, pos):
+    """What a vehicle at rest, level, at ``pos`` (n,3) measures."""
+    n = len(pos)
+    return controllers.Measurement(t, pos, np.zeros((n, 3)), np.zeros((n, 3)),
+                                   np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)),
+                                   np.tile([0.0, 0.0, G], (n, 1)))
+
+
 def setup(n):
     return controllers.Setup(n=n, dt=0.01, nominal_mass_kg=MASS_KG, tilt_max_rad=0.5,
                              thrust_max_n=24.0)
@@ -24,8 +32,7 @@ def test_shapes_and_hover_command(name, n):
     ctrl.reset(pos, np.zeros((n, 3)), np.full(n, MASS_KG * G))
     ref = controllers.Reference(np.array([0.0, 0.0, 1.0]), np.zeros(3), np.zeros(3), 0.0)
     for k in range(3):
-        cmd = ctrl.update(controllers.Measurement(k * 0.01, pos, np.zeros((n, 3)),
-                                                  np.zeros((n, 3))), ref)
+        cmd = ctrl.update(at_rest(k * 0.01, pos), ref)
         assert cmd.thrust.shape == (n,)
         assert cmd.attitude.shape == (n, 3)
         assert cmd.u.shape == (n, 3)
@@ -42,7 +49,7 @@ def test_tilt_and_thrust_limits_hold(name):
     pos = np.array([[50.0, -50.0, -50.0], [-50.0, 50.0, 50.0]])
     ctrl.reset(pos, np.zeros((2, 3)), np.full(2, MASS_KG * G))
     ref = controllers.Reference(np.zeros(3), np.zeros(3), np.zeros(3), 0.0)
-    cmd = ctrl.update(controllers.Measurement(0.0, pos, np.zeros((2, 3)), np.zeros((2, 3))), ref)
+    cmd = ctrl.update(at_rest(0.0, pos), ref)
     assert np.all(np.hypot(cmd.attitude[:, 0], cmd.attitude[:, 1]) <= 0.5 + 1e-12)
     assert np.all((cmd.thrust >= 0) & (cmd.thrust <= 24.0))
 
@@ -55,7 +62,7 @@ def test_moves_towards_the_reference(name):
     pos = np.array([[0.0, 0.0, 1.0]])
     ctrl.reset(pos, np.zeros((1, 3)), np.array([MASS_KG * G]))
     ref = controllers.Reference(np.array([1.0, 1.0, 2.0]), np.zeros(3), np.zeros(3), 0.0)
-    cmd = ctrl.update(controllers.Measurement(0.0, pos, np.zeros((1, 3)), np.zeros((1, 3))), ref)
+    cmd = ctrl.update(at_rest(0.0, pos), ref)
     assert cmd.attitude[0, 1] > 0 and cmd.attitude[0, 0] < 0
     assert cmd.thrust[0] > MASS_KG * G
 

@@ -47,6 +47,8 @@ def expected(logs) -> dict[str, np.ndarray]:
                 put(f"dist_{a}_n", log.disturbance[:, j])
             for j, q in enumerate(["qw", "qx", "qy", "qz"]):
                 put(q, log.quat[i, :, j])
+            for j, w in enumerate("pqr"):
+                put(f"{w}_radps", log.omega[i, :, j])
             for j, a in enumerate(["roll", "pitch", "yaw"]):
                 put(f"{a}_rad", log.euler[i, :, j])
                 put(f"{a}_d_rad", log.attitude_cmd[i, :, j])

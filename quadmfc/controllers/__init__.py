@@ -21,12 +21,16 @@ import numpy as np
 @dataclass(frozen=True)
 class Measurement:
     """What the position loop sees at time ``t`` (s): ``pos`` (n,3) m, ``vel`` (n,3) m/s in the
-    world frame, ``euler`` (n,3) roll, pitch, yaw in rad."""
+    world frame, ``euler`` (n,3) roll, pitch, yaw in rad, ``quat`` (n,4) the attitude as a MuJoCo
+    quaternion (w x y z), ``specific_force`` (n,3) m/s^2 the accelerometer's reading in the
+    body frame (acceleration minus gravity: (0, 0, 9.81) at rest)."""
 
     t: float
     pos: np.ndarray
     vel: np.ndarray
     euler: np.ndarray
+    quat: np.ndarray
+    specific_force: np.ndarray
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,9 @@ applied over the last period (after saturation, notes: "the input actually appli
   is off by 24 (dt/T)^4 (0.24 % at 11 samples, 150 % at 3); the product form is exact for any
   quadratic y. u is piecewise constant between samples, so its part is integrated exactly,
   interval by interval. It estimates the window's mean F, about T/2 old.
+- ``accelerometer``: x''_hat = R(q) f + g from the accelerometer's specific force f (body frame)
+  and the attitude q, then F_hat = x''_hat - lambda u_{k-1}. No differentiation and no delay
+  but the sensor's own; its noise (``noise.accel_std_mps2``) goes straight into F_hat.
 - Sums over the window are row sums, not matrix products: BLAS may order a product's additions
   differently with the batch size, and a flight must not change with the company it keeps.
 """
@@ -22,13 +25,19 @@ from typing import Protocol
 
 import numpy as np
 
-NAMES = ("finite_difference", "algebraic")
+from quadmfc.controllers import Measurement
+from quadmfc.vehicle import G
+
+NAMES = ("finite_difference", "algebraic", "accelerometer")
 
 
 class Estimator(Protocol):
+    """``update`` returns F_hat (n,3) from this tick's measurement and the input ``u_prev``
+    (n,3) applied over the last period."""
+
     def reset(self, pos: np.ndarray, vel: np.ndarray, u: np.ndarray) -> None: ...
 
-    def update(self, pos: np.ndarray, vel: np.ndarray, u_prev: np.ndarray) -> np.ndarray: ...
+    def update(self, meas: Measurement, u_prev: np.ndarray) -> np.ndarray: ...
 
 
 class FiniteDifference:
@@ -39,9 +48,9 @@ class FiniteDifference:
     def reset(self, pos: np.ndarray, vel: np.ndarray, u: np.ndarray) -> None:
         self._vel[:] = vel
 
-    def update(self, pos: np.ndarray, vel: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
-        acc = (vel - self._vel) / self.dt
-        self._vel[:] = vel
+    def update(self, meas: Measurement, u_prev: np.ndarray) -> np.ndarray:
+        acc = (meas.vel - self._vel) / self.dt
+        self._vel[:] = meas.vel
         return acc - self.lam * u_prev
 
 
@@ -100,10 +109,10 @@ class Algebraic:
         self._u[:] = u.reshape(1, -1)
         self._k = 0
 
-    def update(self, pos: np.ndarray, vel: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
+    def update(self, meas: Measurement, u_prev: np.ndarray) -> np.ndarray:
         m = self.samples
         r = self._k % m
-        self._y[r] = pos.reshape(-1)
+        self._y[r] = meas.pos.reshape(-1)
         # u_prev was applied over the interval that ends at this sample: it belongs to the
         # previous slot; this slot's u is unknown yet and weighted 0 until the next tick.
         self._u[(r - 1) % m] = u_prev.reshape(-1)
@@ -112,6 +121,29 @@ class Algebraic:
         u_part = (self._wu[r][:, None] * self._u).sum(axis=0).reshape(self._n, 3)
         return y_part + self.lam * u_part
 
+class Accelerometer:
+    def __init__(self, lam: np.ndarray, dt: float, n: int, window_s: float):
+        self.lam = lam
+
+    def reset(self, pos: np.ndarray, vel: np.ndarray, u: np.ndarray) -> None:
+        pass
+
+    def update(self, meas: Measurement, u_prev: np.ndarray) -> np.ndarray:
+        return rotate(meas.quat, meas.specific_force) + GRAVITY - self.lam * u_prev
+
+
+GRAVITY = np.array([0.0, 0.0, -G])
+
+
+def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Body-frame vectors v (n,3) in the world frame, for quaternions q (n,4) w x y z:
+    v + 2 w (r x v) + 2 r x (r x v), r the vector part."""
+    w, r = q[:, :1], q[:, 1:]
+    c = np.cross(r, v)
+    return v + 2.0 * (w * c + np.cross(r, c))
+
+
 def make(name: str, lam: np.ndarray, dt: float, n: int, window_s: float) -> Estimator:
-    cls = {"finite_difference": FiniteDifference, "algebraic": Algebraic}[name]
+    cls = {"finite_difference": FiniteDifference, "algebraic": Algebraic,
+           "accelerometer": Accelerometer}[name]
     return cls(lam, dt, n, window_s)

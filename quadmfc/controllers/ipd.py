@@ -63,7 +63,7 @@ class IPD:
     def update(self, meas: Measurement, ref: Reference) -> Command:
         s = self.setup
         self.f_input = self.lam * self._u
-        self.f_hat = self.estimator.update(meas.pos, meas.vel, self._u)
+        self.f_hat = self.estimator.update(meas, self._u)
         e = meas.pos - ref.pos
         e_dot = meas.vel - ref.vel
         u = -(self.f_hat - ref.acc + self.kp * e + self.kd * e_dot) / self.lam
