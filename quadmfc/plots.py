@@ -205,7 +205,8 @@ def _draw(ax: Any, key: str, logs: Sequence[FlightLog], ref: FlightLog, colors: 
     ax.set_xlabel("t [s]")
     ax.set_ylabel(_YLABEL[key])
     ax.set_title(title, fontsize=10)
-    ax.set_xlim(float(ref.t[0]), float(ref.t[-1]))
+    if len(ref.t) > 1:  # a one-sample flight keeps matplotlib's own limits
+        ax.set_xlim(float(ref.t[0]), float(ref.t[-1]))
 
 
 def _min_span(ax: Any, span: float) -> None:
