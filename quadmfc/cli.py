@@ -184,23 +184,29 @@ def _fmt(v: float | None) -> str:
     return f"{v:.4g}" if a == 0 or 1e-3 <= a < 1e5 else f"{v:.3e}"
 
 
+AXES = ("x", "y", "z", "3d")
+
+
 def _table(logs, metrics: list[dict]) -> str:
-    """Metrics side by side; with several controllers the better (lower |value|) is starred."""
-    heads = ["metric", "axis"] + [log.controller for log in logs]
-    rows = [heads]
-    for name in metrics[0]:
-        for axis in ("x", "y", "z", "3d"):
-            vals = [m[name][axis] for m in metrics]
-            if all(v is None for v in vals):
-                continue
-            cells = [_fmt(v) for v in vals]
-            known = [abs(v) for v in vals if v is not None]
-            if len(logs) > 1 and len(known) == len(vals) and len(set(known)) > 1:
-                best = min(known)
-                cells = [c + (" *" if abs(v) == best else "") for c, v in
-                         zip(cells, vals, strict=True)]
-            rows.append([name, axis, *cells])
-    widths = [max(len(r[i]) for r in rows) for i in range(len(heads))]
+    """One flight: a metric a row, its axes across. Several: a metric and axis a row, the
+    controllers across, the better (lower |value|) starred."""
+    if len(logs) == 1:
+        rows = [["metric", *AXES]]
+        rows += [[name, *(_fmt(row[a]) for a in AXES)] for name, row in metrics[0].items()]
+    else:
+        rows = [["metric", "axis"] + [log.controller for log in logs]]
+        for name in metrics[0]:
+            for axis in AXES:
+                vals = [m[name][axis] for m in metrics]
+                if all(v is None for v in vals):
+                    continue
+                cells = [_fmt(v) for v in vals]
+                known = [abs(v) for v in vals if v is not None]
+                if len(known) == len(vals) and len(set(known)) > 1:
+                    cells = [c + (" *" if abs(v) == min(known) else "") for c, v in
+                             zip(cells, vals, strict=True)]
+                rows.append([name, axis, *cells])
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
 
     def line(r: list[str]) -> str:
         return "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
