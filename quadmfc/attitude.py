@@ -86,6 +86,14 @@ def quat_from_euler(euler: np.ndarray) -> np.ndarray:
     return prod[:, _P_A] + prod[:, _P_B] * _P_SIGN
 
 
+def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Body-frame vectors v (n,3) in the world frame, for quaternions q (n,4) w x y z:
+    v + 2 w (r x v) + 2 r x (r x v), r the vector part."""
+    w, r = q[:, :1], q[:, 1:]
+    c = np.cross(r, v)
+    return v + 2.0 * (w * c + np.cross(r, c))
+
+
 # conj(q) (x) p = M(q) p with M(q)[i, j] = sign[i, j] * q[index[i, j]] (Hamilton product)
 _CONJ_INDEX = np.array([[0, 1, 2, 3], [1, 0, 3, 2], [2, 3, 0, 1], [3, 2, 1, 0]])
 _CONJ_SIGN = np.array([[1.0, 1.0, 1.0, 1.0], [-1.0, 1.0, 1.0, -1.0],

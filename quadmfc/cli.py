@@ -68,7 +68,6 @@ PlotOpt = Annotated[Path | None, typer.Option(
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
 
 
-
 def _load(name: str, sets: list[str] | None, seed: int | None):
     from quadmfc import scenario
     from quadmfc.schema import ConfigError

@@ -25,6 +25,7 @@ from typing import Protocol
 
 import numpy as np
 
+from quadmfc.attitude import rotate
 from quadmfc.controllers import Measurement
 from quadmfc.vehicle import G
 
@@ -121,6 +122,10 @@ class Algebraic:
         u_part = (self._wu[r][:, None] * self._u).sum(axis=0).reshape(self._n, 3)
         return y_part + self.lam * u_part
 
+
+GRAVITY = np.array([0.0, 0.0, -G])
+
+
 class Accelerometer:
     def __init__(self, lam: np.ndarray, dt: float, n: int, window_s: float):
         self.lam = lam
@@ -130,17 +135,6 @@ class Accelerometer:
 
     def update(self, meas: Measurement, u_prev: np.ndarray) -> np.ndarray:
         return rotate(meas.quat, meas.specific_force) + GRAVITY - self.lam * u_prev
-
-
-GRAVITY = np.array([0.0, 0.0, -G])
-
-
-def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Body-frame vectors v (n,3) in the world frame, for quaternions q (n,4) w x y z:
-    v + 2 w (r x v) + 2 r x (r x v), r the vector part."""
-    w, r = q[:, :1], q[:, 1:]
-    c = np.cross(r, v)
-    return v + 2.0 * (w * c + np.cross(r, c))
 
 
 def make(name: str, lam: np.ndarray, dt: float, n: int, window_s: float) -> Estimator:
