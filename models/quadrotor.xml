@@ -68,6 +68,15 @@
     <general name="rotor3" class="rotor" site="rotor3" gear="0 0 1 0 0 -0.016"/>
   </actuator>
 
+  <custom>
+    <!-- Constants that MuJoCo's elements do not hold; quadmfc.vehicle reads them from here.
+         k_f: thrust = k_f w^2 (N s^2); tau_down_s: motor lag slowing down (the up constant is
+         the actuators' dynprm); rotor_speed_max_radps: the speed limit behind ctrlrange. -->
+    <numeric name="k_f" data="8.54858e-6"/>
+    <numeric name="tau_down_s" data="0.025"/>
+    <numeric name="rotor_speed_max_radps" data="838"/>
+  </custom>
+
   <sensor>
     <!-- Specific force (acceleration minus gravity) in the imu site's frame, m/s^2: at rest it
          reads (0, 0, +9.81). The iPD's accelerometer estimator uses it. -->

@@ -106,7 +106,8 @@ def _conjugate_product_matrix(q: np.ndarray) -> np.ndarray:
 
 
 class AttitudeController:
-    """``set_target(attitude (n,3))`` at the position-loop rate (desired roll, pitch, yaw, rad);
+    """``set_target(cmd)`` at the position-loop rate (``cmd.attitude`` (n,3): desired roll,
+    pitch, yaw, rad);
     ``update(quat (n,4) w x y z, rates (n,3) body rad/s) -> body torques (n,3) N m`` at the
     attitude rate; ``dt`` is the attitude-loop period (s).
 
@@ -138,8 +139,8 @@ class AttitudeController:
     def reset(self) -> None:
         self._integral[:] = 0.0
 
-    def set_target(self, attitude: np.ndarray) -> None:
-        self._target = _conjugate_product_matrix(quat_from_euler(attitude))
+    def set_target(self, cmd) -> None:
+        self._target = _conjugate_product_matrix(quat_from_euler(cmd.attitude))
 
     def update(self, quat: np.ndarray, rates: np.ndarray) -> np.ndarray:
         # conj(q_d) (x) q, as a row sum: a stacked matmul may round differently with the batch

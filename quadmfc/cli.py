@@ -78,13 +78,18 @@ def _load(name: str, sets: list[str] | None, seed: int | None):
         raise BadInput(str(err)) from None
 
 
-def _check_controllers(names: list[str]) -> None:
-    from quadmfc.controllers import REGISTRY
-
+def _check_controllers(scenario, names: list[str]) -> None:
+    """Each name is a ``[controller.NAME]`` of the scenario, and none is given twice."""
+    seen = set()
     for name in names:
-        if name not in REGISTRY:
-            raise BadInput(f"--ctrl: unknown controller {name!r}; registered: "
-                           + ", ".join(sorted(REGISTRY)))
+        if name not in scenario.controller:
+            raise BadInput(f"--ctrl: unknown controller {name!r}; the scenario has "
+                           + ", ".join(sorted(scenario.controller))
+                           + " (add others as [controller.NAME] with kind = \"...\")")
+        if name in seen:
+            raise BadInput(f"--ctrl: {name!r} is given twice; to compare two tunings of one "
+                           "kind, name them: [controller.NAME] with kind = \"...\"")
+        seen.add(name)
 
 
 def _check_writable(option: str, path: Path) -> None:
@@ -140,6 +145,7 @@ def _result(log, metrics: dict) -> dict[str, Any]:
     return {
         "scenario": log.scenario.name,
         "controller": log.controller,
+        "kind": log.kind,
         "status": st.code,
         "status_message": st.message,
         "end_time_s": st.t_s,
@@ -151,27 +157,29 @@ def _result(log, metrics: dict) -> dict[str, Any]:
 
 
 def _fly_all(scenario, controllers: list[str], quiet: bool) -> list:
+    """Fly each controller in turn; on Ctrl-C stop there, keeping the flights so far."""
     from quadmfc import sim
 
     show = not quiet and sys.stderr.isatty()
     logs = []
     for name in controllers:
-        if show:
-            with typer.progressbar(length=1000, label=f"{scenario.name} {name}",
-                                   file=sys.stderr) as bar:
-                done = [0]
+        try:
+            if show:
+                with typer.progressbar(length=1000, label=f"{scenario.name} {name}",
+                                       file=sys.stderr) as bar:
+                    done = [0]
 
-                def progress(fraction: float, bar=bar, done=done) -> None:
-                    step = int(fraction * 1000) - done[0]
-                    if step > 0:
-                        bar.update(step)
-                        done[0] += step
+                    def progress(fraction: float, bar=bar, done=done) -> None:
+                        step = int(fraction * 1000) - done[0]
+                        if step > 0:
+                            bar.update(step)
+                            done[0] += step
 
-                log = sim.fly(scenario, name, progress=progress)
-        else:
-            log = sim.fly(scenario, name)
-        logs.append(log)
-        if log.status[0].code == "interrupted":
+                    logs.append(sim.fly(scenario, name, progress=progress))
+            else:
+                logs.append(sim.fly(scenario, name))
+        except sim.FlightInterrupted as stop:
+            logs.append(stop.log)
             break
     return logs
 
@@ -223,7 +231,7 @@ def _fly_and_report(name, controllers, sets, seed, out, no_record, json_path, ex
                     quiet, default_out: str) -> None:
     try:
         scenario = _load(name, sets, seed)
-        _check_controllers(controllers)
+        _check_controllers(scenario, controllers)
         record_path = None if no_record else (out or Path("runs") / default_out.format(
             scenario=scenario.name))
         for option, path in (("--out", record_path), ("--json", json_path),
@@ -234,8 +242,12 @@ def _fly_and_report(name, controllers, sets, seed, out, no_record, json_path, ex
         _fail(str(err))
 
     from quadmfc import metrics as metrics_mod
+    from quadmfc.schema import ConfigError
 
-    logs = _fly_all(scenario, controllers, quiet)
+    try:
+        logs = _fly_all(scenario, controllers, quiet)
+    except ConfigError as err:  # what the flights would need, found before flying
+        _fail(str(err))
     metrics = [metrics_mod.compute(log) for log in logs]
     interrupted = any(log.status[0].code == "interrupted" for log in logs)
     written = []
@@ -313,6 +325,22 @@ def scenarios() -> None:
     for name in files:
         s = scenario_mod.load(name)
         typer.echo(f"{name.ljust(width)}  {s.description}")
+
+
+@app.command("controllers")
+def controllers_cmd() -> None:
+    """List the controller kinds known by name: built-in and installed (entry points)."""
+    from quadmfc import controllers as ctrl
+
+    kinds = ctrl.available()
+    width = max(len(k) for k in kinds)
+    for kind, path in kinds.items():
+        try:
+            line = ctrl.summary(ctrl.resolve(kind))
+        except ctrl.UnknownKind as err:
+            line = f"(cannot be loaded: {err})"
+        where = "" if kind in ctrl.BUILTIN else f"  [{path}]"
+        typer.echo(f"{kind.ljust(width)}  {line}{where}")
 
 
 @app.command()

@@ -1,18 +1,20 @@
 """The flight log: numpy arrays at the position-loop rate, over a batch of flights.
 
-Per-flight arrays have shape (n, K, ...) with K position ticks; shared ones (time, reference,
-disturbance) are (K, ...). Sample k is taken at t[k], just before the position controller's
-update of that tick; the command of sample k is what that update returned. After a flight ends
-early its samples are NaN (False for ``saturated``). World ENU, SI units, angles in rad,
-quaternions w x y z (MuJoCo's order).
+Its arrays are the signals declared in :mod:`quadmfc.signals` (and the controller's own
+diagnostics), reached as attributes: ``log.pos`` (n, K, 3), ``log.t`` (K,), ``log.error``
+(derived). Per-flight arrays have shape (n, K, ...) with K position ticks; shared ones (time,
+reference) are (K, ...). After a flight ends early its samples are NaN (False for booleans).
 """
 
-from dataclasses import dataclass, fields, replace
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
 from quadmfc.scenario import Scenario
-from quadmfc.vehicle import K_F
+from quadmfc.signals import DERIVED, Signal
+from quadmfc.vehicle import Vehicle
 
 OK = "ok"
 INTERRUPTED = "interrupted"
@@ -44,59 +46,56 @@ class Event:
 
 @dataclass(frozen=True)
 class FlightLog:
+    """The flights of one controller over one scenario.
+
+    ``controller`` is the controller's name in the scenario (``[controller.NAME]``) and ``kind``
+    what flew (a registered name or an import path). ``signals`` declares every array of
+    ``data``; :data:`~quadmfc.signals.DERIVED` ones are computed on access when their inputs
+    exist. ``seeds`` and ``payload_mass_kg`` are per flight.
+    """
+
     scenario: Scenario
     controller: str
+    kind: str
+    vehicle: Vehicle
     seeds: tuple[int, ...]
     payload_mass_kg: np.ndarray  # (n,)
-    t: np.ndarray  # (K,) s
-    ref_pos: np.ndarray  # (K, 3) m
-    ref_vel: np.ndarray  # (K, 3) m/s
-    ref_acc: np.ndarray  # (K, 3) m/s^2
-    disturbance: np.ndarray  # (K, 3) N, mean external force over the period after t[k]
-    pos: np.ndarray  # (n, K, 3) m, true (the controller saw pos + noise)
-    vel: np.ndarray  # (n, K, 3) m/s
-    quat: np.ndarray  # (n, K, 4) w x y z
-    euler: np.ndarray  # (n, K, 3) roll, pitch, yaw
-    omega: np.ndarray  # (n, K, 3) rad/s, body angular velocity, body frame
-    thrust_cmd: np.ndarray  # (n, K) N, collective asked by the position loop
-    attitude_cmd: np.ndarray  # (n, K, 3) desired roll, pitch, yaw
-    u: np.ndarray  # (n, K, 3) position-loop input as applied (x, y m/s^2; z controller's own)
-    rotor_thrust: np.ndarray  # (n, K, 4) N, lagged thrust of each rotor at t[k]
-    acc_true: np.ndarray  # (n, K, 3) m/s^2, the simulator's acceleration
-    f_hat: np.ndarray  # (n, K, 3) ultra-local model's F estimate (NaN if none)
-    e_est: np.ndarray  # (n, K, 3) F - F_hat, F from the true acceleration (paper Fig. 11)
-    saturated: np.ndarray  # (n, K) bool, a rotor hit a limit during the period after t[k]
+    signals: tuple[Signal, ...]
+    data: Mapping[str, np.ndarray]
     status: tuple[Status, ...]
     events: tuple[Event, ...]
 
+    def __getattr__(self, name: str) -> Any:
+        data = self.__dict__.get("data")
+        if data is None:
+            raise AttributeError(name)
+        if name in data:
+            return data[name]
+        for s in DERIVED:
+            if s.name == name and all(self.has(r) for r in s.requires):
+                return s.derive(self)
+        raise AttributeError(f"this flight log has no signal {name!r}")
+
+    def has(self, name: str) -> bool:
+        """True if the log holds (or can derive) signal ``name``."""
+        if name in self.data:
+            return True
+        return any(s.name == name and all(self.has(r) for r in s.requires) for s in DERIVED)
+
+    @property
+    def all_signals(self) -> tuple[Signal, ...]:
+        """The stored signals, then the derived ones this log can make."""
+        return self.signals + tuple(s for s in DERIVED if self.has(s.name))
+
     @property
     def n(self) -> int:
-        return self.pos.shape[0]
-
-    @property
-    def error(self) -> np.ndarray:
-        """Tracking error e = x - x_d, (n, K, 3) m."""
-        return self.pos - self.ref_pos
-
-    @property
-    def rotor_speed(self) -> np.ndarray:
-        """Rotor speeds, rad/s, from thrust = k_f w^2."""
-        return np.sqrt(np.maximum(self.rotor_thrust, 0.0) / K_F)
+        return len(self.seeds)
 
     def flight(self, i: int) -> "FlightLog":
         """Flight ``i`` alone, as a batch of one."""
-        n = self.n
-        per_flight = {}
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == n and (
-                f.name not in ("t", "ref_pos", "ref_vel", "ref_acc", "disturbance")
-            ):
-                per_flight[f.name] = v[i : i + 1]
-        events = tuple(
-            replace(e, flight=0 if e.flight == i else e.flight)
-            for e in self.events if e.flight in (-1, i)
-        )
-        return replace(
-            self, seeds=(self.seeds[i],), status=(self.status[i],), events=events, **per_flight
-        )
+        data = {s.name: self.data[s.name] if s.shared else self.data[s.name][i : i + 1]
+                for s in self.signals}
+        events = tuple(replace(e, flight=0 if e.flight == i else e.flight)
+                       for e in self.events if e.flight in (-1, i))
+        return replace(self, seeds=(self.seeds[i],), status=(self.status[i],), events=events,
+                       payload_mass_kg=self.payload_mass_kg[i : i + 1], data=data)

@@ -10,9 +10,9 @@ rectangle rule over the samples):
   not move (|x_d - x_0| < 1 cm) or a waypoint reference gives None for these.
 - ``steady_state_error`` the mean error over the last second (per axis signed; 3D the norm).
 - ``iae`` int |e| dt, ``ise`` int e^2 dt, ``itae`` int t |e| dt (3D with |e|).
-- ``control_effort`` int a_c^2 dt, a_c the commanded acceleration: x, y the horizontal
-  acceleration command as applied, z thrust_cmd / m_nominal - g, so PD and iPD (whose z input is a
-  thrust) compare in one unit, m^2/s^3; 3D their sum.
+- ``control_effort`` int a_c^2 dt, a_c the commanded acceleration as applied (``accel_cmd``, in
+  one unit for every controller: x, y the horizontal acceleration command, z what the thrust
+  command gives the nominal mass at the measured tilt, minus g), m^2/s^3; 3D their sum.
 - ``rotor_energy_j`` int sum_i k_M T_i w_i dt, the shaft work against the rotors' drag torque
   (3D only).
 - ``saturation_fraction`` the fraction of position periods in which a rotor hit a limit.
@@ -28,7 +28,6 @@ import math
 import numpy as np
 
 from quadmfc.flightlog import FlightLog
-from quadmfc.vehicle import K_M, G
 
 AXES = ("x", "y", "z", "3d")
 RECOVERY_BAND_M = 0.02
@@ -115,11 +114,10 @@ def compute(log: FlightLog, flight: int = 0) -> Metrics:
     out["ise"] = _row((e**2).sum(axis=0) * dt, (norm**2).sum() * dt)
     out["itae"] = _row((t[:, None] * np.abs(e)).sum(axis=0) * dt, (t * norm).sum() * dt)
 
-    a_cmd = log.u[flight].copy()
-    a_cmd[:, 2] = log.thrust_cmd[flight] / s.limits.nominal_mass_kg - G
-    effort = (a_cmd**2).sum(axis=0) * dt
+    effort = (log.accel_cmd[flight] ** 2).sum(axis=0) * dt
     out["control_effort"] = _row(effort, effort.sum())
-    power = (K_M * log.rotor_thrust[flight] * log.rotor_speed[flight]).sum(axis=1)
+    thrust = log.rotor_thrust[flight]
+    power = (log.vehicle.k_m * thrust * log.vehicle.rotor_speed(thrust)).sum(axis=1)
     out["rotor_energy_j"] = _row([None] * 3, power.sum() * dt)
     out["saturation_fraction"] = _row([None] * 3, log.saturated[flight].mean())
 

@@ -16,7 +16,7 @@ Panels (:func:`panels` gives the keys, in the order of ``Figure.axes``; each axe
 So a step reference gives 3 axes (4 with an impulse), a waypoints reference 10, or 13 with the
 e_est panels (one more with an impulse). A flight that ended early is marked in its legend label
 (``pd (diverged at t = 3.20 s)``) and with a cross where its samples stop. Angles are in rad,
-as in the log; each controller line holds the log's own samples (NaN after an early end).
+as in the log, the export and the recording; each controller line holds the log's own samples (NaN after an early end).
 
 matplotlib is imported by the functions, never at module import, and only its Agg canvas is
 used (no pyplot, no global backend change).
@@ -82,7 +82,7 @@ def _impulse(logs: Sequence[FlightLog]) -> tuple[float, int] | None:
 
 
 def _has_estimate(log: FlightLog) -> bool:
-    return bool(np.isfinite(log.f_hat[0]).any())
+    return log.has("e_est")
 
 
 def rows(logs: Sequence[FlightLog]) -> list[list[str]]:
@@ -156,18 +156,24 @@ _TITLE = {
 }
 
 
+# Time panel -> (signal, component) drawn in it (see quadmfc.signals); err_norm is |error|.
+PANEL_SIGNAL = {
+    **{a: ("pos", a) for a in AXES},
+    "roll_d": ("attitude_cmd", "roll"), "pitch_d": ("attitude_cmd", "pitch"),
+    **{f"e_est_{a}": ("e_est", a) for a in AXES},
+    **{f"err_{a}": ("error", a) for a in AXES},
+}
+
+
 def series(log: FlightLog, key: str) -> np.ndarray | None:
     """Flight 0's samples drawn in time panel ``key`` (K,), or None if ``log`` has none."""
-    if key in ("x", "y", "z"):
-        return log.pos[0, :, AXES.index(key)]
-    if key in ("roll_d", "pitch_d"):
-        return log.attitude_cmd[0, :, ("roll_d", "pitch_d").index(key)]
-    if key.startswith("e_est_"):
-        return log.e_est[0, :, AXES.index(key[-1])] if _has_estimate(log) else None
-    if key.startswith("err_"):
-        e = log.error[0]
-        return np.linalg.norm(e, axis=1) if key == "err_norm" else e[:, AXES.index(key[-1])]
-    raise KeyError(key)
+    if key == "err_norm":
+        return np.linalg.norm(log.error[0], axis=1)
+    name, component = PANEL_SIGNAL[key]
+    if not log.has(name):
+        return None
+    sig = next(s for s in log.all_signals if s.name == name)
+    return getattr(log, name)[0, :, sig.component(component)]
 
 
 def _reference(log: FlightLog, key: str) -> np.ndarray | None:

@@ -15,20 +15,21 @@ Entities (``<c>`` is the controller name, e.g. ``pd``, ``ipd``; a repeated name 
 
 - 3D: ``world/floor``, ``world/reference`` (the reference path and, as points, where it rests),
   ``world/<c>/quad`` (Transform3D: translation = pos, quaternion) with the static geometry
-  ``world/<c>/quad/{hub,arms,rotors}``; ``world/<c>/trail`` (one segment per sample: the 3D
-  view shows everything up to the time cursor, so the trail grows as time plays);
-  ``world/<c>/disturbance`` (Arrows3D pointing at the vehicle, 0.005 m per N, at the samples
-  where ``log.disturbance`` is non-zero).
-- Plots (Scalars): ``plots/position/{x,y,z}/<c>`` and ``plots/position/{x,y,z}/reference`` m,
-  ``plots/error/{x,y,z}/<c>`` m, ``plots/attitude_cmd/{roll,pitch}/<c>`` deg,
-  ``plots/thrust/<c>`` N, ``plots/rotor_speed/<c>/rotor{0..3}`` rad/s, and for controllers
-  with an estimate (``f_hat`` not all NaN) ``plots/f_hat/{x,y,z}/<c>`` and
-  ``plots/e_est/{x,y,z}/<c>`` m/s^2.
+  ``world/<c>/quad/{hub,arms,rotors}`` read from the model; ``world/<c>/trail`` (one segment per
+  sample: the 3D view shows everything up to the time cursor, so the trail grows as time plays);
+  ``world/<c>/force`` (Arrows3D pointing at the vehicle, 0.005 m per N, at the samples where the
+  external force ``ext_force`` is non-zero, so only while it acts).
+- Plots (Scalars), made from the signals' declarations (:mod:`quadmfc.signals`): every signal
+  with a ``view`` is logged under ``plots/<signal>/<component>/<c>`` (``plots/<signal>/<c>`` for
+  a scalar one), in its unit, and its ``reference`` signal under
+  ``plots/<signal>/<component>/reference``. Each view is a tab of the default layout, a plot per
+  component; a controller's own diagnostics (the iPD's ``f_hat``) and the derived signals that
+  need them (``e_est``) appear only for the controllers that have them.
 - ``events/<c>``: TextLog ``"[<c>] <kind>: <text>"`` of each event (level ERROR for diverged,
   crashed, flipped; WARN for saturation, interrupted; else INFO), and ``"[<c>] end: <message>"``
   at the end of a flight that flew the whole scenario.
 - Properties: ``scenario`` (title, name, description, seed, duration_s, toml, controllers),
-  ``versions`` and ``flight_<c>`` (status, message, seed, payload, ``gains.*``).
+  ``versions`` and ``flight_<c>`` (status, message, seed, payload, kind, ``params.*``).
 
 The reference is the first log's: a comparison flies one scenario.
 """
@@ -50,8 +51,8 @@ from quadmfc import style
 from quadmfc.flightlog import FlightLog
 from quadmfc.outfile import replacing
 from quadmfc.schema import to_table
+from quadmfc.signals import Signal
 from quadmfc.style import Color
-from quadmfc.vehicle import ARM_M
 
 APP_ID = "quadmfc"
 TIMELINE = "sim_time"
@@ -64,18 +65,9 @@ _LEVELS = {
     "flipped": rr.TextLogLevel.ERROR, "saturation": rr.TextLogLevel.WARN,
     "interrupted": rr.TextLogLevel.WARN,
 }
-# A plot whose data spans less than this is shown over this span (not zoomed into round-off).
-_MIN_SPAN = {
-    "position": 0.05, "error": 0.02, "attitude_cmd": 1.0, "thrust": 0.5, "rotor_speed": 10.0,
-    "f_hat": 0.5, "e_est": 0.5,
-}
-
-# The MJCF's visual geometry (models/*.xml), body frame.
-HUB_HALF_SIZE_M = (0.05, 0.05, 0.02)
-ARM_RADIUS_M = 0.008
-ROTOR_RADIUS_M = 0.1
-ROTOR_HEIGHT_M = 0.03
-ROTOR_POSITIONS_M = ((ARM_M, 0.0, 0.0), (0.0, ARM_M, 0.0), (-ARM_M, 0.0, 0.0), (0.0, -ARM_M, 0.0))
+# A plot whose data spans less than this (by unit) is shown over this span, not zoomed into
+# round-off; small enough that the iPD's e_est x/y (about 0.007 m/s^2) still shows.
+_MIN_SPAN = {"m": 0.02, "m/s": 0.02, "m/s^2": 0.005, "rad": 0.005, "N": 0.2, "rad/s": 5.0}
 
 
 def write(logs: Sequence[FlightLog], path: Path, *, title: str) -> Path:
@@ -143,10 +135,6 @@ def _finite_rows(a: np.ndarray) -> np.ndarray:
     return a[np.isfinite(a).all(axis=1)]
 
 
-def _has_estimate(log: FlightLog) -> bool:
-    return bool(np.isfinite(log.f_hat).any())
-
-
 def _time(t: np.ndarray) -> rr.TimeColumn:
     """``sim_time`` at ``t`` s, rounded to whole nanoseconds (rerun would truncate 2.05 s to
     2.049999999 s)."""
@@ -190,9 +178,10 @@ def _properties(rec: rr.RecordingStream, flights: Sequence[FlightLog], names: Se
         if log.scenario != s:
             props["scenario"] = log.scenario.name
             props["scenario_toml"] = scenario_mod.dump(log.scenario)
-        gains = log.scenario.controller.get(log.controller)
-        if gains is not None:
-            props.update({f"gains.{k}": _plain(v) for k, v in to_table(gains).items()})
+        entry = log.scenario.controller.get(log.controller)
+        if entry is not None:
+            props["kind"] = entry.kind
+            props.update({f"params.{k}": _plain(v) for k, v in to_table(entry.params).items()})
         rec.send_property(f"flight_{name}", rr.AnyValues(**props))
 
 
@@ -221,16 +210,19 @@ def _world(rec: rr.RecordingStream, flights: Sequence[FlightLog]) -> None:
         ), static=True)
 
 
-def _vehicle(rec: rr.RecordingStream, base: str, name: str, color: Color) -> None:
-    """The body geometry, static, in the body frame."""
+def _vehicle(rec: rr.RecordingStream, base: str, log: FlightLog, name: str,
+             color: Color) -> None:
+    """The body geometry, static, in the body frame, as the model has it."""
+    v = log.vehicle.visual
     rec.log(f"{base}/hub", rr.Boxes3D(
-        half_sizes=[HUB_HALF_SIZE_M], colors=[color], fill_mode="solid", labels=[name],
+        half_sizes=[v.hub_half_size_m], colors=[color], fill_mode="solid", labels=[name],
         show_labels=True,
     ), static=True)
     # A capsule runs from its origin along its local +z: turn z onto x (about y), onto y.
+    arm = v.arm_half_length_m
     rec.log(f"{base}/arms", rr.Capsules3D(
-        lengths=[2 * ARM_M, 2 * ARM_M], radii=[ARM_RADIUS_M, ARM_RADIUS_M],
-        translations=[(-ARM_M, 0.0, 0.0), (0.0, -ARM_M, 0.0)],
+        lengths=[2 * arm, 2 * arm], radii=[v.arm_radius_m, v.arm_radius_m],
+        translations=[(-arm, 0.0, 0.0), (0.0, -arm, 0.0)],
         rotation_axis_angles=[rr.RotationAxisAngle(axis=(0, 1, 0), degrees=90),
                               rr.RotationAxisAngle(axis=(1, 0, 0), degrees=-90)],
         colors=[(90, 90, 90)],
@@ -238,8 +230,7 @@ def _vehicle(rec: rr.RecordingStream, base: str, name: str, color: Color) -> Non
     # The rotor discs in the controller's colour, the front one (rotor 0, +x) darker.
     light = _shade(color, 0.5)
     rec.log(f"{base}/rotors", rr.Cylinders3D(
-        lengths=[0.006] * 4, radii=[ROTOR_RADIUS_M] * 4,
-        centers=[(x, y, z + ROTOR_HEIGHT_M) for x, y, z in ROTOR_POSITIONS_M],
+        lengths=[0.006] * 4, radii=[v.rotor_radius_m] * 4, centers=v.rotor_centers_m,
         colors=[(*color, 230), (*light, 150), (*light, 150), (*light, 150)],
         fill_mode="solid",
     ), static=True)
@@ -251,7 +242,7 @@ def _flight_3d(rec: rr.RecordingStream, log: FlightLog, name: str, color: Color)
     ok = np.isfinite(pos).all(axis=1) & np.isfinite(quat).all(axis=1)
 
     base = f"world/{name}/quad"
-    _vehicle(rec, base, name, color)
+    _vehicle(rec, base, log, name, color)
     if ok.any():
         rec.send_columns(base, indexes=[_time(t[ok])], columns=rr.Transform3D.columns(
             translation=pos[ok], quaternion=quat[ok][:, [1, 2, 3, 0]],
@@ -264,17 +255,20 @@ def _flight_3d(rec: rr.RecordingStream, log: FlightLog, name: str, color: Color)
         strips = np.stack([pos[:-1][seg], pos[1:][seg]], axis=1)
         rec.send_columns(f"world/{name}/trail", indexes=[_time(t[1:][seg])],
                          columns=rr.LineStrips3D.columns(strips=strips))
-    force = log.disturbance
+    force = log.ext_force[0]
     hit = ok & np.any(force != 0, axis=1)
     if hit.any():
-        vec = force[hit] * ARROW_M_PER_N
-        rec.log(f"world/{name}/disturbance", rr.Arrows3D.from_fields(
+        # one arrow per sample where a force acts, and an empty one after, so the 3D view
+        # (which shows the latest value) shows the force only while it acts
+        after = np.flatnonzero(np.diff(hit.astype(int)) == -1) + 1
+        keep = np.sort(np.concatenate([np.flatnonzero(hit), after]))
+        vec = force[keep] * ARROW_M_PER_N
+        labels = [f"{f:.3g} N" if f > 0 else "" for f in np.linalg.norm(force[keep], axis=1)]
+        rec.log(f"world/{name}/force", rr.Arrows3D.from_fields(
             colors=[(240, 40, 40)], radii=[0.012]), static=True)
-        rec.send_columns(f"world/{name}/disturbance", indexes=[_time(t[hit])],
+        rec.send_columns(f"world/{name}/force", indexes=[_time(t[keep])],
                          columns=rr.Arrows3D.columns(
-                             vectors=vec, origins=pos[hit] - vec,
-                             labels=[f"{n:.0f} N" for n in np.linalg.norm(force[hit], axis=1)],
-                         ))
+                             vectors=vec, origins=pos[keep] - vec, labels=labels))
 
 
 # --- time series --------------------------------------------------------------------------------
@@ -290,30 +284,34 @@ class _Series:
     width: float = 2.0
 
 
+def _plotted(log: FlightLog) -> list[Signal]:
+    return [s for s in log.all_signals if s.view is not None and not s.shared]
+
+
+def _entity(sig: Signal, component: int, who: str) -> str:
+    if not sig.components:
+        return f"plots/{sig.name}/{who}"
+    return f"plots/{sig.name}/{sig.components[component]}/{who}"
+
+
+def _columns(values: np.ndarray) -> list[np.ndarray]:
+    """The series of a signal's samples (K,) or (K, c): one per component."""
+    return [values] if values.ndim == 1 else [values[:, j] for j in range(values.shape[1])]
+
+
 def _reference_series(log: FlightLog) -> list[_Series]:
-    return [_Series(f"plots/position/{ax}/reference", log.t, log.ref_pos[:, i], "reference",
-                    _REFERENCE_COLOR, 1.5) for i, ax in enumerate(AXES)]
+    out = []
+    for sig in _plotted(log):
+        if sig.reference is not None:
+            for j, v in enumerate(_columns(getattr(log, sig.reference))):
+                out.append(_Series(_entity(sig, j, "reference"), log.t, v, "reference",
+                                   _REFERENCE_COLOR, 1.5))
+    return out
 
 
 def _flight_series(log: FlightLog, name: str, color: Color) -> list[_Series]:
-    t, pos, err = log.t, log.pos[0], log.error[0]
-    att = np.rad2deg(log.attitude_cmd[0])
-    out = []
-    for i, ax in enumerate(AXES):
-        out.append(_Series(f"plots/position/{ax}/{name}", t, pos[:, i], name, color))
-        out.append(_Series(f"plots/error/{ax}/{name}", t, err[:, i], name, color))
-    out.append(_Series(f"plots/attitude_cmd/roll/{name}", t, att[:, 0], name, color))
-    out.append(_Series(f"plots/attitude_cmd/pitch/{name}", t, att[:, 1], name, color))
-    out.append(_Series(f"plots/thrust/{name}", t, log.thrust_cmd[0], name, color))
-    w = log.rotor_speed[0]
-    for j in range(w.shape[1]):
-        out.append(_Series(f"plots/rotor_speed/{name}/rotor{j}", t, w[:, j], f"{name} rotor {j}",
-                           _shade(color, 0.22 * j), 1.5))
-    if _has_estimate(log):
-        for i, ax in enumerate(AXES):
-            out.append(_Series(f"plots/f_hat/{ax}/{name}", t, log.f_hat[0][:, i], name, color))
-            out.append(_Series(f"plots/e_est/{ax}/{name}", t, log.e_est[0][:, i], name, color))
-    return out
+    return [_Series(_entity(sig, j, name), log.t, v, name, color)
+            for sig in _plotted(log) for j, v in enumerate(_columns(getattr(log, sig.name)[0]))]
 
 
 def _send_series(rec: rr.RecordingStream, s: _Series) -> None:
@@ -354,22 +352,42 @@ def _events(rec: rr.RecordingStream, log: FlightLog, name: str) -> None:
 # --- the default layout -------------------------------------------------------------------------
 
 
-def _plot(origin: str, title: str, unit: str, series: Sequence[_Series],
+def _plot(sig: Signal, component: int, series: Sequence[_Series],
           legend: bool = False) -> rrb.TimeSeriesView:
-    """A plot of the series under ``origin``; data that barely moves is shown over a minimum
+    """A plot of one component of a signal; data that barely moves is shown over a minimum
     span rather than magnified round-off."""
+    origin = _entity(sig, component, "").rstrip("/")
     axis = None
     vals = [s.values for s in series if s.entity.startswith(origin + "/")]
     v = np.concatenate(vals) if vals else np.empty(0)
     v = v[np.isfinite(v)]
-    span = _MIN_SPAN.get(origin.split("/")[1], 0.0)
+    span = _MIN_SPAN.get(sig.unit, 0.0)
     if v.size and np.ptp(v) < span:
         mid = (float(v.max()) + float(v.min())) / 2
         axis = rrb.ScalarAxis(range=(mid - span / 2, mid + span / 2))
+    title = sig.name if not sig.components else f"{sig.name} {sig.components[component]}"
+    if sig.reference is not None:
+        title += " vs reference"
     return rrb.TimeSeriesView(
-        origin=origin, name=f"{title} ({unit})", axis_y=axis,
+        origin=origin, name=f"{title} ({sig.unit})" if sig.unit else title, axis_y=axis,
         plot_legend=rrb.PlotLegend(corner="RightBottom", visible=legend),
     )
+
+
+def _tabs(flights: Sequence[FlightLog], series: Sequence[_Series]) -> list[rrb.Grid]:
+    """One tab per view, in the order the signals declare them: a plot per component."""
+    views: dict[str, dict[str, Signal]] = {}
+    for f in flights:
+        for sig in _plotted(f):
+            views.setdefault(sig.view, {}).setdefault(sig.name, sig)
+    tabs = []
+    for view, sigs in views.items():
+        plots = [_plot(sig, j, series, legend=i == 0 and j == 0)
+                 for i, sig in enumerate(sigs.values())
+                 for j in range(max(1, len(sig.components)))]
+        width = max(max(1, len(sig.components)) for sig in sigs.values())
+        tabs.append(rrb.Grid(*plots, grid_columns=width, name=view))
+    return tabs
 
 
 def _eye(flights: Sequence[FlightLog]) -> rrb.EyeControls3D:
@@ -392,28 +410,7 @@ def _blueprint(flights: Sequence[FlightLog], series: Sequence[_Series]) -> rrb.B
             end=rrb.TimeRangeBoundary.cursor_relative(seconds=0.0),
         ),
     )
-    tracking = rrb.Grid(
-        *[v for ax in AXES for v in (
-            _plot(f"plots/position/{ax}", f"{ax} vs reference", "m", series, legend=True),
-            _plot(f"plots/error/{ax}", f"error {ax}", "m", series),
-        )],
-        grid_columns=2, name="Position & error",
-    )
-    commands = rrb.Grid(
-        _plot("plots/attitude_cmd/roll", "desired roll", "deg", series, legend=True),
-        _plot("plots/attitude_cmd/pitch", "desired pitch", "deg", series),
-        _plot("plots/thrust", "thrust command", "N", series),
-        _plot("plots/rotor_speed", "rotor speeds", "rad/s", series, legend=True),
-        grid_columns=2, name="Commands",
-    )
-    tabs = [tracking, commands]
-    if any(_has_estimate(f) for f in flights):
-        tabs.append(rrb.Grid(
-            *[_plot(f"plots/e_est/{ax}", f"e_est {ax}", "m/s²", series, legend=ax == "x")
-              for ax in AXES],
-            *[_plot(f"plots/f_hat/{ax}", f"F_hat {ax}", "m/s²", series) for ax in AXES],
-            grid_columns=3, name="Estimator",
-        ))
+    tabs = _tabs(flights, series)
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(scene, rrb.TextLogView(origin="events", name="Events"),

@@ -13,11 +13,13 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from quadmfc import controllers as controllers_mod
 from quadmfc.attitude import AttitudeParams
-from quadmfc.controllers import REGISTRY
 from quadmfc.resources import scenarios_dir
 from quadmfc.schema import (
     ConfigError,
+    Variant,
+    Variants,
     Vec3,
     from_table,
     non_negative,
@@ -25,7 +27,10 @@ from quadmfc.schema import (
     positive,
     to_toml,
 )
-from quadmfc.vehicle import MASS_KG
+
+# The mass the controllers believe in by default: Table I's 0.716 kg. It is the controllers'
+# belief, not the vehicle's mass (which the model holds): a scenario may make them wrong.
+TABLE_I_MASS_KG = 0.716
 
 
 @dataclass(frozen=True)
@@ -119,7 +124,7 @@ class Noise:
 class Limits:
     tilt_max_deg: float = param(30.0, "largest desired tilt the position loop may ask, deg",
                                 lambda v: 0 < v < 90, "an angle in (0, 90)")
-    nominal_mass_kg: float = param(MASS_KG, "the mass the controllers believe in, kg",
+    nominal_mass_kg: float = param(TABLE_I_MASS_KG, "the mass the controllers believe in, kg",
                                    positive, "a positive mass")
     crash_speed_mps: float = param(2.0, "touching the floor faster than this is a crash, m/s",
                                    positive, "a positive speed")
@@ -132,7 +137,25 @@ class Limits:
                                   positive, "a positive distance")
 
 
-CONTROLLER_KINDS = MappingProxyType({name: params for name, (_, params) in REGISTRY.items()})
+def _controller_params(kind: str) -> type:
+    return controllers_mod.resolve(kind).Params
+
+
+def _default_controllers() -> Mapping[str, Variant]:
+    """Every controller known by name, with its default parameters."""
+    out = {}
+    for kind in controllers_mod.available():
+        try:
+            out[kind] = Variant(kind, _controller_params(kind)())
+        except controllers_mod.UnknownKind:
+            continue  # a broken entry point of some installed package: not ours to fail on
+    return MappingProxyType(out)
+
+
+CONTROLLERS = Variants(
+    _controller_params, _default_controllers,
+    "what flies: a built-in or entry-point name, package.module:Class, or path/file.py:Class",
+)
 
 
 @dataclass(frozen=True)
@@ -142,9 +165,9 @@ class Scenario:
     duration_s: float = param(20.0, "flight time, s", positive, "a positive duration")
     seed: int = param(0, "seed of the measurement noise", lambda v: v >= 0, "an integer >= 0")
     controllers: tuple[str, ...] = param(
-        ("pd", "ipd"), "what `quadmfc compare` flies by default",
-        lambda v: len(v) > 0 and all(c in REGISTRY for c in v),
-        "a non-empty list of " + ", ".join(REGISTRY),
+        tuple(controllers_mod.BUILTIN), "what `quadmfc compare` flies by default (names of "
+        "[controller.NAME] tables)", lambda v: len(v) > 0 and len(set(v)) == len(v),
+        "a non-empty list of distinct controller names",
     )
     rates: Rates = param(Rates(), "loop rates")
     start: Start = param(Start(), "initial state")
@@ -154,9 +177,9 @@ class Scenario:
     noise: Noise = param(Noise(), "measurement noise")
     limits: Limits = param(Limits(), "limits and failure thresholds")
     attitude: AttitudeParams = param(AttitudeParams(), "attitude inner loop")
-    controller: Mapping[str, Any] = param(
-        MappingProxyType({k: v() for k, v in CONTROLLER_KINDS.items()}),
-        "gains of each position controller", kinds=CONTROLLER_KINDS,
+    controller: Mapping[str, Variant] = param(
+        MappingProxyType({}), "each position controller: its kind and parameters",
+        variants=CONTROLLERS,
     )
 
 
@@ -241,8 +264,13 @@ def check(s: Scenario, source: str) -> None:
     if s.reference.kind == "waypoints" and not s.reference.waypoints_m:
         raise ConfigError(source, "reference.waypoints_m",
                           "expected at least one waypoint for kind = \"waypoints\"")
-    for name, params in s.controller.items():
+    for name in s.controllers:
+        if name not in s.controller:
+            raise ConfigError(source, "controllers", f"got {name!r}, expected names of "
+                              "[controller.NAME] tables: " + ", ".join(s.controller))
+    for name, entry in s.controller.items():
         # a controller whose parameters depend on the loop rate checks them itself
+        params = entry.params
         problem = params.check_rates(r) if hasattr(params, "check_rates") else None
         if problem is not None:
             key, message = problem

@@ -8,11 +8,13 @@ file, the dotted key and what was expected. :func:`to_toml` writes a config back
 
 Supported field types: ``bool``, ``int``, ``float`` (an int is accepted), ``str``, ``Vec3``,
 tuples of those, nested config classes, tuples of config classes (TOML arrays of tables) and
-``Mapping[str, config class]`` (a table of tables, one class per key, see ``param(kinds=...)``).
+``Mapping[str, Variant]`` (a table of tables whose entries each pick their class by a
+``kind`` key, see ``param(variants=...)``).
 """
 
 import dataclasses
 import math
+import re
 import types
 import typing
 from collections.abc import Callable, Mapping
@@ -30,18 +32,41 @@ class ConfigError(ValueError):
         super().__init__(f"{where}: {message}")
 
 
+@dataclasses.dataclass(frozen=True)
+class Variant:
+    """An entry of a ``variants`` table: the ``kind`` it names and its validated ``params``."""
+
+    kind: str
+    params: Any
+
+
+@dataclasses.dataclass(frozen=True)
+class Variants:
+    """How a ``variants`` table is read: ``resolve(kind)`` gives the params class of a kind (or
+    raises LookupError whose text says what was expected); ``defaults()`` the entries present
+    when a file names none; ``kind_doc`` documents the ``kind`` key."""
+
+    resolve: Callable[[str], type]
+    defaults: Callable[[], Mapping[str, Variant]]
+    kind_doc: str
+
+
+ENTRY_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_-]*")
+
+
 def param(
     default: Any,
     doc: str,
     check: Callable[[Any], bool] | None = None,
     expect: str = "",
     choices: tuple[str, ...] = (),
-    kinds: Mapping[str, type] | None = None,
+    variants: Variants | None = None,
 ) -> Any:
     """A config field: ``doc`` gives the unit or meaning; ``check(value)`` must hold, else the
-    error says ``expect``; ``choices`` restricts a string; ``kinds`` gives, for a mapping
-    field, the config class of each allowed key."""
-    meta = {"doc": doc, "check": check, "expect": expect, "choices": choices, "kinds": kinds}
+    error says ``expect``; ``choices`` restricts a string; ``variants`` makes a mapping field a table of
+    tables whose entries pick their class by their ``kind`` key (default: the entry's name)."""
+    meta = {"doc": doc, "check": check, "expect": expect, "choices": choices,
+            "variants": variants}
     if isinstance(default, (dict, list, set)):
         raise TypeError("mutable defaults are not allowed; use a tuple or MappingProxyType")
     if dataclasses.is_dataclass(default) or isinstance(default, Mapping):
@@ -131,19 +156,31 @@ def _convert(tp: Any, value: Any, source: str, key: str, meta: Mapping[str, Any]
     if dataclasses.is_dataclass(tp):
         return from_table(tp, value, source, key)
     if origin in (Mapping, dict):
-        kinds = meta["kinds"]
-        if not isinstance(value, dict):
-            raise bad()
-        unknown = sorted(set(value) - set(kinds))
-        if unknown:
-            raise ConfigError(
-                source, f"{key}.{unknown[0]}",
-                "unknown key; allowed: " + ", ".join(sorted(kinds)),
-            )
-        return types.MappingProxyType(
-            {k: from_table(cls, value.get(k, {}), source, f"{key}.{k}") for k, cls in kinds.items()}
-        )
+        return _variants(meta["variants"], value, source, key, bad)
     raise TypeError(f"unsupported config type {tp!r}")
+
+
+def _variants(spec: Variants, value: Any, source: str, key: str, bad) -> Mapping[str, Variant]:
+    if not isinstance(value, dict):
+        raise bad()
+    out = dict(spec.defaults())
+    for name, table in value.items():
+        where = f"{key}.{name}"
+        if not ENTRY_NAME.fullmatch(name):
+            raise ConfigError(source, where, "expected a name of letters, digits, _ and -, "
+                              "not starting with a digit or -")
+        if not isinstance(table, dict):
+            raise ConfigError(source, where, f"got {_show(table)}, expected a table")
+        kind = table.get("kind", name)
+        if not isinstance(kind, str):
+            raise ConfigError(source, f"{where}.kind", f"got {_show(kind)}, expected a string")
+        try:
+            cls = spec.resolve(kind)
+        except LookupError as err:
+            raise ConfigError(source, f"{where}.kind", str(err)) from None
+        rest = {k: v for k, v in table.items() if k != "kind"}
+        out[name] = Variant(kind, from_table(cls, rest, source, where))
+    return types.MappingProxyType(out)
 
 
 def _show(value: Any) -> str:
@@ -165,10 +202,10 @@ def from_table(cls: type, table: Any, source: str, prefix: str = "") -> Any:
             )
     values = {}
     for name, f in fields.items():
-        if name not in table:
+        if name not in table and f.metadata.get("variants") is None:
             continue
         key = f"{prefix}.{name}" if prefix else name
-        value = _convert(hints[name], table[name], source, key, f.metadata)
+        value = _convert(hints[name], table.get(name, {}), source, key, f.metadata)
         check = f.metadata.get("check")
         if check is not None and not check(value):
             raise ConfigError(
@@ -182,6 +219,8 @@ def to_table(obj: Any) -> dict[str, Any]:
     """The config as plain TOML-ready values (lists for tuples), every default filled in."""
 
     def plain(v: Any) -> Any:
+        if isinstance(v, Variant):
+            return {"kind": v.kind, **to_table(v.params)}
         if dataclasses.is_dataclass(v):
             return to_table(v)
         if isinstance(v, Mapping):
@@ -196,25 +235,28 @@ def to_table(obj: Any) -> dict[str, Any]:
 def to_toml(obj: Any) -> str:
     """TOML text of a config: scalars first, then sub-tables, arrays of tables last."""
     lines: list[str] = []
-    _write_table(to_table(obj), [], lines, _docs(type(obj)))
+    _write_table(to_table(obj), [], lines, _docs(obj))
     return "\n".join(lines).strip() + "\n"
 
 
-def _docs(cls: type, prefix: str = "") -> dict[str, str]:
-    """Dotted key -> doc string of every field, nested classes included."""
+def _docs(obj: Any, prefix: str = "") -> dict[str, str]:
+    """Dotted key -> doc string of every field of the config ``obj``, nested ones included
+    (array-of-tables entries as ``key[].field``)."""
     out: dict[str, str] = {}
-    hints = typing.get_type_hints(cls)
-    for f in dataclasses.fields(cls):
+    for f in dataclasses.fields(obj):
         key = f"{prefix}{f.name}"
         out[key] = f.metadata.get("doc", "")
-        tp = hints[f.name]
-        args = typing.get_args(tp)
-        if dataclasses.is_dataclass(tp):
-            out.update(_docs(tp, key + "."))
-        elif args and dataclasses.is_dataclass(args[0]):
-            out.update(_docs(args[0], key + "[]."))
-        elif f.metadata.get("kinds"):
-            for k, sub in f.metadata["kinds"].items():
+        value = getattr(obj, f.name)
+        variants = f.metadata.get("variants")
+        if dataclasses.is_dataclass(value):
+            out.update(_docs(value, key + "."))
+        elif isinstance(value, tuple) and value and dataclasses.is_dataclass(value[0]):
+            out.update(_docs(value[0], key + "[]."))
+        elif isinstance(value, Mapping):
+            for k, sub in value.items():
+                if variants is not None:
+                    out[f"{key}.{k}.kind"] = variants.kind_doc
+                    sub = sub.params
                 out.update(_docs(sub, f"{key}.{k}."))
     return out
 

@@ -1,4 +1,8 @@
-"""The hummingbird: Table I constants, the MuJoCo model and the rotor geometry read back from it.
+"""The hummingbird: the MuJoCo model, and every vehicle constant read back from it.
+
+The MJCF (``models/quadrotor.xml``) holds each number once (paper Table I, completed from
+RotorS's hummingbird as in the notes); :class:`Vehicle` reads them from the compiled model, so
+the controllers, the mixer, the metrics and the recording cannot disagree with the physics.
 
 Frames: world ENU (z up); body x forward, y left, z up. Rotor order and spin as RotorS (notes):
 0 at +x cw, 1 at +y ccw, 2 at -x cw, 3 at -y ccw.
@@ -11,19 +15,7 @@ import numpy as np
 
 from quadmfc.resources import model_path
 
-# Table I of the paper, completed from RotorS's hummingbird (notes, "The vehicle").
-G = 9.81  # m/s^2
-MASS_KG = 0.716
-INERTIA_KGM2 = (0.007, 0.007, 0.012)
-ARM_M = 0.17
-K_F = 8.54858e-6  # N s^2, thrust = K_F w^2
-K_M = 0.016  # m, yaw drag torque = K_M * thrust
-W_MAX = 838.0  # rad/s
-THRUST_MAX_N = K_F * W_MAX**2  # 6.0032 N per rotor
-TAU_UP_S = 0.0125  # motor lag speeding up
-TAU_DOWN_S = 0.025  # motor lag slowing down
-SPIN = (-1, 1, -1, 1)  # RotorS direction: -1 cw, +1 ccw (spin vector along body +z)
-
+G = 9.81  # m/s^2, the model's |gravity| (checked against the model in tests/test_vehicle.py)
 BODY = "quad"
 PAYLOAD = "payload"
 
@@ -62,7 +54,7 @@ class RotorGeometry:
     """
 
     positions_m: np.ndarray  # (4, 3) rotor sites in the body frame
-    yaw_per_newton_m: np.ndarray  # (4,) yaw torque per N of thrust (+/- K_M)
+    yaw_per_newton_m: np.ndarray  # (4,) yaw torque per N of thrust (+/- k_M)
     thrust_max_n: np.ndarray  # (4,)
     wrench_of_thrusts: np.ndarray
     thrusts_of_wrench: np.ndarray
@@ -82,3 +74,85 @@ class RotorGeometry:
             wrench_of_thrusts=wrench,
             thrusts_of_wrench=np.linalg.inv(wrench),
         )
+
+
+@dataclass(frozen=True)
+class Visual:
+    """The vehicle's look, body frame, m: the hub box, the arm capsules, the rotor discs."""
+
+    hub_half_size_m: tuple[float, float, float]
+    arm_radius_m: float
+    arm_half_length_m: float
+    rotor_radius_m: float
+    rotor_centers_m: np.ndarray  # (4, 3)
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """The vehicle's constants, SI units, from the compiled model (without the payload).
+
+    ``mass_kg`` and ``inertia_kgm2`` (diagonal, body frame) are the vehicle's own; ``k_f``
+    (N s^2: thrust = k_f w^2), ``k_m`` (m: yaw torque = k_M thrust), ``arm_m``, the per-rotor
+    ``thrust_max_n``, and the motor lag's ``tau_up_s`` / ``tau_down_s``.
+    """
+
+    mass_kg: float
+    inertia_kgm2: tuple[float, float, float]
+    arm_m: float
+    k_f: float
+    k_m: float
+    thrust_max_n: float
+    rotor_speed_max_radps: float
+    tau_up_s: float
+    tau_down_s: float
+    rest_height_m: float
+    geometry: RotorGeometry
+    visual: Visual
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel) -> "Vehicle":
+        body = model.body(BODY)
+        geometry = RotorGeometry.from_model(model)
+
+        def numeric(name: str) -> float:
+            return float(model.numeric(name).data[0])
+
+        def geom(name: str):
+            return model.geom(name)
+
+        props = [geom(f"prop{i}") for i in range(4)]
+        return cls(
+            mass_kg=float(body.mass[0]),
+            inertia_kgm2=tuple(float(x) for x in body.inertia),
+            arm_m=float(np.linalg.norm(geometry.positions_m, axis=1).mean()),
+            k_f=numeric("k_f"),
+            k_m=float(np.abs(geometry.yaw_per_newton_m).mean()),
+            thrust_max_n=float(geometry.thrust_max_n.min()),
+            rotor_speed_max_radps=numeric("rotor_speed_max_radps"),
+            tau_up_s=float(model.actuator_dynprm[0, 0]),
+            tau_down_s=numeric("tau_down_s"),
+            rest_height_m=float(body.pos[2]),
+            geometry=geometry,
+            visual=Visual(
+                hub_half_size_m=tuple(float(x) for x in geom("hub").size),
+                arm_radius_m=float(geom("arm_x").size[0]),
+                arm_half_length_m=float(geom("arm_x").size[1]),
+                rotor_radius_m=float(props[0].size[0]),
+                rotor_centers_m=np.array([p.pos for p in props]),
+            ),
+        )
+
+    def rotor_speed(self, thrust: np.ndarray) -> np.ndarray:
+        """Rotor speeds, rad/s, from thrusts (N): thrust = k_f w^2."""
+        return np.sqrt(np.maximum(thrust, 0.0) / self.k_f)
+
+
+_DEFAULT: Vehicle | None = None
+
+
+def default() -> Vehicle:
+    """The bundled vehicle's constants (compiled once)."""
+    global _DEFAULT
+    if _DEFAULT is None:
+        _DEFAULT = Vehicle.from_model(build_model())
+    return _DEFAULT

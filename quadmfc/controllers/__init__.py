@@ -1,35 +1,61 @@
-"""Position controllers: one small protocol, a registry by name, one file per controller.
+"""Position controllers: one small protocol, found by name, import path or entry point.
 
 A position controller runs at the position-loop rate over a batch of ``n`` flights and turns a
-measurement and a reference into a command for the attitude loop. Everything is an array with a
-leading batch dimension; world frame ENU, SI units.
+:class:`Measurement` and a :class:`Reference` into a :class:`Command` for the attitude loop.
+Everything is an array with a leading batch dimension; world frame ENU, body z up, SI units,
+angles in rad, quaternions w x y z (MuJoCo's order).
 
-To add a baseline: write ``quadmfc/controllers/<name>.py`` with a frozen params dataclass (see
-``quadmfc.schema.param``) and a class following :class:`PositionController`, then add it to
-``REGISTRY`` below. Scenarios then accept ``[controller.<name>]`` and the CLI ``--ctrl <name>``;
-the contract tests in ``tests/test_controller_contract.py`` cover it automatically.
+The protocol, in words (see :class:`PositionController`):
+
+- the class has ``Params``, a frozen dataclass of its parameters declared with
+  :func:`quadmfc.schema.param` (default, unit, check): a scenario's ``[controller.NAME]`` table
+  is validated against it, exactly as for the built-ins;
+- ``__init__(params, setup)`` gets those parameters and a :class:`Setup` (batch size, periods,
+  the nominal mass and inertia it may believe in, limits);
+- ``reset(pos, vel, thrust)`` is called once before the first update, with the true start
+  position and velocity (n, 3) and the collective thrust (n,) N already applied;
+- ``update(meas, ref) -> Command`` is called every position period;
+- optionally ``DIAGNOSTICS``, a tuple of :class:`quadmfc.signals.Signal` the controller reports
+  in ``Command.diagnostics`` every update (logged, exported, recorded);
+- optionally ``attitude_loop(params, setup)``, returning its own :class:`AttitudeLoop` (a
+  geometric controller owns its attitude level); else the loop uses the cascaded attitude PID.
+
+A kind (``[controller.NAME] kind = "..."``, default NAME) is a built-in name (:data:`BUILTIN`),
+a name registered by an installed package in the entry-point group ``quadmfc.controllers``, an
+import path ``package.module:Class``, or a file ``path/to/file.py:Class`` (relative to the
+working directory).
 """
 
+import hashlib
+import importlib
+import importlib.util
+import sys
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Protocol
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
+
+ENTRY_POINT_GROUP = "quadmfc.controllers"
+_NO_DIAGNOSTICS: Mapping[str, np.ndarray] = MappingProxyType({})
 
 
 @dataclass(frozen=True)
 class Measurement:
     """What the position loop sees at time ``t`` (s): ``pos`` (n,3) m, ``vel`` (n,3) m/s in the
     world frame, ``euler`` (n,3) roll, pitch, yaw in rad, ``quat`` (n,4) the attitude as a MuJoCo
-    quaternion (w x y z), ``specific_force`` (n,3) m/s^2 the accelerometer's reading in the
-    body frame (acceleration minus gravity: (0, 0, 9.81) at rest)."""
+    quaternion (w x y z), ``omega`` (n,3) body rates in rad/s (body frame), ``specific_force``
+    (n,3) m/s^2 the accelerometer's reading in the body frame (acceleration minus gravity:
+    (0, 0, 9.81) at rest)."""
 
     t: float
     pos: np.ndarray
     vel: np.ndarray
     euler: np.ndarray
     quat: np.ndarray
+    omega: np.ndarray
     specific_force: np.ndarray
 
 
@@ -47,33 +73,46 @@ class Reference:
 @dataclass(frozen=True)
 class Command:
     """For the attitude loop: collective ``thrust`` (n,) N and ``attitude`` (n,3) desired
-    roll, pitch, yaw in rad; ``u`` (n,3) is the position-loop input as applied after limits
-    (x, y: horizontal acceleration command in m/s^2; z: the controller's own z input)."""
+    roll, pitch, yaw in rad (ZYX). ``acceleration`` (n,3) m/s^2, world, is the command as
+    applied after the limits, in one unit for every controller: x, y the horizontal acceleration
+    the desired tilt stands for; z the vertical acceleration the thrust gives a vehicle of the
+    nominal mass at the measured tilt, minus g. ``diagnostics`` holds the arrays the controller
+    declares in ``DIAGNOSTICS``."""
 
     thrust: np.ndarray
     attitude: np.ndarray
-    u: np.ndarray
+    acceleration: np.ndarray
+    diagnostics: Mapping[str, np.ndarray] = field(default_factory=lambda: _NO_DIAGNOSTICS)
 
 
 @dataclass(frozen=True)
 class Setup:
-    """What every controller is built with: batch size, position-loop period ``dt`` (s), the
-    mass it believes in (kg), the tilt limit (rad) and the total thrust limit (N)."""
+    """What every controller is built with: batch size ``n``, position-loop period ``dt`` and
+    attitude-loop period ``attitude_dt`` (s), the mass (kg) and diagonal inertia (kg m^2) it may
+    believe in, the tilt limit (rad) and the total thrust limit (N)."""
 
     n: int
     dt: float
+    attitude_dt: float
     nominal_mass_kg: float
+    inertia_kgm2: tuple[float, float, float]
     tilt_max_rad: float
     thrust_max_n: float
 
 
-class PositionController(Protocol):
-    """The protocol. ``f_hat`` and ``f_input`` are (n,3) arrays for controllers built on the
-    ultra-local model x'' = F + lambda u (``f_input`` = lambda u_{k-1}, the term the estimate of
-    this tick used), else None: the simulation logs e_est = (x''_true - f_input) - f_hat."""
+class AttitudeLoop(Protocol):
+    """The attitude level: ``set_target(cmd)`` at the position-loop rate, ``update(quat (n,4)
+    w x y z, rates (n,3) body rad/s) -> body torques (n,3) N m`` at the attitude rate."""
 
-    f_hat: np.ndarray | None
-    f_input: np.ndarray | None
+    def set_target(self, cmd: Command) -> None: ...
+
+    def update(self, quat: np.ndarray, rates: np.ndarray) -> np.ndarray: ...
+
+
+class PositionController(Protocol):
+    """See the module's doc for the protocol in words."""
+
+    Params: ClassVar[type]
 
     def __init__(self, params: Any, setup: Setup) -> None: ...
 
@@ -83,16 +122,117 @@ class PositionController(Protocol):
     def update(self, meas: Measurement, ref: Reference) -> Command: ...
 
 
-def _registry() -> Mapping[str, tuple[type, type]]:
-    from quadmfc.controllers.ipd import IPD, IPDParams
-    from quadmfc.controllers.pd import PD, PDParams
-
-    return MappingProxyType({"pd": (PD, PDParams), "ipd": (IPD, IPDParams)})
-
-
-REGISTRY: Mapping[str, tuple[type, type]] = _registry()
-"""name -> (controller class, params dataclass)."""
+def _builtin() -> Mapping[str, str]:
+    return MappingProxyType({
+        "pd": "quadmfc.controllers.pd:PD",
+        "ipd": "quadmfc.controllers.ipd:IPD",
+    })
 
 
-def make(name: str, params: Any, setup: Setup) -> PositionController:
-    return REGISTRY[name][0](params, setup)
+BUILTIN: Mapping[str, str] = _builtin()
+"""Built-in kind -> its import path."""
+
+
+class UnknownKind(LookupError):
+    """A kind that names no controller; ``str()`` says what was expected."""
+
+
+def _entry_points() -> dict[str, Any]:
+    from importlib.metadata import entry_points
+
+    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def _load_file(path: Path) -> Any:
+    """Import a Python file outside any package, once per path."""
+    path = path.resolve()
+    name = "quadmfc_user_" + hashlib.sha1(str(path).encode()).hexdigest()[:12]
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:
+        raise UnknownKind(f"cannot import {path}")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules[name]
+        raise
+    return module
+
+
+def _import(path: str) -> type:
+    where, sep, attr = path.rpartition(":")
+    if not sep or not where or not attr:
+        raise UnknownKind(_expected(path))
+    try:
+        if where.endswith(".py") or "/" in where or "\\" in where:
+            file = Path(where)
+            if not file.is_file():
+                raise UnknownKind(f"got {path!r}: no such file {where}")
+            module = _load_file(file)
+        else:
+            module = importlib.import_module(where)
+    except UnknownKind:
+        raise
+    except Exception as err:  # noqa: BLE001 - a user's module may fail in any way
+        raise UnknownKind(f"got {path!r}: importing {where} failed: "
+                          f"{type(err).__name__}: {err}") from None
+    cls = getattr(module, attr, None)
+    if cls is None:
+        raise UnknownKind(f"got {path!r}: {where} has no {attr}")
+    return cls
+
+
+def _expected(kind: str) -> str:
+    return (f"got {kind!r}, expected a controller kind: one of "
+            + ", ".join(available()) + ", an import path package.module:Class, or a file "
+            "path/to/file.py:Class")
+
+
+def resolve(kind: str) -> type:
+    """The controller class of ``kind``; :class:`UnknownKind` if there is none."""
+    if kind in BUILTIN:
+        cls = _import(BUILTIN[kind])
+    elif ":" in kind:
+        cls = _import(kind)
+    else:
+        ep = _entry_points().get(kind)
+        if ep is None:
+            raise UnknownKind(_expected(kind))
+        try:
+            cls = ep.load()
+        except Exception as err:  # noqa: BLE001 - an installed package may fail in any way
+            raise UnknownKind(f"got {kind!r}: its entry point {ep.value} failed to load: "
+                              f"{type(err).__name__}: {err}") from None
+    for attr in ("Params", "reset", "update"):
+        if not hasattr(cls, attr):
+            raise UnknownKind(f"got {kind!r}: {getattr(cls, '__name__', cls)} is not a "
+                              f"position controller (it has no {attr}; see "
+                              "quadmfc.controllers)")
+    return cls
+
+
+def available() -> dict[str, str]:
+    """Controller kinds known by name (built-ins, then entry points) -> their import path."""
+    out = dict(BUILTIN)
+    for name, ep in _entry_points().items():
+        out.setdefault(name, ep.value)
+    return out
+
+
+def summary(cls: type) -> str:
+    """The first line of a controller class's docstring."""
+    doc = (cls.__doc__ or "").strip()
+    return doc.splitlines()[0] if doc else ""
+
+
+def attitude_loop(ctrl: Any, params: Any, setup: Setup) -> AttitudeLoop:
+    """The controller's own attitude loop if it has one, else the cascaded attitude PID."""
+    own = getattr(ctrl, "attitude_loop", None)
+    if own is not None:
+        return own(params, setup)
+    from quadmfc.attitude import AttitudeController
+
+    return AttitudeController(params, np.array(setup.inertia_kgm2), setup.n, setup.attitude_dt)

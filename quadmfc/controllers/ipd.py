@@ -15,9 +15,10 @@ from typing import Any
 import numpy as np
 
 from quadmfc.controllers import Command, Measurement, Reference, Setup
+from quadmfc.controllers.common import command, errors, tilt_factor, tilt_from_acceleration
 from quadmfc.controllers.estimators import NAMES, make
-from quadmfc.controllers.tilt import tilt_from_acceleration
 from quadmfc.schema import Vec3, all_non_negative, all_positive, param, positive
+from quadmfc.signals import XYZ, Signal
 
 
 @dataclass(frozen=True)
@@ -45,6 +46,16 @@ class IPDParams:
 
 
 class IPD:
+    """The paper's intelligent PD (model-free control, ultra-local model x'' = F + lambda u)."""
+
+    Params = IPDParams
+    DIAGNOSTICS = (
+        Signal("f_hat", "m/s^2", "estimate F_hat of the ultra-local model x'' = F + lambda u",
+               XYZ, view="Estimator"),
+        Signal("f_input", "m/s^2", "lambda u_{k-1}, the input term F_hat was estimated with",
+               XYZ),
+    )
+
     def __init__(self, params: IPDParams, setup: Setup):
         self.kp = np.array(params.kp)
         self.kd = np.array(params.kd)
@@ -52,8 +63,6 @@ class IPD:
         self.setup = setup
         self.estimator = make(params.estimator, self.lam, setup.dt, setup.n, params.window_s)
         self._u = np.zeros((setup.n, 3))
-        self.f_hat: np.ndarray = np.zeros((setup.n, 3))
-        self.f_input: np.ndarray = np.zeros((setup.n, 3))
 
     def reset(self, pos: np.ndarray, vel: np.ndarray, thrust: np.ndarray) -> None:
         self._u[:] = 0.0
@@ -62,13 +71,12 @@ class IPD:
 
     def update(self, meas: Measurement, ref: Reference) -> Command:
         s = self.setup
-        self.f_input = self.lam * self._u
-        self.f_hat = self.estimator.update(meas, self._u)
-        e = meas.pos - ref.pos
-        e_dot = meas.vel - ref.vel
-        u = -(self.f_hat - ref.acc + self.kp * e + self.kd * e_dot) / self.lam
+        f_input = self.lam * self._u
+        f_hat = self.estimator.update(meas, self._u)
+        e, e_dot = errors(meas, ref)
+        u = -(f_hat - ref.acc + self.kp * e + self.kd * e_dot) / self.lam
         roll, pitch, u_xy = tilt_from_acceleration(u[:, :2], meas.euler[:, 2], s.tilt_max_rad)
         thrust = np.clip(u[:, 2], 0.0, s.thrust_max_n)
         self._u = np.column_stack([u_xy, thrust])
-        attitude = np.column_stack([roll, pitch, np.full(s.n, ref.yaw)])
-        return Command(thrust, attitude, self._u)
+        return command(thrust, roll, pitch, ref.yaw, u_xy, tilt_factor(meas), s,
+                       {"f_hat": f_hat, "f_input": f_input})

@@ -2,7 +2,7 @@
 
 e = x - x_d (notes: the paper's eq. 10 writes r - y; we keep one sign everywhere),
 u = -(k_p e + k_d e'), with e' = v - v_d: on a set point that is the derivative on measurement.
-x, y: u is a horizontal acceleration command, turned into desired roll and pitch (tilt.py).
+x, y: u is a horizontal acceleration command, turned into desired roll and pitch (common.py).
 z: thrust T = (g + u_z) m / (cos phi cos theta) with the nominal mass m (eq. 11): this is what
 makes the PD sag under an unmodelled payload. No acceleration feedforward, as in the paper.
 """
@@ -12,9 +12,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadmfc.controllers import Command, Measurement, Reference, Setup
-from quadmfc.controllers.tilt import tilt_from_acceleration
+from quadmfc.controllers.common import (
+    command,
+    errors,
+    thrust_for,
+    tilt_factor,
+    tilt_from_acceleration,
+)
 from quadmfc.schema import Vec3, all_non_negative, param
-from quadmfc.vehicle import G
 
 
 @dataclass(frozen=True)
@@ -26,8 +31,9 @@ class PDParams:
 
 
 class PD:
-    f_hat = None
-    f_input = None
+    """The paper's PD position loop (Table II gains), thrust from the nominal mass."""
+
+    Params = PDParams
 
     def __init__(self, params: PDParams, setup: Setup):
         self.kp = np.array(params.kp)
@@ -37,17 +43,14 @@ class PD:
     def reset(self, pos: np.ndarray, vel: np.ndarray, thrust: np.ndarray) -> None:
         pass
 
+    def acceleration(self, e: np.ndarray, e_dot: np.ndarray) -> np.ndarray:
+        """The PD law u = -(k_p e + k_d e') (n,3) m/s^2."""
+        return -(self.kp * e + self.kd * e_dot)
+
     def update(self, meas: Measurement, ref: Reference) -> Command:
         s = self.setup
-        e = meas.pos - ref.pos
-        e_dot = meas.vel - ref.vel
-        u = -(self.kp * e + self.kd * e_dot)
-        yaw_d = np.full(s.n, ref.yaw)
+        u = self.acceleration(*errors(meas, ref))
         roll, pitch, u_xy = tilt_from_acceleration(u[:, :2], meas.euler[:, 2], s.tilt_max_rad)
-        tilt = np.cos(meas.euler[:, 0]) * np.cos(meas.euler[:, 1])
-        thrust = (G + u[:, 2]) * s.nominal_mass_kg / tilt
-        thrust = np.clip(thrust, 0.0, s.thrust_max_n)
-        u_z = thrust * tilt / s.nominal_mass_kg - G
-        applied = np.column_stack([u_xy, u_z])
-        return Command(thrust, np.column_stack([roll, pitch, yaw_d]), applied)
-
+        tilt = tilt_factor(meas)
+        thrust = thrust_for(u[:, 2], tilt, s)
+        return command(thrust, roll, pitch, ref.yaw, u_xy, tilt, s)
