@@ -5,7 +5,7 @@ another, logs in the order given. Shared arrays (time, reference, disturbance) a
 each flight. After a flight ended early its rows are NaN (``saturated`` false), exactly as in the
 :class:`~quadmfc.flightlog.FlightLog`; its ``status`` says why.
 
-The columns come from the signals' declarations (:mod:`quadmfc.signals`): ``columns(logs)``
+The columns come from the signals' declarations (:mod:`quadmfc.signals`): ``described(logs)``
 lists every one with its unit and meaning; a Parquet file also carries them as field metadata
 (``unit``, ``doc``). CSV: floats are written
 with the shortest text that reads back to the same double, NaN as ``nan``, booleans as
@@ -56,12 +56,17 @@ def signals(logs: Sequence[FlightLog]) -> tuple[Signal, ...]:
     return tuple(out.values())
 
 
-def columns(logs: Sequence[FlightLog] = ()) -> list[Column]:
+def described(logs: Sequence[FlightLog] = ()) -> list[Column]:
     """Every column of the table for ``logs`` with its unit and meaning, in table order (with no
     logs: the columns every table has)."""
     sigs = signals(logs) if logs else LOGGED + DERIVED
     body = [Column(name, sig.unit, sig.doc) for sig in sigs for name in sig.columns]
     return [*HEAD, *body, *TAIL]
+
+
+def columns(logs: Sequence[FlightLog] = ()) -> list[str]:
+    """The column names of the table for ``logs``, in table order (see :func:`described`)."""
+    return [c.name for c in described(logs)]
 
 
 def _pyarrow() -> Any:
@@ -78,7 +83,7 @@ def to_arrow(logs: Sequence[FlightLog]) -> Any:
         raise ValueError("no flight logs to export")
     pa = _pyarrow()
     sigs = signals(logs)
-    cols = columns(logs)
+    cols = described(logs)
     types = {c.name: pa.float64() for c in cols}
     types.update({c: pa.string() for c in ("controller", "kind", "status", "scenario")})
     types.update({c: pa.int64() for c in ("flight", "seed")})

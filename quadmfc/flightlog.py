@@ -91,6 +91,10 @@ class FlightLog:
     def n(self) -> int:
         return len(self.seeds)
 
+    def with_data(self, **arrays: np.ndarray) -> "FlightLog":
+        """The same log with some signals' arrays replaced (their shapes kept)."""
+        return replace(self, data={**self.data, **arrays})
+
     def flight(self, i: int) -> "FlightLog":
         """Flight ``i`` alone, as a batch of one."""
         data = {s.name: self.data[s.name] if s.shared else self.data[s.name][i : i + 1]

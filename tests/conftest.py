@@ -4,6 +4,18 @@ import pytest
 
 from quadmfc import scenario
 
+# Paper Table I, completed from RotorS's hummingbird (notes): what the model must hold. The
+# package reads every constant from the model; the tests hold the paper's numbers.
+MASS_KG = 0.716
+INERTIA_KGM2 = (0.007, 0.007, 0.012)
+ARM_M = 0.17
+K_F = 8.54858e-6  # N s^2
+K_M = 0.016  # m
+W_MAX = 838.0  # rad/s
+TAU_UP_S, TAU_DOWN_S = 0.0125, 0.025
+SPIN = (-1, 1, -1, 1)  # RotorS direction: -1 cw, +1 ccw
+G = 9.81
+
 HOVER_START = ["start.on_floor=false", "start.position_m=[0, 0, 1]", "disturbance=[]"]
 
 

@@ -3,19 +3,13 @@ dynamics."""
 
 import numpy as np
 import pytest
+from conftest import INERTIA_KGM2, MASS_KG, TAU_DOWN_S, TAU_UP_S, G
 from mujoco import batch as mjbatch
 
 from quadmfc.attitude import AttitudeController, AttitudeParams, euler_from_quat, quat_from_euler
+from quadmfc.controllers import Command
 from quadmfc.mixer import Mixer
-from quadmfc.vehicle import (
-    INERTIA_KGM2,
-    MASS_KG,
-    TAU_DOWN_S,
-    TAU_UP_S,
-    G,
-    RotorGeometry,
-    build_model,
-)
+from quadmfc.vehicle import RotorGeometry, build_model
 
 
 def rot_zyx(roll, pitch, yaw):
@@ -57,7 +51,8 @@ def roll_step(amp, lag, seconds=0.6):
     tau = b.expand("actuator_dynprm")
     params = AttitudeParams()
     ctrl = AttitudeController(params, np.array(INERTIA_KGM2), 1, 0.002)
-    ctrl.set_target(np.array([[amp, 0.0, 0.0]]))
+    ctrl.set_target(Command(np.array([MASS_KG * G]), np.array([[amp, 0.0, 0.0]]),
+                            np.zeros((1, 3))))
     mixer = Mixer(RotorGeometry.from_model(model))
     out = []
     for _ in range(int(seconds / 0.002)):

@@ -3,10 +3,9 @@ notes, the iPD's lambda bounds, impulse rejection, determinism."""
 
 import numpy as np
 import pytest
-from conftest import z_step
+from conftest import MASS_KG, G, z_step
 
 from quadmfc import metrics, scenario, sim
-from quadmfc.vehicle import MASS_KG, G
 
 
 def second_order(kp: float, kd: float) -> tuple[float, float]:
@@ -33,7 +32,7 @@ def z_steps():
 
 def test_pd_z_step_is_second_order(z_steps):
     s, m = z_steps
-    gains = s.controller["pd"]
+    gains = s.controller["pd"].params
     overshoot, settling = second_order(gains.kp[2], gains.kd[2])
     assert m["pd"]["overshoot_pct"]["z"] == pytest.approx(overshoot, abs=1.0)
     assert m["pd"]["settling_time_s"]["z"] == pytest.approx(settling, rel=0.10)
@@ -41,7 +40,7 @@ def test_pd_z_step_is_second_order(z_steps):
 
 def test_ipd_z_step_is_the_ideal_loop_plus_lambda_lag(z_steps):
     s, m = z_steps
-    gains = s.controller["ipd"]
+    gains = s.controller["ipd"].params
     _, settling = second_order(gains.kp[2], gains.kd[2])
     assert m["ipd"]["overshoot_pct"]["z"] < 3.0
     assert m["ipd"]["settling_time_s"]["z"] == pytest.approx(settling, rel=0.15)
@@ -55,7 +54,7 @@ def payload_logs():
 
 def test_pd_sags_under_payload_as_the_notes_say(payload_logs):
     s, logs = payload_logs
-    kp_z = s.controller["pd"].kp[2]
+    kp_z = s.controller["pd"].params.kp[2]
     sag = ((MASS_KG + s.payload.mass_kg) / s.limits.nominal_mass_kg - 1) * G / kp_z
     assert sag == pytest.approx(0.913, abs=0.001)
     ss = metrics.compute(logs["pd"])["steady_state_error"]["z"]
@@ -111,7 +110,7 @@ def test_impulse_is_one_newton_second(hover_logs):
     d = s.disturbance[0]
     assert np.linalg.norm(d.force_n) * d.duration_s == pytest.approx(1.0)
     # the impulse shows in the log at exactly one sample (10 physics steps = one position tick)
-    hit = np.flatnonzero(np.any(logs["pd"].disturbance != 0, axis=1))
+    hit = np.flatnonzero(np.any(logs["pd"].ext_force[0] != 0, axis=1))
     assert logs["pd"].t[hit].tolist() == [pytest.approx(10.0)]
 
 
@@ -132,8 +131,8 @@ def test_both_recover_from_the_impulse_and_ipd_deviates_less(hover_logs):
 def test_same_scenario_and_seed_same_bits(ctrl):
     s = scenario.load("square", ["duration_s=4", "noise.position_std_m=0.01"], seed=7)
     a, b = sim.fly(s, ctrl), sim.fly(s, ctrl)
-    for name in ("pos", "vel", "quat", "u", "rotor_thrust", "f_hat", "e_est"):
-        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    for sig in a.all_signals:
+        np.testing.assert_array_equal(getattr(a, sig.name), getattr(b, sig.name))
     c = sim.fly(scenario.load("square", ["duration_s=4", "noise.position_std_m=0.01"], seed=8),
                 ctrl)
     assert not np.array_equal(a.pos, c.pos)
@@ -146,8 +145,8 @@ def test_a_short_impulse_between_ticks_is_applied_and_logged_whole():
                                 "disturbance=[{start_s = 2.003, duration_s = 0.001, "
                                 "force_n = [50.0, 0.0, 0.0]}]", "duration_s=2.05"])
     log = sim.fly(s, "pd")
-    impulse = (log.disturbance * s.rates.pos_dt).sum(axis=0)
+    impulse = (log.ext_force[0] * s.rates.pos_dt).sum(axis=0)
     np.testing.assert_allclose(impulse, [0.05, 0.0, 0.0], rtol=1e-12)
-    assert np.flatnonzero(log.disturbance[:, 0]).tolist() == [200]
+    assert np.flatnonzero(log.ext_force[0, :, 0]).tolist() == [200]
     dv = log.vel[0, 201, 0] - log.vel[0, 200, 0]
     assert dv == pytest.approx(0.05 / MASS_KG, rel=0.05)

@@ -53,7 +53,8 @@ def test_estimators_recover_constant_F(cls):
     est.reset(np.zeros((1, 3)), np.zeros((1, 3)), u)
     for k in range(1, 40):
         t = k * dt
-        meas = Measurement(t, 0.5 * acc * t**2, acc * t, euler, quat, specific_force)
+        meas = Measurement(t, 0.5 * acc * t**2, acc * t, euler, quat, np.zeros_like(euler),
+                           specific_force)
         f_hat = est.update(meas, u)
     np.testing.assert_allclose(f_hat, F, rtol=1e-6)
 
@@ -75,7 +76,7 @@ def test_accelerometer_ipd_estimates_what_the_simulator_does():
     log = sim.fly(s, "ipd")
     assert log.status[0].ok
     airborne = log.t >= 2.0  # on the floor, contact forces are not part of the model
-    specific_force = np.linalg.norm(log.acc_true[0] - [0.0, 0.0, -G], axis=1)
+    specific_force = np.linalg.norm(log.acc[0] - [0.0, 0.0, -G], axis=1)
     turn = np.linalg.norm(log.omega[0], axis=1) * s.rates.sim_dt
     bound = specific_force * turn * 1.05 + 1e-9
     err = np.linalg.norm(log.e_est[0], axis=1)

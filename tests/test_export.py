@@ -21,42 +21,46 @@ def logs():
 
 
 def expected(logs) -> dict[str, np.ndarray]:
-    """Every column built straight from the logs, row = (log, flight, tick)."""
+    """Every column built straight from the logs by hand, row = (log, flight, tick)."""
     cols: dict[str, list] = {}
 
     def put(name, values):
         cols.setdefault(name, []).append(np.asarray(values))
 
+    def vec(prefix, labels, values, unit):
+        for j, a in enumerate(labels):
+            put(f"{prefix}_{a}{unit}", values[..., j])
+
     for log in logs:
         n, k = log.n, len(log.t)
         for i in range(n):
             put("controller", [log.controller] * k)
+            put("kind", [log.kind] * k)
             put("flight", np.full(k, i))
             put("t_s", log.t)
-            for j, a in enumerate("xyz"):
-                put(f"{a}_m", log.pos[i, :, j])
-                put(f"v{a}_mps", log.vel[i, :, j])
-                put(f"a{a}_mps2", log.acc_true[i, :, j])
-                put(f"ref_{a}_m", log.ref_pos[:, j])
-                put(f"ref_v{a}_mps", log.ref_vel[:, j])
-                put(f"ref_a{a}_mps2", log.ref_acc[:, j])
-                put(f"err_{a}_m", log.pos[i, :, j] - log.ref_pos[:, j])
-                put(f"u_{a}", log.u[i, :, j])
-                put(f"fhat_{a}", log.f_hat[i, :, j])
-                put(f"e_est_{a}", log.e_est[i, :, j])
-                put(f"dist_{a}_n", log.disturbance[:, j])
-            for j, q in enumerate(["qw", "qx", "qy", "qz"]):
-                put(q, log.quat[i, :, j])
-            for j, w in enumerate("pqr"):
-                put(f"{w}_radps", log.omega[i, :, j])
-            for j, a in enumerate(["roll", "pitch", "yaw"]):
-                put(f"{a}_rad", log.euler[i, :, j])
-                put(f"{a}_d_rad", log.attitude_cmd[i, :, j])
+            vec("ref_pos", "xyz", log.ref_pos, "_m")
+            vec("ref_vel", "xyz", log.ref_vel, "_mps")
+            vec("ref_acc", "xyz", log.ref_acc, "_mps2")
+            vec("pos", "xyz", log.pos[i], "_m")
+            vec("vel", "xyz", log.vel[i], "_mps")
+            vec("quat", "wxyz", log.quat[i], "")
+            vec("euler", ["roll", "pitch", "yaw"], log.euler[i], "_rad")
+            vec("omega", "pqr", log.omega[i], "_radps")
+            vec("acc", "xyz", log.acc[i], "_mps2")
+            vec("meas_pos", "xyz", log.meas_pos[i], "_m")
+            vec("meas_vel", "xyz", log.meas_vel[i], "_mps")
             put("thrust_cmd_n", log.thrust_cmd[i])
-            for r in range(4):
-                put(f"rotor{r}_thrust_n", log.rotor_thrust[i, :, r])
-                put(f"rotor{r}_speed_radps", log.rotor_speed[i, :, r])
+            vec("attitude_cmd", ["roll", "pitch", "yaw"], log.attitude_cmd[i], "_rad")
+            vec("accel_cmd", "xyz", log.accel_cmd[i], "_mps2")
+            vec("rotor_thrust", "0123", log.rotor_thrust[i], "_n")
+            vec("ext_force", "xyz", log.ext_force[i], "_n")
             put("saturated", log.saturated[i])
+            none = np.full((k, 3), np.nan)
+            vec("f_hat", "xyz", log.f_hat[i] if log.has("f_hat") else none, "_mps2")
+            vec("f_input", "xyz", log.f_input[i] if log.has("f_input") else none, "_mps2")
+            vec("error", "xyz", log.pos[i] - log.ref_pos, "_m")
+            vec("rotor_speed", "0123", np.sqrt(log.rotor_thrust[i] / 8.54858e-6), "_radps")
+            vec("e_est", "xyz", log.e_est[i] if log.has("e_est") else none, "_mps2")
             put("status", [log.status[i].code] * k)
             put("seed", np.full(k, log.seeds[i]))
             put("payload_mass_kg", np.full(k, log.payload_mass_kg[i]))
@@ -68,27 +72,22 @@ def rows(logs) -> int:
     return sum(log.n * len(log.t) for log in logs)
 
 
-def test_columns_documented():
-    names = export.columns()
+def test_columns_documented(logs):
+    names = export.columns(logs)
     assert len(names) == len(set(names))
-    assert names[:3] == ["controller", "flight", "t_s"]
-    required = (
-        ["x_m", "vx_mps", "qw", "roll_rad", "ref_x_m", "ref_vx_mps", "ref_ax_mps2", "err_x_m",
-         "thrust_cmd_n", "roll_d_rad", "pitch_d_rad", "yaw_d_rad", "u_x", "u_y", "u_z",
-         "rotor0_thrust_n", "rotor3_speed_radps", "fhat_z", "e_est_y", "dist_z_n",
-         "saturated", "status"]
-    )
-    assert set(required) <= set(names)
-    for c in export.COLUMNS:
+    assert names[:4] == ["controller", "kind", "flight", "t_s"]
+    for c in export.described(logs):
         assert c.doc
         if c.name.endswith("_m"):
             assert c.unit == "m"
         if c.name.endswith("_rad"):
             assert c.unit == "rad"
+        if c.name.endswith("_mps2"):
+            assert c.unit == "m/s^2"
 
 
 def test_expected_covers_every_column(logs):
-    assert set(expected(logs)) == set(export.columns())
+    assert set(expected(logs)) == set(export.columns(logs))
 
 
 def test_parquet_round_trip(tmp_path, logs):
@@ -97,18 +96,18 @@ def test_parquet_round_trip(tmp_path, logs):
     path = export.export(logs, tmp_path / "flights.parquet")
     assert path == tmp_path / "flights.parquet"
     table = pq.read_table(path)
-    assert table.column_names == export.columns()
+    assert table.column_names == export.columns(logs)
     assert table.num_rows == rows(logs) == 2 * 200 + 200
     want = expected(logs)
-    for name in export.columns():
+    for name in export.columns(logs):
         got = table.column(name).to_numpy(zero_copy_only=False)
         np.testing.assert_array_equal(got, want[name], err_msg=name)
-    assert table.schema.field("x_m").metadata[b"unit"] == b"m"
-    assert table.schema.field("e_est_x").metadata[b"unit"] == b"m/s^2"
+    assert table.schema.field("pos_x_m").metadata[b"unit"] == b"m"
+    assert table.schema.field("e_est_x_mps2").metadata[b"unit"] == b"m/s^2"
     # the early end is there: NaN rows, its status on every row of the flight
     ipd = table.filter(table.column("controller").to_numpy(zero_copy_only=False) == "ipd")
     assert set(ipd.column("status").to_pylist()) == {logs[1].status[0].code}
-    assert math.isnan(ipd.column("x_m")[-1].as_py())
+    assert math.isnan(ipd.column("pos_x_m")[-1].as_py())
     assert list(tmp_path.iterdir()) == [path]
 
 
@@ -118,12 +117,12 @@ def test_csv_round_trip(tmp_path, logs):
         reader = csv.reader(f)
         header = next(reader)
         body = list(reader)
-    assert header == export.columns()
+    assert header == export.columns(logs)
     assert len(body) == rows(logs)
     want = expected(logs)
     for j, name in enumerate(header):
         raw = [r[j] for r in body]
-        if name in ("controller", "status", "scenario"):
+        if name in ("controller", "kind", "status", "scenario"):
             got = np.array(raw)
         elif name in ("flight", "seed"):
             got = np.array([int(v) for v in raw])

@@ -21,7 +21,7 @@ def with_z(log, z):
     pos = log.pos.copy()
     pos[0, :, 0:2] = 0.0
     pos[0, :, 2] = z
-    return dataclasses.replace(log, pos=pos)
+    return log.with_data(pos=pos)
 
 
 def test_second_order_step(template):
@@ -76,7 +76,8 @@ def test_a_failed_flight_has_no_numbers(template):
 
 def test_rotor_energy_is_drag_torque_times_speed(template):
     m = metrics.compute(template)
-    from quadmfc.vehicle import K_F, K_M, MASS_KG, G
+    from conftest import K_F, K_M, MASS_KG, G
+
     # near hover all along: 4 rotors at m g / 4, speed sqrt(T / k_f)
     hover_power = 4 * K_M * (MASS_KG * G / 4) * np.sqrt(MASS_KG * G / 4 / K_F)
     assert m["rotor_energy_j"]["3d"] == pytest.approx(hover_power * template.t[-1], rel=0.1)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from quadmfc import metrics, scenario, sim
-from quadmfc.sim import _Monitor
+from quadmfc.monitor import Monitor
 
 
 def test_flying_into_the_floor_is_a_crash_with_its_time():
@@ -27,7 +27,7 @@ def test_flying_into_the_floor_is_a_crash_with_its_time():
 @pytest.fixture
 def monitor():
     s = scenario.load("hover")
-    return _Monitor(s, 3, rest_z=0.05, on_floor=False)
+    return Monitor(s, 3, rest_z=0.05, on_floor=False)
 
 
 def state(n=3):
@@ -52,20 +52,28 @@ def non_finite(qpos, qvel):
 ])
 def test_each_way_to_end_is_named(monitor, flight, change, code):
     qpos, qvel = state()
-    logs = np.zeros((3, 200)), np.zeros((3, 200, 3))
-    assert not monitor.check(0, 0.0, qpos, qvel, np.zeros(3, bool), *logs)
+    cmd = np.zeros(3), np.zeros((3, 3))
+    assert not monitor.check(0, 0.0, qpos, qvel, np.zeros(3, bool), *cmd)
     change(qpos, qvel)
-    assert monitor.check(1, 0.01, qpos, qvel, np.zeros(3, bool), *logs)
+    assert monitor.check(1, 0.01, qpos, qvel, np.zeros(3, bool), *cmd)
     assert monitor.status[flight].code == code
     assert monitor.alive.tolist() == [i != flight for i in range(3)]
     assert "t = 0.01 s" in monitor.status[flight].message
 
 
 def test_chattering_commands_are_a_divergence(monitor):
+    """The monitor keeps its own second of commands: no flight log needed."""
     qpos, qvel = state()
-    thrust = np.full((3, 200), 7.0)
-    thrust[1, ::2] = 0.0  # flight 1 bangs between 0 and 7 N every tick
-    attitude = np.zeros((3, 200, 3))
-    monitor.check(100, 1.0, qpos, qvel, np.zeros(3, bool), thrust, attitude)
+    for k in range(101):
+        thrust = np.full(3, 7.0)
+        thrust[1] = 0.0 if k % 2 else 7.0  # flight 1 bangs between 0 and 7 N every tick
+        monitor.check(k, k / 100, qpos, qvel, np.zeros(3, bool), thrust, np.zeros((3, 3)))
     assert monitor.alive.tolist() == [True, False, True]
     assert "chatter" in monitor.status[1].message
+
+
+def test_sinking_through_the_floor_is_a_crash():
+    """A payload of 1e9 kg pushes the vehicle through the floor contacts: a crash, not ok."""
+    s = scenario.load("hover", ["payload.mass_kg=1e9", "duration_s=2", "disturbance=[]"])
+    st = sim.fly(s, "pd").status[0]
+    assert st.code == "crashed" and "through the floor" in st.message

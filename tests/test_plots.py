@@ -100,7 +100,7 @@ def test_time_panels_hold_the_logs_samples(square):
     np.testing.assert_array_equal(ref_path.get_ydata(), pd.ref_pos[:, 1])
     # e_est only for the controller that has an estimate
     for i, key in enumerate(["e_est_x", "e_est_y", "e_est_z"]):
-        assert np.isnan(pd.f_hat).all()
+        assert not pd.has("f_hat") and not pd.has("e_est")
         labels = [ln.get_label() for ln in axes[key].get_lines()]
         assert "pd" not in labels
         np.testing.assert_array_equal(line(axes[key], "ipd").get_ydata(), ipd.e_est[0, :, i])

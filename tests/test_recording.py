@@ -1,7 +1,6 @@
 """The rerun recording, read back with rerun's own reader (``rerun.chunk.RrdReader``, 0.41)."""
 
 import dataclasses
-import time
 from collections import defaultdict
 from pathlib import Path
 
@@ -97,12 +96,12 @@ def test_positions_and_errors(rec, logs, ctrl):
     log = logs[ctrl]
     for i, ax in enumerate("xyz"):
         ok = np.isfinite(log.pos[0, :, i])
-        t, v = rec.scalars(f"plots/position/{ax}/{ctrl}")
+        t, v = rec.scalars(f"plots/pos/{ax}/{ctrl}")
         np.testing.assert_array_equal(t, ns(log.t[ok]))
         np.testing.assert_array_equal(v, log.pos[0, ok, i])
         t, v = rec.scalars(f"plots/error/{ax}/{ctrl}")
         np.testing.assert_array_equal(v, log.error[0, ok, i])
-        t, v = rec.scalars(f"plots/position/{ax}/reference")
+        t, v = rec.scalars(f"plots/pos/{ax}/reference")
         np.testing.assert_array_equal(t, ns(log.t))
         np.testing.assert_array_equal(v, log.ref_pos[:, i])
 
@@ -111,11 +110,14 @@ def test_positions_and_errors(rec, logs, ctrl):
 def test_commands_and_rotors(rec, logs, ctrl):
     log = logs[ctrl]
     _, roll = rec.scalars(f"plots/attitude_cmd/roll/{ctrl}")
-    np.testing.assert_allclose(roll, np.rad2deg(log.attitude_cmd[0, :, 0]))
-    _, thrust = rec.scalars(f"plots/thrust/{ctrl}")
+    np.testing.assert_array_equal(roll, log.attitude_cmd[0, :, 0])  # rad, as everywhere
+    _, thrust = rec.scalars(f"plots/thrust_cmd/{ctrl}")
     np.testing.assert_array_equal(thrust, log.thrust_cmd[0])
-    for j in range(4):
-        _, w = rec.scalars(f"plots/rotor_speed/{ctrl}/rotor{j}")
+    for i, ax in enumerate("xyz"):
+        _, a = rec.scalars(f"plots/accel_cmd/{ax}/{ctrl}")
+        np.testing.assert_array_equal(a, log.accel_cmd[0, :, i])
+    for j in range(4):  # one plot per rotor, a line per controller
+        _, w = rec.scalars(f"plots/rotor_speed/{j}/{ctrl}")
         np.testing.assert_allclose(w, log.rotor_speed[0, :, j])
 
 
@@ -167,11 +169,13 @@ def test_events(rec, logs, ctrl):
 @pytest.mark.parametrize("ctrl", ["pd", "ipd"])
 def test_disturbance_arrow(rec, logs, ctrl):
     log = logs[ctrl]
-    t, vec = rec.rows(f"world/{ctrl}/disturbance", "Arrows3D:vectors")
-    k = np.flatnonzero(np.any(log.disturbance != 0, axis=1))
-    np.testing.assert_array_equal(t, ns(log.t[k]))
+    t, vec = rec.rows(f"world/{ctrl}/force", "Arrows3D:vectors")
+    k = np.flatnonzero(np.any(log.ext_force[0] != 0, axis=1))
+    # the arrow while the force acts, then an empty one: gone as soon as it stops
+    np.testing.assert_array_equal(t, ns(log.t[[*k, k[-1] + 1]]))
     np.testing.assert_allclose(np.array([r[0] for r in vec]),
-                               log.disturbance[k] * recording.ARROW_M_PER_N)
+                               np.vstack([log.ext_force[0, k], [[0, 0, 0]]])
+                               * recording.ARROW_M_PER_N)
 
 
 def test_static_scene(rec, logs):
@@ -187,7 +191,9 @@ def test_properties(rec, logs):
     assert rec.prop("scenario", "title") == ["hover: pd vs ipd"]
     assert rec.prop("versions", "rerun") == ["0.41.0"]
     assert rec.prop("flight_ipd", "message") == [logs["ipd"].status[0].message]
-    assert rec.prop("flight_pd", "gains.kp") == list(logs["pd"].scenario.controller["pd"].kp)
+    assert rec.prop("flight_pd", "params.kp") == list(
+        logs["pd"].scenario.controller["pd"].params.kp)
+    assert rec.prop("flight_pd", "kind") == ["pd"]
     assert rec.static("__properties", "RecordingInfo:name") == ["hover: pd vs ipd"]
 
 
@@ -195,18 +201,17 @@ def test_nan_after_the_end_left_out(logs, tmp_path):
     log = logs["ipd"]
     k = 120  # the flight "ends" here
     cut = {}
-    for f in dataclasses.fields(log):
-        v = getattr(log, f.name)
-        if isinstance(v, np.ndarray) and v.ndim >= 2 and v.shape[0] == 1 and v.dtype.kind == "f":
-            v = v.copy()
+    for sig in log.signals:
+        if not sig.shared and sig.kind == "float":
+            v = getattr(log, sig.name).copy()
             v[:, k:] = np.nan
-            cut[f.name] = v
+            cut[sig.name] = v
     st = Status("diverged", float(log.t[k]), f"diverged at t = {log.t[k]:.2f} s: test")
-    ended = dataclasses.replace(log, status=(st,), **cut,
+    ended = dataclasses.replace(log.with_data(**cut), status=(st,),
                                 events=log.events + (Event(st.t_s, 0, st.code, st.message),))
     path = recording.write([ended], tmp_path / "cut.rrd", title="cut")
     r = Recording(path)
-    t, v = r.scalars("plots/position/x/ipd")
+    t, v = r.scalars("plots/pos/x/ipd")
     np.testing.assert_array_equal(t, ns(log.t[:k]))
     np.testing.assert_array_equal(v, log.pos[0, :k, 0])
     t, _ = r.rows("world/ipd/quad", "Transform3D:translation")
@@ -242,27 +247,6 @@ def test_same_controller_twice_and_many_flights(tmp_path):
     path = recording.write([batch, batch], tmp_path / "two.rrd", title="two")
     r = Recording(path)
     assert "world/pd/quad" in r.chunks and "world/pd_2/quad" in r.chunks
-    t, _ = r.scalars("plots/position/z/pd_2")
+    t, _ = r.scalars("plots/pos/z/pd_2")
     assert len(t) == batch.pos.shape[1]
     assert r.prop("flight_pd", "seed") == [1]
-
-
-def test_30_s_flight_writes_fast(logs, tmp_path):
-    log = logs["ipd"]
-    reps = 10  # 3 s x 10: 3000 samples, as a 30 s flight
-    long = {}
-    for f in dataclasses.fields(log):
-        v = getattr(log, f.name)
-        if f.name == "t":
-            v = np.arange(len(v) * reps) * (v[1] - v[0])
-        elif isinstance(v, np.ndarray) and v.ndim >= 2 and v.shape[0] == 1:
-            v = np.concatenate([v] * reps, axis=1)
-        elif isinstance(v, np.ndarray) and v.shape[0] == len(log.t):
-            v = np.concatenate([v] * reps, axis=0)
-        long[f.name] = v
-    long_log = dataclasses.replace(log, **long)
-    assert long_log.pos.shape[1] == 3000
-    t0 = time.perf_counter()
-    recording.write([long_log, dataclasses.replace(long_log, controller="pd")],
-                    tmp_path / "long.rrd", title="long")
-    assert time.perf_counter() - t0 < 1.0

@@ -24,8 +24,8 @@ def test_bundled_list():
 
 def test_paper_values():
     s = scenario.load("hover")
-    assert s.controller["pd"].kp == (1.5, 1.5, 3.0)
-    assert s.controller["ipd"].lam == (10.0, 10.0, 5.0)
+    assert s.controller["pd"].params.kp == (1.5, 1.5, 3.0)
+    assert s.controller["ipd"].params.lam == (10.0, 10.0, 5.0)
     assert (s.rates.physics_hz, s.rates.attitude_hz, s.rates.position_hz) == (1000, 500, 100)
     assert s.rates.sim_dt == 0.001 and s.rates.substeps == 2
     assert scenario.load("payload").payload.mass_kg == 0.2
@@ -35,7 +35,7 @@ def test_overrides_are_toml_and_bare_words_are_strings():
     s = scenario.load("hover", ["duration_s=5", "controller.ipd.estimator=algebraic",
                                 "reference.target_m=[1, 2, 3]"], seed=4)
     assert s.duration_s == 5.0 and s.seed == 4
-    assert s.controller["ipd"].estimator == "algebraic"
+    assert s.controller["ipd"].params.estimator == "algebraic"
     assert s.reference.target_m == (1.0, 2.0, 3.0)
 
 
@@ -54,11 +54,12 @@ def write(tmp_path, text):
     ("[rates]\nposition_hz = 300", "rates.position_hz", "expected a divisor of attitude_hz=500"),
     ("[reference]\nkind = 'circle'", "reference.kind", "expected one of 'step', 'waypoints'"),
     ("[reference]\ntarget_m = [1, 2]", "reference.target_m", "expected a list of 3 numbers"),
-    ("[controller.lqr]\nkp = 1", "controller.lqr", "unknown key; allowed: ipd, pd"),
+    ("[controller.lqr]\nkp = 1", "controller.lqr.kind", "got 'lqr', expected a controller kind"),
     ("[controller.ipd]\nlam = [10, 10, 0]", "controller.ipd.lam", "expected 3 positive numbers"),
     ("[controller.ipd]\nestimator = 'algebraic'\nwindow_s = 0.05", "controller.ipd.window_s",
      "expected an even number"),
-    ("controllers = ['pd', 'mpc']", "controllers", "expected a non-empty list of pd, ipd"),
+    ("controllers = ['pd', 'mpc']", "controllers",
+     "got 'mpc', expected names of [controller.NAME]"),
     ("[[disturbance]]\nstart_s = 1\nduration_s = 0.0", "disturbance[0].duration_s",
      "expected a positive duration"),
 ])

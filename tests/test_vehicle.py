@@ -3,6 +3,7 @@
 import mujoco
 import numpy as np
 import pytest
+from conftest import ARM_M, INERTIA_KGM2, K_F, K_M, MASS_KG, SPIN, TAU_DOWN_S, TAU_UP_S, W_MAX, G
 from mujoco import batch as mjbatch
 
 from quadmfc import vehicle as v
@@ -31,7 +32,7 @@ def test_mass_and_inertia_are_table_one(model):
 
 def test_rotor_limit_is_the_speed_limit(model):
     # 838 rad/s with k_f = 8.54858e-6: 6.0 N per rotor, thrust/weight about 3.4
-    np.testing.assert_allclose(model.actuator_ctrlrange[:, 1], v.K_F * 838.0**2, rtol=1e-4)
+    np.testing.assert_allclose(model.actuator_ctrlrange[:, 1], K_F * W_MAX**2, rtol=1e-4)
     assert 4 * model.actuator_ctrlrange[0, 1] / (0.716 * 9.81) == pytest.approx(3.42, abs=0.01)
 
 
@@ -65,11 +66,11 @@ def test_yaw_reaction_sign_per_rotor(model, rotor):
     thrusts[rotor] += dT
     d = hover_data(model, thrusts)
     mujoco.mj_forward(model, d)
-    expected = -v.SPIN[rotor] * 0.016 * dT / 0.012
+    expected = -SPIN[rotor] * 0.016 * dT / 0.012
     assert d.qacc[5] == pytest.approx(expected, rel=1e-6)
 
 
-@pytest.mark.parametrize("tau, target", [(v.TAU_UP_S, 3.0), (v.TAU_DOWN_S, 0.5)])
+@pytest.mark.parametrize("tau, target", [(TAU_UP_S, 3.0), (TAU_DOWN_S, 0.5)])
 def test_motor_lag_is_first_order(model, tau, target):
     """Held command, thrust T(t) = T_c + (T_0 - T_c) exp(-t / tau), with the up/down constant
     chosen as the simulation does."""
@@ -89,4 +90,16 @@ def test_mixer_geometry_inverts(model):
     np.testing.assert_allclose(g.wrench_of_thrusts @ g.thrusts_of_wrench, np.eye(4), atol=1e-12)
     # collective row, and the yaw row from the spin directions
     np.testing.assert_allclose(g.wrench_of_thrusts[0], 1.0)
-    np.testing.assert_allclose(g.yaw_per_newton_m, [-0.016 * s for s in v.SPIN])
+    np.testing.assert_allclose(g.yaw_per_newton_m, [-0.016 * s for s in SPIN])
+
+
+def test_vehicle_constants_read_from_the_model_are_table_one(model):
+    c = v.Vehicle.from_model(model)
+    assert c.mass_kg == pytest.approx(MASS_KG)
+    np.testing.assert_allclose(c.inertia_kgm2, INERTIA_KGM2)
+    assert (c.arm_m, c.k_f, c.k_m) == pytest.approx((ARM_M, K_F, K_M))
+    assert (c.tau_up_s, c.tau_down_s) == (TAU_UP_S, TAU_DOWN_S)
+    assert c.thrust_max_n == pytest.approx(K_F * W_MAX**2, rel=1e-4)
+    assert c.rotor_speed(np.array([MASS_KG * G / 4])) == pytest.approx(453.2, abs=0.1)
+    np.testing.assert_allclose(model.opt.gravity, [0, 0, -v.G])
+    assert v.G == G
