@@ -1,0 +1,89 @@
+"""The Python API: what ``import quadmfc`` offers (re-exported there, imported lazily).
+
+    import quadmfc
+    s = quadmfc.load("square", ["duration_s=10"])          # a validated Scenario
+    s = quadmfc.with_controller(s, "pd_soft", kind="pd", kp=[1.0, 1.0, 2.0])
+    logs = [quadmfc.fly(s, name) for name in ("pd", "pd_soft", "ipd")]
+    print(quadmfc.evaluate(logs[0])["rmse"]["3d"])         # m
+    quadmfc.plot(logs, "square.png"); quadmfc.record(logs, "square.rrd")
+    quadmfc.save_table(logs, "square.parquet")
+
+(The names avoid the submodules' own: ``quadmfc.metrics`` is the module of the definitions,
+``quadmfc.evaluate`` the function.)
+
+``fly`` flies one flight or a batch (``n``, per-flight ``seeds`` and ``payload_mass_kg``) and
+returns a :class:`~quadmfc.flightlog.FlightLog`; Ctrl-C raises
+:class:`~quadmfc.sim.FlightInterrupted` (a KeyboardInterrupt) whose ``log`` holds the flights so
+far. Bad input raises :class:`~quadmfc.schema.ConfigError` with a one-line message.
+"""
+
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+from quadmfc import controllers
+from quadmfc.flightlog import FlightLog
+from quadmfc.scenario import Scenario, check, load
+from quadmfc.schema import ConfigError, Variant, from_table
+from quadmfc.sim import FlightInterrupted, fly
+
+__all__ = ["ConfigError", "FlightInterrupted", "FlightLog", "Scenario", "compare", "evaluate",
+           "fly", "load", "plot", "record", "save_table", "with_controller"]
+
+
+def with_controller(scenario: Scenario, name: str, kind: str | None = None,
+                    **params: Any) -> Scenario:
+    """``scenario`` with ``[controller.NAME]`` set: its ``kind`` (default NAME, or the existing
+    entry's kind) and parameters (validated as in a file; lists for vectors)."""
+    old = scenario.controller.get(name)
+    kind = kind or (old.kind if old is not None else name)
+    try:
+        cls = controllers.resolve(kind)
+    except controllers.UnknownKind as err:
+        raise ConfigError("with_controller", f"controller.{name}.kind", str(err)) from None
+    base = {} if old is None or old.kind != kind else {
+        k: list(v) if isinstance(v, tuple) else v for k, v in vars(old.params).items()}
+    entry = Variant(kind, from_table(cls.Params, {**base, **params}, "with_controller",
+                                     f"controller.{name}"))
+    out = replace(scenario, controller=MappingProxyType({**scenario.controller, name: entry}))
+    check(out, "with_controller")
+    return out
+
+
+def compare(scenario: Scenario, names: Sequence[str] | None = None, **kwargs: Any
+            ) -> list[FlightLog]:
+    """Fly each named controller (default: the scenario's ``controllers``) in turn."""
+    return [fly(scenario, name, **kwargs) for name in (names or scenario.controllers)]
+
+
+def evaluate(log: FlightLog, flight: int = 0) -> dict:
+    """The metrics of one flight (see :mod:`quadmfc.metrics`)."""
+    from quadmfc import metrics as m
+
+    return m.compute(log, flight)
+
+
+def save_table(logs: FlightLog | Sequence[FlightLog], path: str | Path) -> Path:
+    """Every flight as one long table, ``.parquet`` or ``.csv`` (see :mod:`quadmfc.export`)."""
+    from quadmfc import export as e
+
+    return e.export([logs] if isinstance(logs, FlightLog) else list(logs), Path(path))
+
+
+def plot(logs: FlightLog | Sequence[FlightLog], path: str | Path) -> Path:
+    """The paper's figures for flight 0 of each log, ``.png`` or ``.svg``."""
+    from quadmfc import plots
+
+    return plots.figure([logs] if isinstance(logs, FlightLog) else list(logs), Path(path))
+
+
+def record(logs: FlightLog | Sequence[FlightLog], path: str | Path, title: str = "") -> Path:
+    """A Rerun recording (``.rrd``) of flight 0 of each log, overlaid."""
+    from quadmfc import recording
+
+    logs = [logs] if isinstance(logs, FlightLog) else list(logs)
+    title = title or f"{logs[0].scenario.name}: " + " vs ".join(g.controller for g in logs)
+    return recording.write(logs, Path(path), title=title)
+
