@@ -197,11 +197,14 @@ AXES = ("x", "y", "z", "3d")
 def _table(logs, metrics: list[dict]) -> str:
     """One flight: a metric a row, its axes across. Several: a metric and axis a row, the
     controllers across, the better (lower |value|) starred."""
+    from quadmfc.metrics import UNITS
+
     if len(logs) == 1:
-        rows = [["metric", *AXES]]
-        rows += [[name, *(_fmt(row[a]) for a in AXES)] for name, row in metrics[0].items()]
+        rows = [["metric", "unit", *AXES]]
+        rows += [[name, UNITS[name], *(_fmt(row[a]) for a in AXES)]
+                 for name, row in metrics[0].items()]
     else:
-        rows = [["metric", "axis"] + [log.controller for log in logs]]
+        rows = [["metric", "unit", "axis"] + [log.controller for log in logs]]
         for name in metrics[0]:
             for axis in AXES:
                 vals = [m[name][axis] for m in metrics]
@@ -212,7 +215,7 @@ def _table(logs, metrics: list[dict]) -> str:
                 if len(known) == len(vals) and len(set(known)) > 1:
                     cells = [c + (" *" if abs(v) == min(known) else "") for c, v in
                              zip(cells, vals, strict=True)]
-                rows.append([name, axis, *cells])
+                rows.append([name, UNITS[name], axis, *cells])
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
 
     def line(r: list[str]) -> str:

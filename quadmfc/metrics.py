@@ -2,13 +2,21 @@
 
 Definitions (e = x - x_d, world frame, sampled at the position-loop rate, integrals by the
 rectangle rule over the samples):
-- ``rmse`` sqrt(mean e^2); 3D: sqrt(mean |e|^2). ``max_abs_error`` max |e|; 3D: max |e|.
+Each metric has a window, set by the reference, not by the controller:
+- ``rmse`` sqrt(mean e^2) over the whole flight; 3D: sqrt(mean |e|^2).
+- ``max_abs_error`` max |e| (3D: max |e|) after the reference is first reached: for a step, from
+  the first sample at which the 3D progress (below) reaches 0.9, so that the start's own
+  distance to the target, the same for every controller, is not the answer; for waypoints, the
+  whole flight (the reference starts where the vehicle is).
 - Step responses (``reference.kind = "step"``), measured from the start position x_0 towards
-  the target, progress p = (x - x_0) / (x_d - x_0) (3D: projected on the step direction):
+  the target, progress p = (x - x_0) / (x_d - x_0) (3D: projected on the step direction), over
+  the samples before the first external force starts (an impulse is not part of the step):
   ``overshoot_pct`` 100 max(p - 1, 0); ``rise_time_s`` from p = 0.1 to p = 0.9;
   ``settling_time_s`` the time after which |e| stays within 2 % of |x_d - x_0|. An axis that does
   not move (|x_d - x_0| < 1 cm) or a waypoint reference gives None for these.
-- ``steady_state_error`` the mean error over the last second (per axis signed; 3D the norm).
+- ``steady_state_error`` the mean error (per axis signed; 3D the norm) over the last second, and
+  only over samples at least ``SETTLE_S`` after the reference's last change: None if the flight
+  has no such samples (the square ends one second after its last move).
 - ``iae`` int |e| dt, ``ise`` int e^2 dt, ``itae`` int t |e| dt (3D with |e|).
 - ``control_effort`` int a_c^2 dt, a_c the commanded acceleration as applied (``accel_cmd``, in
   one unit for every controller: x, y the horizontal acceleration command, z what the thrust
@@ -32,6 +40,13 @@ from quadmfc.flightlog import FlightLog
 AXES = ("x", "y", "z", "3d")
 RECOVERY_BAND_M = 0.02
 SETTLING_BAND = 0.02
+SETTLE_S = 3.0  # steady state: no sooner than this after the reference's last change
+UNITS = {
+    "rmse": "m", "max_abs_error": "m", "overshoot_pct": "%", "rise_time_s": "s",
+    "settling_time_s": "s", "steady_state_error": "m", "iae": "m s", "ise": "m^2 s",
+    "itae": "m s^2", "control_effort": "m^2/s^3", "rotor_energy_j": "J",
+    "saturation_fraction": "", "disturbance_peak_m": "m", "recovery_time_s": "s",
+}
 Metrics = dict[str, dict[str, float | None]]
 
 
@@ -79,8 +94,11 @@ def compute(log: FlightLog, flight: int = 0) -> Metrics:
     norm = np.linalg.norm(e, axis=1)
     out: Metrics = {}
     out["rmse"] = _row(np.sqrt(np.mean(e**2, axis=0)), np.sqrt(np.mean(norm**2)))
-    out["max_abs_error"] = _row(np.abs(e).max(axis=0), norm.max())
+    out["max_abs_error"] = {}  # filled below, once the window is known; keeps the order
 
+    starts = [d.start_s for d in s.disturbance if d.start_s <= t[-1]]
+    before = t < min(starts) if starts else np.ones(len(t), dtype=bool)
+    arrived = np.ones(len(t), dtype=bool)
     step = [None] * 4, [None] * 4, [None] * 4
     if s.reference.kind == "step":
         x0 = log.pos[flight, 0]
@@ -91,13 +109,15 @@ def compute(log: FlightLog, flight: int = 0) -> Metrics:
                 vals = (None, None, None)
             else:
                 progress = (log.pos[flight, :, a] - x0[a]) / delta[a]
-                vals = _step(t, progress, e[:, a], abs(delta[a]))
+                vals = _step(t[before], progress[before], e[before, a], abs(delta[a]))
             for r, v in zip(rows, vals, strict=True):
                 r.append(v)
         size = float(np.linalg.norm(delta))
         if size >= 0.01:
             progress = (log.pos[flight] - x0) @ (delta / size) / size
-            vals = _step(t, progress, norm, size)
+            vals = _step(t[before], progress[before], norm[before], size)
+            reached = np.flatnonzero(progress >= 0.9)
+            arrived = t >= (t[reached[0]] if len(reached) else math.inf)
         else:
             vals = (None, None, None)
         for r, v in zip(rows, vals, strict=True):
@@ -106,10 +126,19 @@ def compute(log: FlightLog, flight: int = 0) -> Metrics:
     out["overshoot_pct"] = _row(step[0][:3], step[0][3])
     out["rise_time_s"] = _row(step[1][:3], step[1][3])
     out["settling_time_s"] = _row(step[2][:3], step[2][3])
+    if arrived.any():
+        out["max_abs_error"] = _row(np.abs(e[arrived]).max(axis=0), norm[arrived].max())
+    else:
+        out["max_abs_error"] = _row([None] * 3)
 
-    last = t >= t[-1] + dt - 1.0
-    mean_e = e[last].mean(axis=0)
-    out["steady_state_error"] = _row(mean_e, np.linalg.norm(mean_e))
+    moved = np.flatnonzero(np.any(log.ref_pos != log.ref_pos[-1], axis=1))
+    changed = t[moved[-1] + 1] if len(moved) else 0.0
+    last = (t >= t[-1] + dt - 1.0) & (t >= changed + SETTLE_S)
+    if last.any():
+        mean_e = e[last].mean(axis=0)
+        out["steady_state_error"] = _row(mean_e, np.linalg.norm(mean_e))
+    else:
+        out["steady_state_error"] = _row([None] * 3)
     out["iae"] = _row(np.abs(e).sum(axis=0) * dt, norm.sum() * dt)
     out["ise"] = _row((e**2).sum(axis=0) * dt, (norm**2).sum() * dt)
     out["itae"] = _row((t[:, None] * np.abs(e)).sum(axis=0) * dt, (t * norm).sum() * dt)

@@ -150,3 +150,20 @@ def test_a_short_impulse_between_ticks_is_applied_and_logged_whole():
     assert np.flatnonzero(log.ext_force[0, :, 0]).tolist() == [200]
     dv = log.vel[0, 201, 0] - log.vel[0, 200, 0]
     assert dv == pytest.approx(0.05 / MASS_KG, rel=0.05)
+
+
+def test_each_flight_of_a_batch_has_its_own_payload_event():
+    s = z_step(0.0, duration_s=0.5)
+    log = sim.fly(s, "pd", n=3, payload_mass_kg=[0.0, 0.1, 0.2])
+    payload = [(e.flight, e.text) for e in log.events if e.kind == "payload"]
+    assert payload == [(1, "payload 0.1 kg attached"), (2, "payload 0.2 kg attached")]
+    assert [e.text for e in log.flight(2).events if e.kind == "payload"] == [
+        "payload 0.2 kg attached"]
+
+
+def test_a_flight_log_bigger_than_memory_is_refused_before_flying():
+    from quadmfc.schema import ConfigError
+
+    s = scenario.load("hover", ["duration_s=1e9"])
+    with pytest.raises(ConfigError, match="GiB of flight log"):
+        sim.fly(s, "pd")

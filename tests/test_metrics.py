@@ -57,8 +57,26 @@ def test_integral_metrics_of_an_exponential(template):
     assert m["itae"]["z"] == pytest.approx(dt**2 * r / (1 - r) ** 2, rel=1e-7)
     assert m["iae"]["z"] == pytest.approx(tau, rel=dt / tau)
     assert m["rmse"]["z"] == pytest.approx(np.sqrt(tau / 2 / t[-1]), rel=0.02)
-    assert m["max_abs_error"]["z"] == pytest.approx(1.0)
+    # counted from the first arrival, progress 1 - exp(-t/tau) >= 0.9: not the start's 1 m
+    k90 = np.flatnonzero(1 - np.exp(-t / tau) >= 0.9)[0]
+    assert m["max_abs_error"]["z"] == pytest.approx(np.exp(-t[k90] / tau), rel=1e-12)
     assert m["steady_state_error"]["z"] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_windows_come_from_the_reference():
+    """hover: its settling time is the same with and without the impulse at 10 s; the square's
+    steady state is not measured (it ends 1 s after its last move); setpoint's largest error is
+    the controllers' own, not the 2.6 m they all start from."""
+    base = ["duration_s=14"]
+    with_impulse = metrics.compute(sim.fly(scenario.load("hover", base), "pd"))
+    without = metrics.compute(sim.fly(scenario.load("hover", [*base, "disturbance=[]"]), "pd"))
+    assert with_impulse["settling_time_s"] == without["settling_time_s"]
+    assert with_impulse["settling_time_s"]["z"] < 10.0
+    square = metrics.compute(sim.fly(scenario.load("square"), "pd"))
+    assert square["steady_state_error"]["3d"] is None
+    s = scenario.load("setpoint", ["duration_s=10"])
+    peaks = [metrics.compute(sim.fly(s, c))["max_abs_error"]["3d"] for c in ("pd", "ipd")]
+    assert peaks[0] != peaks[1] and max(peaks) < 0.5 * np.linalg.norm([1, 1, 1.95])
 
 
 def test_constant_offset_is_steady_state_error(template):
