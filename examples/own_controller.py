@@ -11,13 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import quadmfc
-from quadmfc.controllers.common import (
-    command,
-    errors,
-    thrust_for,
-    tilt_factor,
-    tilt_from_acceleration,
-)
+from quadmfc.controllers import common
 from quadmfc.schema import Vec3, param
 
 
@@ -39,13 +33,13 @@ class FeedforwardPD:
         pass
 
     def update(self, meas, ref):
-        e, e_dot = errors(meas, ref)
+        e, e_dot = common.errors(meas, ref)
         u = ref.acc - self.kp * e - self.kd * e_dot  # m/s^2, world
-        roll, pitch, u_xy = tilt_from_acceleration(u[:, :2], meas.euler[:, 2],
-                                                   self.setup.tilt_max_rad)
-        tilt = tilt_factor(meas)
-        return command(thrust_for(u[:, 2], tilt, self.setup), roll, pitch, ref.yaw, u_xy, tilt,
-                       self.setup)
+        roll, pitch, u_xy = common.tilt_from_acceleration(u[:, :2], meas.euler[:, 2],
+                                                          self.setup.tilt_max_rad)
+        tilt = common.tilt_factor(meas)
+        thrust = common.thrust_for(u[:, 2], tilt, self.setup)
+        return common.command(thrust, roll, pitch, ref.yaw, u_xy, tilt, self.setup)
 
 
 if __name__ == "__main__":

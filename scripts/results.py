@@ -1,5 +1,6 @@
-"""The README's generated blocks: the paper's scenarios flown with PD and iPD, and the
-resolved ``hover`` scenario as the scenario-file reference.
+"""The README's generated blocks: the paper's scenarios flown with every built-in controller
+(each scenario's ``controllers``), and the resolved ``hover`` scenario as the scenario-file
+reference.
 
     python scripts/results.py            # print them
     python scripts/results.py --write    # put them into README.md
@@ -31,19 +32,29 @@ ROWS = [
 ]
 
 
-def fmt(v: float | None) -> str:
-    return "diverged" if v is None else f"{v:.3g}"
+def fmt(v: float | None, status: str) -> str:
+    if v is None:
+        return status if status != "ok" else "-"
+    return f"{v:.3g}"
 
 
 def table() -> str:
-    cache = {}
+    cache, names = {}, []
     for name in dict.fromkeys(r[0] for r in ROWS):
         s = scenario.load(name)
-        cache[name] = {c: metrics.compute(sim.fly(s, c)) for c in ("pd", "ipd")}
-    lines = ["| scenario | measure | PD | iPD | paper Fig. |", "|---|---|---|---|---|"]
+        names = list(dict.fromkeys([*names, *s.controllers]))
+        cache[name] = {}
+        for c in s.controllers:
+            log = sim.fly(s, c)
+            cache[name][c] = (metrics.compute(log), log.status[0].code)
+    lines = ["| scenario | measure | " + " | ".join(f"`{c}`" for c in names) + " | paper Fig. |",
+             "|---|---|" + "---|" * len(names) + "---|"]
     for name, metric, axis, text, fig in ROWS:
-        pd, ipd = (cache[name][c][metric][axis] for c in ("pd", "ipd"))
-        lines.append(f"| `{name}` | {text} | {fmt(pd)} | {fmt(ipd)} | {fig} |")
+        cells = []
+        for c in names:
+            m, status = cache[name].get(c, ({metric: {axis: None}}, "not flown"))
+            cells.append(fmt(m[metric][axis], status))
+        lines.append(f"| `{name}` | {text} | " + " | ".join(cells) + f" | {fig} |")
     return "\n".join(lines)
 
 
