@@ -72,11 +72,12 @@ def save_table(logs: FlightLog | Sequence[FlightLog], path: str | Path) -> Path:
     return e.export([logs] if isinstance(logs, FlightLog) else list(logs), Path(path))
 
 
-def plot(logs: FlightLog | Sequence[FlightLog], path: str | Path) -> Path:
-    """The paper's figures for flight 0 of each log, ``.png`` or ``.svg``."""
+def plot(logs: FlightLog | Sequence[FlightLog], path: str | Path, note: str = "") -> Path:
+    """The paper's figures for flight 0 of each log, ``.png`` or ``.svg``; ``note`` says what
+    was flown differently from the scenario's file (see ``scenario.differences``)."""
     from quadmfc import plots
 
-    return plots.figure([logs] if isinstance(logs, FlightLog) else list(logs), Path(path))
+    return plots.figure([logs] if isinstance(logs, FlightLog) else list(logs), Path(path), note)
 
 
 def record(logs: FlightLog | Sequence[FlightLog], path: str | Path, title: str = "") -> Path:

@@ -235,6 +235,10 @@ def _fly_and_report(name, controllers, sets, seed, out, no_record, json_path, ex
     try:
         scenario = _load(name, sets, seed)
         _check_controllers(scenario, controllers)
+        from quadmfc.scenario import differences
+
+        # what was flown differently from the file, for the titles of figures and recordings
+        note = ", ".join(differences(scenario, _load(name, None, None)))
         record_path = None if no_record else (out or Path("runs") / default_out.format(
             scenario=scenario.name))
         for option, path in (("--out", record_path), ("--json", json_path),
@@ -257,8 +261,8 @@ def _fly_and_report(name, controllers, sets, seed, out, no_record, json_path, ex
     if record_path is not None:
         from quadmfc import recording
 
-        recording.write(logs, record_path, title=f"{scenario.name}: "
-                        + " vs ".join(log.controller for log in logs))
+        title = f"{scenario.name}: " + " vs ".join(log.controller for log in logs)
+        recording.write(logs, record_path, title=f"{title} ({note})" if note else title)
         written.append(record_path)
     if json_path is not None:
         results = [_result(log, m) for log, m in zip(logs, metrics, strict=True)]
@@ -272,7 +276,7 @@ def _fly_and_report(name, controllers, sets, seed, out, no_record, json_path, ex
     if plot is not None:
         from quadmfc.plots import figure
 
-        figure(logs, plot)
+        figure(logs, plot, note)
         written.append(plot)
     if not quiet:
         typer.echo(_table(logs, metrics))

@@ -105,8 +105,9 @@ def panels(logs: Sequence[FlightLog]) -> list[str]:
     return [key for row in rows(logs) for key in row]
 
 
-def build(logs: Sequence[FlightLog]) -> "Figure":
-    """The figure for these logs (same scenario), not yet saved."""
+def build(logs: Sequence[FlightLog], note: str = "") -> "Figure":
+    """The figure for these logs (same scenario), not yet saved; ``note`` (what was flown
+    differently from the scenario's file) joins the title."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -132,6 +133,8 @@ def build(logs: Sequence[FlightLog]) -> "Figure":
     title = f"Scenario {s.name!r}: {controllers}"
     if s.description:
         title += f"\n{s.description}"
+    if note:
+        title += f"\nflown with {note}"
     fig.suptitle(title, fontsize=12)
     handles, labels = fig.axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 6),
@@ -303,23 +306,24 @@ def _draw_impulse(ax: Any, logs: Sequence[FlightLog], ref: FlightLog, colors: li
     force = ref.scenario.disturbance
     d = next(d for d in force if float(d.start_s) == t0)
     impulse_ns = float(np.linalg.norm(d.force_n)) * d.duration_s
-    ax.axvline(t0, color="grey", linestyle=":", linewidth=1.0,
-               label=f"impulse {impulse_ns:.3g} N s")
+    what = (f"impulse {impulse_ns:.4g} N s" if d.duration_s <= 0.05 else
+            f"force {float(np.linalg.norm(d.force_n)):.4g} N for {d.duration_s:g} s")
+    ax.axvline(t0, color="grey", linestyle=":", linewidth=1.0, label=what)
     ax.legend(handles=[ax.get_lines()[-1]], loc="lower right", fontsize=8)
     _min_span(ax, MIN_SPAN["impulse"])
     ax.set_xlabel("t [s]")
     ax.set_ylabel(f"{name} [m]")
-    ax.set_title(f"{name} around the impulse at t = {t0:g} s", fontsize=10)
+    ax.set_title(f"{name} around the {what.split()[0]} at t = {t0:g} s", fontsize=10)
     ax.set_xlim(lo, hi)
 
 
-def figure(logs: Sequence[FlightLog], path: Path) -> Path:
+def figure(logs: Sequence[FlightLog], path: Path, note: str = "") -> Path:
     """Draw the scenario's figure for ``logs`` (overlaid) and save it to ``path``: PNG or SVG
     by its extension, else ValueError. Written to a temporary file beside ``path`` and moved
     into place. Returns ``path``."""
     path = Path(path)
     fmt = format_of(path, FORMATS, "save a figure to")
-    fig = build(logs)
+    fig = build(logs, note)
     with replacing(path) as tmp:
         fig.savefig(tmp, format=fmt, dpi=120)
     return path

@@ -282,6 +282,24 @@ def check(s: Scenario, source: str) -> None:
                               f"({r.sim_dt} s)")
 
 
+def differences(s: Scenario, base: Scenario) -> list[str]:
+    """What ``s`` sets differently from ``base`` (its file as written), as ``key=value`` in TOML
+    syntax, dotted keys in file order: what a figure or recording must say was flown."""
+    from quadmfc.schema import to_table, value_text
+
+    def flat(table: dict, prefix: str = "") -> dict[str, Any]:
+        out = {}
+        for k, v in table.items():
+            if isinstance(v, dict) and v:
+                out.update(flat(v, f"{prefix}{k}."))
+            else:
+                out[f"{prefix}{k}"] = v
+        return out
+
+    a, b = flat(to_table(s)), flat(to_table(base))
+    return [f"{k}={value_text(v)}" for k, v in a.items() if k != "name" and b.get(k) != v]
+
+
 def dump(s: Scenario) -> str:
     """The fully resolved scenario as TOML that ``load`` accepts back."""
     return to_toml(s)

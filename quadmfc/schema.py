@@ -292,6 +292,11 @@ def _write_table(
             _write_table(item, [*path, key + "[]"], lines, docs)
 
 
+def value_text(v: Any) -> str:
+    """A plain value as TOML text (``to_table``'s values)."""
+    return _value(v)
+
+
 def _value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
@@ -301,4 +306,6 @@ def _value(v: Any) -> str:
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(v, list):
         return "[" + ", ".join(_value(x) for x in v) + "]"
+    if isinstance(v, dict):  # an inline table
+        return "{" + ", ".join(f"{k} = {_value(x)}" for k, x in v.items()) + "}"
     raise TypeError(f"cannot write {v!r} as TOML")

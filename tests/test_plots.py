@@ -170,3 +170,15 @@ def test_import_is_light():
         "assert not bad, bad"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_the_title_says_what_was_flown_and_a_force_is_not_an_impulse():
+    s = scenario.load("hover", ["duration_s=3", "disturbance=[{start_s = 1.0, duration_s = 1.0, "
+                                "force_n = [0.0, 0.0, -2.5]}]"])
+    base = scenario.load("hover")
+    fig = plots.build([sim.fly(s, "pd")], ", ".join(scenario.differences(s, base)))
+    title = fig.get_suptitle()
+    assert "flown with duration_s=3.0" in title and "force_n = [0.0, 0.0, -2.5]" in title
+    ax = axes_by_key(fig)["impulse"]
+    assert ax.get_title() == "z around the force at t = 1 s"
+    assert [ln.get_label() for ln in ax.get_legend().get_lines()] == ["force 2.5 N for 1 s"]

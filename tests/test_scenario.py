@@ -94,3 +94,12 @@ def test_bad_override_names_set():
         scenario.load("hover", ["duration_s=-1"])
     with pytest.raises(ConfigError, match="--set: nonsense: expected KEY=VALUE"):
         scenario.load("hover", ["nonsense"])
+
+
+def test_differences_say_what_was_flown_beside_the_file():
+    base = scenario.load("hover")
+    s = scenario.load("hover", ["payload.mass_kg=0.3", "noise.position_std_m=0.002",
+                                "disturbance=[]"], seed=4)
+    assert scenario.differences(s, base) == [
+        "seed=4", "payload.mass_kg=0.3", "disturbance=[]", "noise.position_std_m=0.002"]
+    assert scenario.differences(base, base) == []
