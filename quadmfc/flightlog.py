@@ -46,20 +46,19 @@ class Event:
 
 @dataclass(frozen=True)
 class FlightLog:
-    """The flights of one controller over one scenario.
+    """The flights of one controller, flown together in one batch.
 
-    ``controller`` is the controller's name in the scenario (``[controller.NAME]``) and ``kind``
-    what flew (a registered name or an import path). ``signals`` declares every array of
-    ``data``; :data:`~quadmfc.signals.DERIVED` ones are computed on access when their inputs
-    exist. ``seeds`` and ``payload_mass_kg`` are per flight.
+    ``flights`` holds each flight's own scenario (they differ only in per-flight keys, see
+    :mod:`quadmfc.population`; ``scenario`` is flight 0's). ``controller`` is the controller's
+    name in the scenario (``[controller.NAME]``) and ``kind`` what flew (a registered name or an
+    import path). ``signals`` declares every array of ``data``;
+    :data:`~quadmfc.signals.DERIVED` ones are computed on access when their inputs exist.
     """
 
-    scenario: Scenario
+    flights: tuple[Scenario, ...]
     controller: str
     kind: str
     vehicle: Vehicle
-    seeds: tuple[int, ...]
-    payload_mass_kg: np.ndarray  # (n,)
     signals: tuple[Signal, ...]
     data: Mapping[str, np.ndarray]
     status: tuple[Status, ...]
@@ -89,7 +88,21 @@ class FlightLog:
 
     @property
     def n(self) -> int:
-        return len(self.seeds)
+        return len(self.flights)
+
+    @property
+    def scenario(self) -> Scenario:
+        """Flight 0's scenario (the one scenario of a batch that varies nothing)."""
+        return self.flights[0]
+
+    @property
+    def seeds(self) -> tuple[int, ...]:
+        return tuple(f.seed for f in self.flights)
+
+    @property
+    def payload_mass_kg(self) -> np.ndarray:
+        """(n,) kg, each flight's payload."""
+        return np.array([f.payload.mass_kg for f in self.flights])
 
     def with_data(self, **arrays: np.ndarray) -> "FlightLog":
         """The same log with some signals' arrays replaced (their shapes kept)."""
@@ -101,5 +114,5 @@ class FlightLog:
                 for s in self.signals}
         events = tuple(replace(e, flight=0 if e.flight == i else e.flight)
                        for e in self.events if e.flight in (-1, i))
-        return replace(self, seeds=(self.seeds[i],), status=(self.status[i],), events=events,
-                       payload_mass_kg=self.payload_mass_kg[i : i + 1], data=data)
+        return replace(self, flights=(self.flights[i],), status=(self.status[i],),
+                       events=events, data=data)

@@ -83,7 +83,7 @@ def compute(log: FlightLog, flight: int = 0) -> Metrics:
     names = ("rmse", "max_abs_error", "overshoot_pct", "rise_time_s", "settling_time_s",
              "steady_state_error", "iae", "ise", "itae", "control_effort", "rotor_energy_j",
              "saturation_fraction")
-    s = log.scenario
+    s = log.flights[flight]
     if s.disturbance:
         names += ("disturbance_peak_m", "recovery_time_s")
     if not log.status[flight].ok:

@@ -61,13 +61,15 @@ def param(
     expect: str = "",
     choices: tuple[str, ...] = (),
     variants: Variants | None = None,
+    per_flight: bool = True,
 ) -> Any:
     """A config field: ``doc`` gives the unit or meaning; ``check(value)`` must hold, else the
     error says ``expect``; ``choices`` restricts a string; ``variants`` makes a mapping field a
     table of tables whose entries pick their class by their ``kind`` key (default: the entry's
-    name)."""
+    name). ``per_flight=False`` marks a numeric controller parameter that shapes its stage (a
+    window length), so it cannot differ between the flights of one batch."""
     meta = {"doc": doc, "check": check, "expect": expect, "choices": choices,
-            "variants": variants}
+            "variants": variants, "per_flight": per_flight}
     if isinstance(default, (dict, list, set)):
         raise TypeError("mutable defaults are not allowed; use a tuple or MappingProxyType")
     if dataclasses.is_dataclass(default) or isinstance(default, Mapping):

@@ -18,7 +18,7 @@ Each position tick k, at t[k]:
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from types import MappingProxyType
 
 import numpy as np
@@ -29,6 +29,7 @@ from quadmfc.flightlog import Event, FlightLog
 from quadmfc.mixer import Mixer
 from quadmfc.monitor import Monitor
 from quadmfc.plant import Plant
+from quadmfc.population import per_flight, stack_params, structure
 from quadmfc.reference import sample
 from quadmfc.scenario import Scenario
 from quadmfc.schema import ConfigError
@@ -111,35 +112,62 @@ def fly(
 
     ``seeds`` (default: the scenario's seed for every flight) seed each flight's measurement
     noise; ``payload_mass_kg`` (default: the scenario's) gives each flight its own payload, a
-    per-flight model field of the batch. ``force_models`` and ``sensor_effects`` are added to
-    the scenario's own (see :mod:`quadmfc.forces`, :mod:`quadmfc.sensors`).
-    ``progress(fraction)`` is called now and then. Ctrl-C ends the flights where they are and
-    raises :class:`FlightInterrupted`, whose ``log`` holds them (status ``interrupted``).
+    per-flight model field of the batch. The rest is :func:`fly_flights`'s.
     """
-    s, r = scenario, scenario.rates
+    seeds = tuple(seeds) if seeds is not None else (scenario.seed,) * n
+    masses = (list(payload_mass_kg) if payload_mass_kg is not None
+              else [scenario.payload.mass_kg] * n)
+    if len(seeds) != n or len(masses) != n:
+        raise ValueError("seeds and payload_mass_kg need one value per flight")
+    flights = [replace(scenario, seed=int(seed), payload=replace(scenario.payload,
+                                                                 mass_kg=float(m)))
+               for seed, m in zip(seeds, masses, strict=True)]
+    return fly_flights(flights, controller, nthread, progress, force_models, sensor_effects)
+
+
+def fly_flights(
+    flights: Sequence[Scenario],
+    controller: str = "ipd",
+    nthread: int | None = None,
+    progress: Callable[[float], None] | None = None,
+    force_models: Sequence[forces.ForceModel] = (),
+    sensor_effects: Sequence[sensors.SensorEffect] = (),
+) -> FlightLog:
+    """Fly one batch: flight i flies ``flights[i]``, which may differ from the others only in
+    per-flight keys (:mod:`quadmfc.population`: seed, payload mass, nominal mass, tilt limit,
+    the controller's numeric parameters), with their controller named ``controller``.
+
+    ``force_models`` and ``sensor_effects`` are added to the scenario's own (see
+    :mod:`quadmfc.forces`, :mod:`quadmfc.sensors`). ``progress(fraction)`` is called now and
+    then. Ctrl-C ends the flights where they are and raises :class:`FlightInterrupted`, whose
+    ``log`` holds them (status ``interrupted``).
+    """
+    s, r, n = flights[0], flights[0].rates, len(flights)
     if controller not in s.controller:
         raise KeyError(f"scenario {s.name!r} has no controller {controller!r}; it has "
                        + ", ".join(s.controller))
+    shape = structure(s)
+    if any(structure(f) != shape for f in flights[1:]):
+        raise ValueError("the flights of one batch may differ only in per-flight keys "
+                         "(quadmfc.population.PER_FLIGHT); group the others into batches")
     entry = s.controller[controller]
-    seeds = tuple(seeds) if seeds is not None else (s.seed,) * n
-    masses = np.asarray(
-        payload_mass_kg if payload_mass_kg is not None else [s.payload.mass_kg] * n, dtype=float
-    )
-    if len(seeds) != n or masses.shape != (n,):
-        raise ValueError("seeds and payload_mass_kg need one value per flight")
+    seeds = tuple(f.seed for f in flights)
+    masses = np.array([f.payload.mass_kg for f in flights])
     cls = controllers.resolve(entry.kind)
     n_ticks = int(round(s.duration_s * r.position_hz))
     log = Log(LOGGED + tuple(getattr(cls, "DIAGNOSTICS", ())), n, n_ticks, s.name)
 
     models = [*forces.from_scenario(s, n), *force_models]
-    plant = Plant(s, masses, payload_mass_kg is not None, nthread, models)
+    plant = Plant(s, masses, bool(np.any(masses != s.payload.mass_kg)), nthread, models)
     v = plant.vehicle
     setup = controllers.Setup(
-        n=n, dt=r.pos_dt, attitude_dt=r.ctrl_dt, nominal_mass_kg=s.limits.nominal_mass_kg,
-        inertia_kgm2=v.inertia_kgm2, tilt_max_rad=float(np.deg2rad(s.limits.tilt_max_deg)),
+        n=n, dt=r.pos_dt, attitude_dt=r.ctrl_dt,
+        nominal_mass_kg=per_flight(flights, lambda f: f.limits.nominal_mass_kg),
+        inertia_kgm2=v.inertia_kgm2,
+        tilt_max_rad=np.deg2rad(per_flight(flights, lambda f: f.limits.tilt_max_deg)),
         thrust_max_n=4 * v.thrust_max_n,
     )
-    ctrl = cls(entry.params, setup)
+    ctrl = cls(stack_params([f.controller[controller].params for f in flights]), setup)
     ctrl.reset(plant.qpos[:, 0:3].copy(), plant.qvel[:, 0:3].copy(), plant.act.sum(axis=1))
     loop = _Loop(plant, ctrl, controllers.attitude_loop(ctrl, s.attitude, setup),
                  Mixer(v.geometry),
@@ -166,8 +194,8 @@ def fly(
         if st is not None:
             log.end(i, int(round(st.t_s * r.position_hz)) + 1)
     out = FlightLog(
-        scenario=s, controller=controller, kind=entry.kind, vehicle=v, seeds=seeds,
-        payload_mass_kg=masses, signals=log.signals, data=MappingProxyType(log.data),
+        flights=tuple(flights), controller=controller, kind=entry.kind, vehicle=v,
+        signals=log.signals, data=MappingProxyType(log.data),
         status=mon.final(float(s.duration_s)),
         events=tuple(sorted(mon.events, key=lambda e: e.t_s)),
     )

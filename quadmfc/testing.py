@@ -16,6 +16,8 @@ controller with its default parameters:
   +y; world ENU, body z up) and more than the hover thrust;
 - ``batch``: a flight in a batch of three (other seeds and payloads) is bit-identical to the same
   flight flown alone (use row sums, not matrix products, over the batch);
+- ``population``: flights with other numeric parameters and nominal masses, flown in one batch
+  (a sweep gives the controller (n,) / (n, 3) arrays), are bit-identical to each flown alone;
 - ``hold``: started hovering on its reference, it is still there 2 s later (1 mm).
 """
 
@@ -119,6 +121,44 @@ def check_batch(kind: str) -> None:
                                               err_msg=f"{sig.name} of flight {i}")
 
 
+def _scaled(params, factor: float):
+    """``params`` with every per-flight numeric field scaled by ``factor``."""
+    from dataclasses import fields, replace
+
+    from quadmfc.population import _per_flight_param
+
+    changes = {}
+    for f in fields(params):
+        if _per_flight_param(params, f.name):
+            v = getattr(params, f.name)
+            changes[f.name] = (tuple(x * factor for x in v) if isinstance(v, tuple)
+                               else type(v)(v * factor))
+    return replace(params, **changes)
+
+
+def check_population(kind: str) -> None:
+    from dataclasses import replace
+    from types import MappingProxyType
+
+    s = _scenario_with(kind, "hover", [*HOVER_START, "duration_s=2",
+                                       "reference.target_m=[0.2, -0.1, 1.1]"])
+    base = s.controller["under_test"]
+    flights = []
+    for i, factor in enumerate((1.0, 0.8, 1.2)):
+        entry = Variant(base.kind, _scaled(base.params, factor))
+        flights.append(replace(s, seed=i, limits=replace(
+            s.limits, nominal_mass_kg=s.limits.nominal_mass_kg * (1 + 0.05 * i)),
+            controller=MappingProxyType({**s.controller, "under_test": entry})))
+    together = sim.fly_flights(flights, "under_test")
+    for i in (1, 2):
+        alone = sim.fly_flights([flights[i]], "under_test")
+        for sig in together.signals:
+            if not sig.shared:
+                np.testing.assert_array_equal(getattr(together, sig.name)[i],
+                                              getattr(alone, sig.name)[0],
+                                              err_msg=f"{sig.name} of flight {i}")
+
+
 def check_hold(kind: str) -> None:
     log = sim.fly(_scenario_with(kind, "hover", [*HOVER_START, "duration_s=2"]), "under_test")
     assert log.status[0].ok, log.status[0].message
@@ -127,7 +167,7 @@ def check_hold(kind: str) -> None:
 
 CHECKS: dict[str, Callable[[str], None]] = {
     "hover": check_hover, "limits": check_limits, "direction": check_direction,
-    "batch": check_batch, "hold": check_hold,
+    "batch": check_batch, "population": check_population, "hold": check_hold,
 }
 
 

@@ -11,7 +11,9 @@ The protocol, in words (see :class:`PositionController`):
   :func:`quadmfc.schema.param` (default, unit, check): a scenario's ``[controller.NAME]`` table
   is validated against it, exactly as for the built-ins;
 - ``__init__(params, setup)`` gets those parameters and a :class:`Setup` (batch size, periods,
-  the nominal mass and inertia it may believe in, limits);
+  the nominal mass and inertia it may believe in, limits); in a batch whose flights differ
+  (a sweep), a numeric parameter arrives as an (n,) or (n, 3) array of per-flight values, so
+  compute with parameters elementwise (``np.array(params.kp) * e`` works either way);
 - ``reset(pos, vel, thrust)`` is called once before the first update, with the true start
   position and velocity (n, 3) and the collective thrust (n,) N already applied;
 - ``update(meas, ref) -> Command`` is called every position period;
@@ -89,14 +91,16 @@ class Command:
 class Setup:
     """What every controller is built with: batch size ``n``, position-loop period ``dt`` and
     attitude-loop period ``attitude_dt`` (s), the mass (kg) and diagonal inertia (kg m^2) it may
-    believe in, the tilt limit (rad) and the total thrust limit (N)."""
+    believe in, the tilt limit (rad) and the total thrust limit (N). ``nominal_mass_kg`` and
+    ``tilt_max_rad`` are a number, or an (n,) array when the flights of a batch differ (a sweep):
+    compute with them elementwise."""
 
     n: int
     dt: float
     attitude_dt: float
-    nominal_mass_kg: float
+    nominal_mass_kg: float | np.ndarray
     inertia_kgm2: tuple[float, float, float]
-    tilt_max_rad: float
+    tilt_max_rad: float | np.ndarray
     thrust_max_n: float
 
 

@@ -32,7 +32,7 @@ class IPDParams:
                       all_positive, "3 positive numbers")
     estimator: str = param("finite_difference", "estimator of F", choices=NAMES)
     window_s: float = param(0.1, "algebraic estimator's window, s (an even number of periods)",
-                            positive, "a positive number")
+                            positive, "a positive number", per_flight=False)
 
     def check_rates(self, rates: Any) -> tuple[str, str] | None:
         """The algebraic window must hold an even number of position periods (Simpson)."""
