@@ -238,6 +238,7 @@ def load(name_or_path: str, overrides: Iterable[str] = (), seed: int | None = No
     except (OSError, UnicodeDecodeError) as err:
         raise ConfigError(str(path), "", f"cannot read: {err}") from None
     table.setdefault("name", path.stem)
+    table.pop("sweep", None)  # a sweep's definition: `quadmfc sweep` reads it, flights do not
     parsed = [parse_override(o) for o in overrides]
     apply_overrides(table, parsed)
     if seed is not None:

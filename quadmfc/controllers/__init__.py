@@ -28,6 +28,7 @@ import path ``package.module:Class``, or a file ``path/to/file.py:Class`` (relat
 working directory).
 """
 
+import functools
 import hashlib
 import importlib
 import importlib.util
@@ -141,6 +142,7 @@ class UnknownKind(LookupError):
     """A kind that names no controller; ``str()`` says what was expected."""
 
 
+@functools.lru_cache(maxsize=1)
 def _entry_points() -> dict[str, Any]:
     from importlib.metadata import entry_points
 
