@@ -16,7 +16,8 @@ Panels (:func:`panels` gives the keys, in the order of ``Figure.axes``; each axe
 So a step reference gives 3 axes (4 with an impulse), a waypoints reference 10, or 13 with the
 e_est panels (one more with an impulse). A flight that ended early is marked in its legend label
 (``pd (diverged at t = 3.20 s)``) and with a cross where its samples stop. Angles are in rad,
-as in the log, the export and the recording; each controller line holds the log's own samples (NaN after an early end).
+as in the log, the export and the recording; each controller line holds the log's own samples
+(NaN after an early end).
 
 matplotlib is imported by the functions, never at module import, and only its Agg canvas is
 used (no pyplot, no global backend change).

@@ -63,8 +63,9 @@ def param(
     variants: Variants | None = None,
 ) -> Any:
     """A config field: ``doc`` gives the unit or meaning; ``check(value)`` must hold, else the
-    error says ``expect``; ``choices`` restricts a string; ``variants`` makes a mapping field a table of
-    tables whose entries pick their class by their ``kind`` key (default: the entry's name)."""
+    error says ``expect``; ``choices`` restricts a string; ``variants`` makes a mapping field a
+    table of tables whose entries pick their class by their ``kind`` key (default: the entry's
+    name)."""
     meta = {"doc": doc, "check": check, "expect": expect, "choices": choices,
             "variants": variants}
     if isinstance(default, (dict, list, set)):
