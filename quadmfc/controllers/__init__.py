@@ -126,6 +126,7 @@ def _builtin() -> Mapping[str, str]:
     return MappingProxyType({
         "pd": "quadmfc.controllers.pd:PD",
         "ipd": "quadmfc.controllers.ipd:IPD",
+        "pid": "quadmfc.controllers.pid:PID",
     })
 
 

@@ -48,9 +48,14 @@ class PD:
         return -(self.kp * e + self.kd * e_dot)
 
     def update(self, meas: Measurement, ref: Reference) -> Command:
+        return self.command_for(self.acceleration(*errors(meas, ref)), meas, ref)
+
+    def command_for(self, u: np.ndarray, meas: Measurement, ref: Reference,
+                    diagnostics=None) -> Command:
+        """The command of the acceleration ``u`` (n,3) m/s^2: tilt from u_x, u_y, thrust from
+        u_z at the measured tilt (eq. 11), both limited."""
         s = self.setup
-        u = self.acceleration(*errors(meas, ref))
         roll, pitch, u_xy = tilt_from_acceleration(u[:, :2], meas.euler[:, 2], s.tilt_max_rad)
         tilt = tilt_factor(meas)
         thrust = thrust_for(u[:, 2], tilt, s)
-        return command(thrust, roll, pitch, ref.yaw, u_xy, tilt, s)
+        return command(thrust, roll, pitch, ref.yaw, u_xy, tilt, s, diagnostics)
