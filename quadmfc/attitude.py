@@ -100,9 +100,17 @@ _CONJ_SIGN = np.array([[1.0, 1.0, 1.0, 1.0], [-1.0, 1.0, 1.0, -1.0],
                        [-1.0, -1.0, 1.0, 1.0], [-1.0, 1.0, -1.0, 1.0]])
 
 
-def _conjugate_product_matrix(q: np.ndarray) -> np.ndarray:
+def conjugate_product_matrix(q: np.ndarray) -> np.ndarray:
     """(n, 4, 4) M with M @ p = conj(q) (x) p, for quaternions (n, 4) w x y z."""
     return q[:, _CONJ_INDEX] * _CONJ_SIGN
+
+
+def error_quaternion(target: np.ndarray, quat: np.ndarray) -> np.ndarray:
+    """conj(q_d) (x) q (n, 4), the rotation from the desired attitude to the actual one (body
+    axes), with ``target`` = conjugate_product_matrix(q_d). A row sum: a stacked matmul may
+    round differently with the batch size (it did: tests/test_controller_contract.py), and a
+    flight must not change with the company it keeps."""
+    return (target * quat[:, None, :]).sum(axis=2)
 
 
 class AttitudeController:
@@ -134,19 +142,16 @@ class AttitudeController:
         self._use_integral = bool(np.any(ki_rate > 0))
         self._i_limit = self.kp * np.deg2rad(params.integral_limit_deg)
         self._integral = np.zeros((n, 3))
-        self._target = _conjugate_product_matrix(np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)))
+        self._target = conjugate_product_matrix(np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)))
 
     def reset(self) -> None:
         self._integral[:] = 0.0
 
     def set_target(self, cmd) -> None:
-        self._target = _conjugate_product_matrix(quat_from_euler(cmd.attitude))
+        self._target = conjugate_product_matrix(quat_from_euler(cmd.attitude))
 
     def update(self, quat: np.ndarray, rates: np.ndarray) -> np.ndarray:
-        # conj(q_d) (x) q, as a row sum: a stacked matmul may round differently with the batch
-        # size (it did: tests/test_controller_contract.py), and a flight must not change with
-        # the company it keeps
-        q_err = (self._target * quat[:, None, :]).sum(axis=2)
+        q_err = error_quaternion(self._target, quat)
         # actual minus desired, small-angle rotation vector 2 vec(q_err), the short way round
         err = q_err[:, 1:] * np.copysign(2.0, q_err[:, :1])
         rate_d = np.minimum(np.maximum(self._minus_k_angle * err, -self._max_rate),

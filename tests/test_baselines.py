@@ -5,12 +5,16 @@ position controller keeps (hover command, limits, direction, batch = alone)."""
 import numpy as np
 import pytest
 from conftest import HOVER_START, z_step
+from mujoco import batch as mjbatch
 
 from quadmfc import controllers, metrics, scenario, sim
+from quadmfc.attitude import quat_from_euler
+from quadmfc.controllers.lee import LeeAttitude, LeeParams
+from quadmfc.mixer import Mixer
 from quadmfc.scenario import TABLE_I_MASS_KG as MASS_KG
-from quadmfc.vehicle import G
+from quadmfc.vehicle import G, Vehicle, build_model
 
-BASELINES = ("pid",)
+BASELINES = ("pid", "lee")
 
 
 def step_response(num, den, t_end: float = 40.0, dt: float = 1e-4):
@@ -88,6 +92,114 @@ def test_pid_anti_windup_clamps_and_holds_while_saturated():
     np.testing.assert_array_equal(log.integral[0, :k, 0:2], 0.0)
     assert log.integral[0, -1, 0] < 0  # below tilt_max, x integrates again
     assert log.integral[0, -1, 2] == -0.5
+
+
+# --- lee ------------------------------------------------------------------------------------
+
+
+def _lee_loop():
+    """k_x / m, k_v / m (1/s^2, 1/s) of the default Lee gains with the nominal mass."""
+    p = LeeParams()
+    return p.position_gain[2] / MASS_KG, p.velocity_gain[2] / MASS_KG
+
+
+def test_lee_z_step_is_its_normalised_second_order_loop():
+    """x'' = -(k_x/m) e - (k_v/m) e' with m = 0.716: w_n 1.67 rad/s, zeta 0.63, 8.0 %
+    overshoot, 3.58 s settling; tolerances as the PD's (abs 1 %, rel 10 %)."""
+    kp, kd = _lee_loop()
+    assert (np.sqrt(kp), kd / (2 * np.sqrt(kp))) == pytest.approx((1.671, 0.627), abs=1e-3)
+    overshoot, settling = second_order(kp, kd)
+    assert (overshoot, settling) == pytest.approx((7.99, 3.58), abs=0.01)
+    m = metrics.compute(sim.fly(z_step(0.2, duration_s=10.0), "lee"))
+    assert m["overshoot_pct"]["z"] == pytest.approx(overshoot, abs=1.0)
+    assert m["settling_time_s"]["z"] == pytest.approx(settling, rel=0.10)
+
+
+def test_lee_x_step_is_the_same_loop_behind_its_attitude_law():
+    """0.2 m in x from hover. The second-order formula alone misses the attitude level's lag
+    (its slow pole is 4.8 1/s, against the loop's 1.67 rad/s): stated tolerance abs 15 %
+    overshoot, rel 25 % settling. With the linearised attitude law in the loop,
+    x'' = g theta, (J s^2 + k_w s + k_R) theta = k_R theta_d, g theta_d = u:
+    X / X_d = k_R k_x/m / (J s^4 + k_w s^3 + k_R s^2 + k_R k_v/m s + k_R k_x/m), 19.2 % and
+    4.16 s, within the PD's tolerances."""
+    kp, kd = _lee_loop()
+    p = LeeParams()
+    J, k_r, k_w = 0.007, p.attitude_gain[1], p.angular_rate_gain[1]
+    s = scenario.load("hover", [*HOVER_START, "reference.target_m=[0.2, 0, 1]",
+                                "duration_s=10"])
+    assert s.rates.position_hz == 100
+    m = metrics.compute(sim.fly(s, "lee"))
+    overshoot, settling = second_order(kp, kd)
+    assert m["overshoot_pct"]["x"] == pytest.approx(overshoot, abs=15.0)
+    assert m["settling_time_s"]["x"] == pytest.approx(settling, rel=0.25)
+    overshoot, settling = step_response([k_r * kp], [J, k_w, k_r, k_r * kd, k_r * kp])
+    assert (overshoot, settling) == pytest.approx((19.2, 4.16), abs=0.01)
+    assert m["overshoot_pct"]["x"] == pytest.approx(overshoot, abs=1.0)
+    assert m["settling_time_s"]["x"] == pytest.approx(settling, rel=0.10)
+
+
+def test_lee_sags_under_payload_by_its_force_gain():
+    """No integral: the unknown 0.2 kg hangs on k_x, a sag of 0.2 g / k_x = 0.981 m."""
+    log = sim.fly(scenario.load("payload"), "lee")
+    assert log.status[0].ok
+    sag = 0.2 * G / LeeParams().position_gain[2]
+    assert -metrics.compute(log)["steady_state_error"]["z"] == pytest.approx(sag, rel=0.01)
+
+
+def test_lee_attitude_error_is_the_matrix_formula():
+    """e_R = 1/2 vee(R_d^T R - R^T R_d), computed as 2 w_e v_e of the error quaternion."""
+    rng = np.random.default_rng(1)
+    e, e_d = (np.column_stack([rng.uniform(-1.5, 1.5, 20), rng.uniform(-1.4, 1.4, 20),
+                               rng.uniform(-3.1, 3.1, 20)]) for _ in range(2))
+    att = LeeAttitude(LeeParams().attitude_gain, LeeParams().angular_rate_gain,
+                      (0.007, 0.007, 0.012), 20)
+    att.set_target(controllers.Command(np.zeros(20), e_d, np.zeros((20, 3))))
+    got = att.attitude_error(quat_from_euler(e))
+    for i in range(20):
+        r, r_d = _rot_zyx(*e[i]), _rot_zyx(*e_d[i])
+        skew = 0.5 * (r_d.T @ r - r.T @ r_d)
+        np.testing.assert_allclose(got[i], [skew[2, 1], skew[0, 2], skew[1, 0]], atol=1e-14)
+
+
+def _rot_zyx(roll, pitch, yaw):
+    cx, sx, cy, sy, cz, sz = (np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch),
+                              np.cos(yaw), np.sin(yaw))
+    rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+def test_lee_attitude_law_alone_is_its_second_order():
+    """A 0.05 rad roll step at hover, ideal motors, the attitude law and mixer only:
+    J phi'' = -k_R (phi - phi_d) - k_w phi', overdamped (poles -4.8, -23.8 1/s): no overshoot,
+    2 % settling 0.86 s."""
+    model = build_model()
+    model.actuator_dynprm[:, 0] = 1e-6  # an ideal motor
+    v = Vehicle.from_model(model)
+    b = mjbatch.Batch(model, 1, nthread=1)
+    b.reset(keyframe=model.key("hover").id)
+    p = LeeParams()
+    att = LeeAttitude(p.attitude_gain, p.angular_rate_gain, v.inertia_kgm2, 1)
+    amp, dt = 0.05, 0.002
+    att.set_target(controllers.Command(np.zeros(1), np.array([[amp, 0.0, 0.0]]),
+                                       np.zeros((1, 3))))
+    mixer = Mixer(v.geometry)
+    roll = []
+    for _ in range(int(2.0 / dt)):
+        q = b.qpos[:, 3:7]
+        roll.append(2 * np.arctan2(q[0, 1], q[0, 0]))  # pitch and yaw stay 0
+        b.ctrl[:] = mixer.mix(np.array([v.mass_kg * G]), att.update(q, b.qvel[:, 3:6]))
+        b.step(nstep=2)
+    y = np.array(roll) / amp
+    t = np.arange(len(y)) * dt
+    overshoot, settling = step_response([p.attitude_gain[0]],
+                                        [v.inertia_kgm2[0], p.angular_rate_gain[0],
+                                         p.attitude_gain[0]])
+    assert overshoot == 0.0 and settling == pytest.approx(0.86, abs=0.01)
+    assert 100 * max(y.max() - 1, 0) < 0.5
+    outside = np.flatnonzero(np.abs(y - 1) > 0.02)
+    assert t[outside[-1] + 1] == pytest.approx(settling, rel=0.05)
 
 
 # --- the contract, for each baseline ---------------------------------------------------------

@@ -127,6 +127,7 @@ def _builtin() -> Mapping[str, str]:
         "pd": "quadmfc.controllers.pd:PD",
         "ipd": "quadmfc.controllers.ipd:IPD",
         "pid": "quadmfc.controllers.pid:PID",
+        "lee": "quadmfc.controllers.lee:Lee",
     })
 
 

@@ -11,12 +11,21 @@ body x along -y, so at yaw psi
 The paper's eq. 14 swaps roll and pitch (at psi = 0 it would roll to move along x); we follow the
 notes. The tilt (phi_d, theta_d) is limited in norm, keeping its direction, and the acceleration
 that the limited tilt stands for is returned too: the iPD needs the input actually applied.
+
+Controllers that ask a thrust vector instead (Lee's geometric controller, INDI) share
+:func:`attitude_from_vector` (the desired attitude whose body z points along it, exact, the
+tilt limited) and :func:`thrust_along_body` (its share along the current body z); controllers
+that read the accelerometer share :func:`measured_acceleration`.
 """
 
 import numpy as np
 
+from quadmfc.attitude import rotate
 from quadmfc.controllers import Command, Measurement, Reference, Setup
 from quadmfc.vehicle import G
+
+E3 = np.array([0.0, 0.0, 1.0])
+GRAVITY = np.array([0.0, 0.0, -G])
 
 
 def errors(meas: Measurement, ref: Reference) -> tuple[np.ndarray, np.ndarray]:
@@ -53,10 +62,65 @@ def thrust_for(u_z: np.ndarray, tilt: np.ndarray, setup: Setup) -> np.ndarray:
     return np.clip((G + u_z) * setup.nominal_mass_kg / tilt, 0.0, setup.thrust_max_n)
 
 
-def command(thrust: np.ndarray, roll: np.ndarray, pitch: np.ndarray, yaw: float,
+def measured_acceleration(meas: Measurement) -> np.ndarray:
+    """The acceleration (n,3) m/s^2, world, from the accelerometer: R(q) f + (0, 0, -g), with f
+    the specific force (body frame) and q the measured attitude."""
+    return rotate(meas.quat, meas.specific_force) + GRAVITY
+
+
+def thrust_along_body(f: np.ndarray, quat: np.ndarray, setup: Setup) -> np.ndarray:
+    """The collective thrust (n,) N that gives the nominal mass the share of the desired thrust
+    acceleration ``f`` (n,3) m/s^2 (world) along the current body z, R(q) e3 (Lee et al.'s
+    f = -m a . R e3), within [0, thrust_max]. While the body still turns towards f, the thrust
+    is the part that already pushes the right way."""
+    along = (f * rotate(quat, E3)).sum(axis=1)
+    return np.clip(setup.nominal_mass_kg * along, 0.0, setup.thrust_max_n)
+
+
+def attitude_from_vector(
+    f: np.ndarray, yaw, tilt_max: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The desired attitude for a desired thrust acceleration ``f`` (n,3) m/s^2 (world; g e3 at
+    hover) and a heading ``yaw`` (rad, a number or (n,)): roll_d, pitch_d, yaw_d (n,) rad (ZYX)
+    and the horizontal acceleration u_xy (n,2) m/s^2 the limited tilt stands for.
+
+    Exact, no small angles. The body z axis b3_d points along f, tilted at most ``tilt_max``:
+    beyond it (or for f_z <= 0, a wish to fall faster than g) b3_d keeps the horizontal
+    direction of f at tilt_max from the vertical (f with no horizontal part and f_z <= 0: level).
+    The rest of the rotation as Lee, Leok and McClamroch (2010) and RotorS: b2_d = b3_d x b1_h /
+    |b3_d x b1_h| with b1_h = (cos yaw, sin yaw, 0), b1_d = b2_d x b3_d, R_d = [b1_d b2_d b3_d],
+    converted exactly to ZYX angles (yaw_d differs from ``yaw`` to second order in the tilt).
+    Last, (roll_d, pitch_d) is limited in norm to tilt_max as the PD's mapping does (that norm
+    is at least the tilt angle; the two differ only near the diagonal, by at most 1 % at 30 deg).
+    u_xy is the horizontal part of f, scaled at the limit to f_z tan(tilt_max) (0 for f_z <= 0),
+    so that with no limit it is f's own."""
+    h = f[:, :2]
+    h_norm = np.hypot(h[:, 0], h[:, 1])
+    tilt = np.arctan2(h_norm, f[:, 2])
+    flat = h_norm == 0.0
+    angle = np.where(flat, 0.0, np.minimum(tilt, tilt_max))
+    h_dir = h / np.where(flat, 1.0, h_norm)[:, None]
+    b3 = np.column_stack([np.sin(angle)[:, None] * h_dir, np.cos(angle)])
+    c, s = np.cos(yaw), np.sin(yaw)
+    b2 = np.column_stack([-b3[:, 2] * s, b3[:, 2] * c, b3[:, 0] * s - b3[:, 1] * c])
+    b2 = b2 / np.sqrt((b2 * b2).sum(axis=1))[:, None]
+    b1 = np.cross(b2, b3)
+    roll = np.arctan2(b2[:, 2], b3[:, 2])
+    pitch = np.arcsin(np.minimum(np.maximum(-b1[:, 2], -1.0), 1.0))
+    yaw_d = np.arctan2(b1[:, 1], b1[:, 0])
+    norm = np.hypot(roll, pitch)
+    scale = np.minimum(1.0, tilt_max / np.maximum(norm, 1e-12))
+    over = tilt > tilt_max
+    h_scale = np.where(over, np.maximum(f[:, 2], 0.0) * np.tan(tilt_max)
+                       / np.where(flat, 1.0, h_norm), 1.0)
+    return roll * scale, pitch * scale, yaw_d, h * h_scale[:, None]
+
+
+def command(thrust: np.ndarray, roll: np.ndarray, pitch: np.ndarray, yaw,
             u_xy: np.ndarray, tilt: np.ndarray, setup: Setup, diagnostics=None) -> Command:
     """The command, its acceleration in the one unit of :class:`Command`: the applied
-    horizontal ``u_xy`` (n,2), and z what ``thrust`` gives the nominal mass at ``tilt``."""
+    horizontal ``u_xy`` (n,2), and z what ``thrust`` gives the nominal mass at ``tilt``;
+    ``yaw`` (rad) a number or (n,)."""
     u_z = thrust * tilt / setup.nominal_mass_kg - G
     attitude = np.column_stack([roll, pitch, np.full(setup.n, yaw)])
     acceleration = np.column_stack([u_xy, u_z])

@@ -25,9 +25,8 @@ from typing import Protocol
 
 import numpy as np
 
-from quadmfc.attitude import rotate
 from quadmfc.controllers import Measurement
-from quadmfc.vehicle import G
+from quadmfc.controllers.common import measured_acceleration
 
 NAMES = ("finite_difference", "algebraic", "accelerometer")
 
@@ -123,9 +122,6 @@ class Algebraic:
         return y_part + self.lam * u_part
 
 
-GRAVITY = np.array([0.0, 0.0, -G])
-
-
 class Accelerometer:
     def __init__(self, lam: np.ndarray, dt: float, n: int, window_s: float):
         self.lam = lam
@@ -134,7 +130,7 @@ class Accelerometer:
         pass
 
     def update(self, meas: Measurement, u_prev: np.ndarray) -> np.ndarray:
-        return rotate(meas.quat, meas.specific_force) + GRAVITY - self.lam * u_prev
+        return measured_acceleration(meas) - self.lam * u_prev
 
 
 def make(name: str, lam: np.ndarray, dt: float, n: int, window_s: float) -> Estimator:
