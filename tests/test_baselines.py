@@ -9,12 +9,13 @@ from mujoco import batch as mjbatch
 
 from quadmfc import controllers, metrics, scenario, sim
 from quadmfc.attitude import quat_from_euler
+from quadmfc.controllers.indi import Butterworth2
 from quadmfc.controllers.lee import LeeAttitude, LeeParams
 from quadmfc.mixer import Mixer
 from quadmfc.scenario import TABLE_I_MASS_KG as MASS_KG
 from quadmfc.vehicle import G, Vehicle, build_model
 
-BASELINES = ("pid", "lee")
+BASELINES = ("pid", "lee", "indi")
 
 
 def step_response(num, den, t_end: float = 40.0, dt: float = 1e-4):
@@ -200,6 +201,76 @@ def test_lee_attitude_law_alone_is_its_second_order():
     assert 100 * max(y.max() - 1, 0) < 0.5
     outside = np.flatnonzero(np.abs(y - 1) > 0.02)
     assert t[outside[-1] + 1] == pytest.approx(settling, rel=0.05)
+
+
+# --- indi -----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("axis, target", [(2, "[0, 0, 1.2]"), (0, "[0.2, 0, 1]")])
+def test_indi_step_is_its_outer_pd(axis, target):
+    """From hover, 0.2 m in z or in x: x'' = a_ref, so e'' + k_d e' + k_p e = 0 with the iPD's
+    gains (z: 1.55 % overshoot, 1.30 s settling; x, overdamped: 0 %, 6.45 s); tolerances as
+    the PD's (abs 1 %, rel 10 %)."""
+    s = scenario.load("hover", [*HOVER_START, f"reference.target_m={target}",
+                                "duration_s=10"])
+    p = s.controller["indi"].params
+    overshoot, settling = second_order(p.kp[axis], p.kd[axis])
+    assert (overshoot, settling) == pytest.approx(
+        {2: (1.55, 1.30), 0: (0.0, 6.45)}[axis], abs=0.01)
+    m = metrics.compute(sim.fly(s, "indi"))
+    name = "xyz"[axis]
+    assert m["overshoot_pct"][name] == pytest.approx(overshoot, abs=1.0)
+    assert m["settling_time_s"][name] == pytest.approx(settling, rel=0.10)
+
+
+@pytest.mark.parametrize("name, case", [
+    ("indi", "force"), ("indi", "payload"), ("pd", "force"), ("pd", "payload")])
+def test_indi_removes_a_constant_unknown_force_where_the_pd_cannot(name, case):
+    """1 N along x for the whole hover, or the payload scenario's 0.2 kg: INDI ends within
+    1 mm; the PD (same flights) sits off by F / (m k_p), 0.93 m in x, and 0.91 m in z."""
+    if case == "force":
+        s = scenario.load("hover", [*HOVER_START, "duration_s=10", "disturbance=[{start_s=0.0, "
+                                    "duration_s=30.0, force_n=[1.0, 0, 0]}]"])
+        axis, offset = "x", 1.0 / (MASS_KG * 1.5)
+    else:
+        s = scenario.load("payload")
+        axis, offset = "z", -G * ((MASS_KG + 0.2) / MASS_KG - 1) / 3.0
+    log = sim.fly(s, name)
+    assert log.status[0].ok
+    ss = metrics.compute(log)["steady_state_error"][axis]
+    if name == "indi":
+        assert abs(ss) < 1e-3
+    else:
+        assert ss == pytest.approx(offset, rel=0.03)
+
+
+def test_indi_filter_is_the_prewarped_butterworth():
+    """Unit gain at DC, 1/sqrt(2) at the cutoff (prewarped), a zero at Nyquist; at rest on its
+    input it stays there."""
+    dt, fc = 0.01, 5.0
+    f = Butterworth2(fc, dt, 1)
+
+    def gain(hz):
+        z = np.exp(-1j * 2 * np.pi * hz * dt)
+        return abs(f.b0 * (1 + 2 * z + z * z) / (1 + f.a1 * z + f.a2 * z * z))
+
+    assert gain(0.0) == pytest.approx(1.0, abs=1e-14)
+    assert gain(fc) == pytest.approx(1 / np.sqrt(2), abs=1e-12)
+    assert gain(50.0) == pytest.approx(0.0, abs=1e-12)
+    x = np.array([[0.3, -0.2, 9.81]])
+    f.settle(x)
+    for _ in range(5):
+        np.testing.assert_allclose(f.update(x), x, rtol=1e-14)
+    # and it is that filter: a unit step against the difference equation's own recursion
+    f.settle(np.zeros((1, 3)))
+    y = [f.update(np.ones((1, 3)))[0, 0] for _ in range(200)]
+    assert max(y) - 1 == pytest.approx(0.043, abs=0.005)  # a Butterworth's 4.3 % overshoot
+    assert y[-1] == pytest.approx(1.0, abs=1e-9)
+
+
+def test_indi_cutoff_must_lie_below_nyquist():
+    with pytest.raises(scenario.ConfigError, match="filter_cutoff_hz"):
+        scenario.load("hover", ["controller.indi.filter_cutoff_hz=50"])
 
 
 # --- the contract, for each baseline ---------------------------------------------------------

@@ -128,6 +128,7 @@ def _builtin() -> Mapping[str, str]:
         "ipd": "quadmfc.controllers.ipd:IPD",
         "pid": "quadmfc.controllers.pid:PID",
         "lee": "quadmfc.controllers.lee:Lee",
+        "indi": "quadmfc.controllers.indi:INDI",
     })
 
 
