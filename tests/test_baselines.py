@@ -2,6 +2,8 @@
 polynomials, steady-state errors under an unknown constant force, and the contract every
 position controller keeps (hover command, limits, direction, batch = alone)."""
 
+import itertools
+
 import numpy as np
 import pytest
 from conftest import HOVER_START, z_step
@@ -163,12 +165,12 @@ def test_lee_attitude_error_is_the_matrix_formula():
 
 
 def _rot_zyx(roll, pitch, yaw):
-    cx, sx, cy, sy, cz, sz = (np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch),
-                              np.cos(yaw), np.sin(yaw))
-    rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
-    ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
-    rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
-    return rz @ ry @ rx
+    """R = R_z(yaw) R_y(pitch) R_x(roll), the product of the three elementary rotations."""
+    c, s = np.cos([roll, pitch, yaw]), np.sin([roll, pitch, yaw])
+    about = [np.array([[1, 0, 0], [0, c[0], -s[0]], [0, s[0], c[0]]]),
+             np.array([[c[1], 0, s[1]], [0, 1, 0], [-s[1], 0, c[1]]]),
+             np.array([[c[2], -s[2], 0], [s[2], c[2], 0], [0, 0, 1]])]
+    return about[2] @ about[1] @ about[0]
 
 
 def test_lee_attitude_law_alone_is_its_second_order():
@@ -341,11 +343,12 @@ def test_moves_towards_the_reference(name):
 
 @pytest.mark.parametrize("name", BASELINES)
 def test_a_flight_in_a_batch_is_the_flight_alone(name):
+    """Flights 0 and 2 of a batch of 3 (own seeds and payloads) against each flown alone."""
     s = scenario.load("square", ["duration_s=3", "noise.position_std_m=0.002"])
-    seeds, masses = [3, 4, 5], [0.0, 0.1, 0.2]
-    together = sim.fly(s, name, n=3, seeds=seeds, payload_mass_kg=masses)
-    for i in (0, 2):
-        alone = sim.fly(s, name, n=1, seeds=[seeds[i]], payload_mass_kg=[masses[i]])
-        for field in ("pos", "vel", "quat", "thrust_cmd", "attitude_cmd", "rotor_thrust"):
-            np.testing.assert_array_equal(getattr(together, field)[i], getattr(alone, field)[0],
-                                          err_msg=f"{field} of flight {i}")
+    batch = sim.fly(s, name, n=3, seeds=[3, 4, 5], payload_mass_kg=[0.0, 0.1, 0.2])
+    alone = {0: sim.fly(s, name, seeds=[3], payload_mass_kg=[0.0]),
+             2: sim.fly(s, name, seeds=[5], payload_mass_kg=[0.2])}
+    fields = ("pos", "vel", "quat", "thrust_cmd", "attitude_cmd", "accel_cmd", "rotor_thrust")
+    for (i, log), field in itertools.product(alone.items(), fields):
+        np.testing.assert_array_equal(getattr(batch, field)[i], getattr(log, field)[0],
+                                      err_msg=f"{field} of flight {i}")

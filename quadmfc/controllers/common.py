@@ -13,9 +13,9 @@ notes. The tilt (phi_d, theta_d) is limited in norm, keeping its direction, and 
 that the limited tilt stands for is returned too: the iPD needs the input actually applied.
 
 Controllers that ask a thrust vector instead (Lee's geometric controller, INDI) share
-:func:`attitude_from_vector` (the desired attitude whose body z points along it, exact, the
-tilt limited) and :func:`thrust_along_body` (its share along the current body z); controllers
-that read the accelerometer share :func:`measured_acceleration`.
+:func:`vector_command`: :func:`attitude_from_vector` (the desired attitude whose body z points
+along it, exact, the tilt limited) and :func:`thrust_along_body` (its share along the current
+body z); controllers that read the accelerometer share :func:`measured_acceleration`.
 """
 
 import numpy as np
@@ -127,3 +127,14 @@ def command(thrust: np.ndarray, roll: np.ndarray, pitch: np.ndarray, yaw,
     if diagnostics is None:
         return Command(thrust, attitude, acceleration)
     return Command(thrust, attitude, acceleration, diagnostics)
+
+
+def vector_command(f: np.ndarray, meas: Measurement, ref: Reference, setup: Setup,
+                   diagnostics=None) -> Command:
+    """The command of a desired thrust acceleration ``f`` (n,3) m/s^2 (world; g e3 at hover):
+    the attitude along it at the reference's heading, tilt limited
+    (:func:`attitude_from_vector`), and the thrust along the current body z
+    (:func:`thrust_along_body`)."""
+    roll, pitch, yaw, u_xy = attitude_from_vector(f, ref.yaw, setup.tilt_max_rad)
+    thrust = thrust_along_body(f, meas.quat, setup)
+    return command(thrust, roll, pitch, yaw, u_xy, tilt_factor(meas), setup, diagnostics)

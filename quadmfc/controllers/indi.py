@@ -16,14 +16,14 @@ in the body frame, T_{k-1} the collective thrust applied at the last tick, N):
 with the SAME filter H on both, so that their difference holds only what the thrust does not
 explain (gravity, payload, wind, drag) and the filter's lag delays only that estimate, not the
 commands: with an exact thrust model t_c = a_ref - H[d] for a disturbance d, and x'' = a_ref
-once d is constant. Then the attitude whose body z points along t_c, exactly (no small angles;
-the tilt limited as for Lee, common.attitude_from_vector: at most tilt_max from the vertical,
-the roll/pitch pair at most tilt_max in norm), at the reference yaw, and the thrust
-m t_c . R(q) e3 along the current body z within [0, thrust_max] (common.thrust_along_body: the
-thrust increment of Smeur et al.'s linearised inversion is the increment's projection on the
-body z). That thrust, as applied after its limits, is T_k for the next tick: the limits need
-no other anti-windup. The attitude reached goes in through the measured q. Before the first
-update both filters are taken as at rest on their first input.
+once d is constant. Then, as for Lee (common.vector_command), the attitude whose body z points
+along t_c, exactly (no small angles; heading from the reference yaw; the tilt limited: at most
+tilt_max from the vertical, the roll/pitch pair at most tilt_max in norm), and the thrust
+m t_c . R(q) e3 along the current body z within [0, thrust_max] (the thrust increment of Smeur
+et al.'s linearised inversion is likewise the increment's projection on the body z). That
+thrust, as applied after its limits, is T_k for the next tick: the limits need no other
+anti-windup. The attitude reached goes in through the measured q. Before the first update both
+filters are taken as at rest on their first input.
 
 Gains: the iPD's (Table II: k_p 6.7, 6.7, 8.3 1/s^2, k_d 11.5, 11.5, 4.6 1/s). Both the iPD and
 INDI cancel what is unknown in x'' and leave x'' = a_ref, so with the same k_p, k_d their ideal
@@ -47,15 +47,7 @@ import numpy as np
 
 from quadmfc.attitude import rotate
 from quadmfc.controllers import Command, Measurement, Reference, Setup
-from quadmfc.controllers.common import (
-    E3,
-    attitude_from_vector,
-    command,
-    errors,
-    measured_acceleration,
-    thrust_along_body,
-    tilt_factor,
-)
+from quadmfc.controllers.common import E3, errors, measured_acceleration, vector_command
 from quadmfc.schema import Vec3, all_non_negative, param, positive
 from quadmfc.signals import XYZ, Signal
 
@@ -140,9 +132,7 @@ class INDI:
         t_f = self._thrust.update(thrust_acc)
         e, e_dot = errors(meas, ref)
         a_ref = ref.acc - self.kp * e - self.kd * e_dot
-        wanted = t_f + (a_ref - a_f)
-        roll, pitch, yaw, u_xy = attitude_from_vector(wanted, ref.yaw, s.tilt_max_rad)
-        thrust = thrust_along_body(wanted, meas.quat, s)
-        self._applied = thrust
-        return command(thrust, roll, pitch, yaw, u_xy, tilt_factor(meas), s,
-                       {"accel_filtered": a_f, "thrust_filtered": t_f})
+        cmd = vector_command(t_f + (a_ref - a_f), meas, ref, s,
+                             {"accel_filtered": a_f, "thrust_filtered": t_f})
+        self._applied = cmd.thrust
+        return cmd

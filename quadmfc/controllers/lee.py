@@ -15,8 +15,9 @@ body z, and thrust = -m a . R e3 along the current body z (common.thrust_along_b
 x'' = -(k_x / m) e - (k_v / m) e' (0.716 kg: w_n 1.67 rad/s, zeta 0.63); so is x, y as far as
 the attitude loop keeps up. R_d from b3_d and the reference yaw as Lee et al. and RotorS
 (b2_d = b3_d x b1_h normalised, b1_d = b2_d x b3_d), converted exactly to ZYX angles for the
-command (common.attitude_from_vector, which also limits the tilt: b3_d at most tilt_max from
-the vertical, then the roll/pitch pair at most tilt_max in norm, as for the PD). The mass it
+command (common.vector_command and attitude_from_vector, which also limits the tilt: b3_d at
+most tilt_max from the vertical, then the roll/pitch pair at most tilt_max in norm, as for the
+PD). The mass it
 believes is setup.nominal_mass_kg (Table I's 0.716 kg; RotorS's hummingbird.yaml says 0.68, the
 body without rotors: believing that, it would hover (0.716 - 0.68) g / k_x = 0.18 m low).
 
@@ -44,14 +45,7 @@ import numpy as np
 
 from quadmfc.attitude import conjugate_product_matrix, error_quaternion, quat_from_euler
 from quadmfc.controllers import Command, Measurement, Reference, Setup
-from quadmfc.controllers.common import (
-    E3,
-    attitude_from_vector,
-    command,
-    errors,
-    thrust_along_body,
-    tilt_factor,
-)
+from quadmfc.controllers.common import E3, errors, vector_command
 from quadmfc.schema import Vec3, all_non_negative, param
 from quadmfc.vehicle import G
 
@@ -113,9 +107,6 @@ class Lee:
         return LeeAttitude(p.attitude_gain, p.angular_rate_gain, setup.inertia_kgm2, setup.n)
 
     def update(self, meas: Measurement, ref: Reference) -> Command:
-        s = self.setup
         e, e_dot = errors(meas, ref)
         f = ref.acc + self._g - (self._kx_m * e + self._kv_m * e_dot)  # -a, m/s^2
-        roll, pitch, yaw, u_xy = attitude_from_vector(f, ref.yaw, s.tilt_max_rad)
-        thrust = thrust_along_body(f, meas.quat, s)
-        return command(thrust, roll, pitch, yaw, u_xy, tilt_factor(meas), s)
+        return vector_command(f, meas, ref, self.setup)
