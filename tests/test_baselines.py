@@ -18,6 +18,7 @@ from quadmfc.scenario import TABLE_I_MASS_KG as MASS_KG
 from quadmfc.vehicle import G, Vehicle, build_model
 
 BASELINES = ("pid", "lee", "indi")
+FORCE_1N_X = ("disturbance=[{start_s=0.0, duration_s=30.0, force_n=[1.0, 0, 0]}]",)
 
 
 def step_response(num, den, t_end: float = 40.0, dt: float = 1e-4):
@@ -141,12 +142,19 @@ def test_lee_x_step_is_the_same_loop_behind_its_attitude_law():
     assert m["settling_time_s"]["x"] == pytest.approx(settling, rel=0.10)
 
 
-def test_lee_sags_under_payload_by_its_force_gain():
-    """No integral: the unknown 0.2 kg hangs on k_x, a sag of 0.2 g / k_x = 0.981 m."""
-    log = sim.fly(scenario.load("payload"), "lee")
+@pytest.mark.parametrize("case", ["payload", "force"])
+def test_lee_sags_by_its_force_gain(case):
+    """No integral: an unknown constant force hangs on k_x (N/m), e = F / k_x: the payload's
+    0.2 kg, 0.2 g / k_x = 0.981 m; 1 N in x, 0.5 m (exact: its tilt is not small-angle)."""
+    if case == "payload":
+        s, axis, force = scenario.load("payload"), "z", -0.2 * G
+    else:
+        s = scenario.load("hover", [*HOVER_START, "duration_s=10", *FORCE_1N_X])
+        axis, force = "x", 1.0
+    log = sim.fly(s, "lee")
     assert log.status[0].ok
-    sag = 0.2 * G / LeeParams().position_gain[2]
-    assert -metrics.compute(log)["steady_state_error"]["z"] == pytest.approx(sag, rel=0.01)
+    offset = force / LeeParams().position_gain[2]
+    assert metrics.compute(log)["steady_state_error"][axis] == pytest.approx(offset, rel=0.01)
 
 
 def test_lee_attitude_error_is_the_matrix_formula():
@@ -228,12 +236,13 @@ def test_indi_step_is_its_outer_pd(axis, target):
 @pytest.mark.parametrize("name, case", [
     ("indi", "force"), ("indi", "payload"), ("pd", "force"), ("pd", "payload")])
 def test_indi_removes_a_constant_unknown_force_where_the_pd_cannot(name, case):
-    """1 N along x for the whole hover, or the payload scenario's 0.2 kg: INDI ends within
-    1 mm; the PD (same flights) sits off by F / (m k_p), 0.93 m in x, and 0.91 m in z."""
+    """1 N along x for the whole of a 20 s hover, or the payload scenario's 0.2 kg: INDI ends
+    within 1 mm; the PD (same flights) sits off by what its gain needs to hold the force:
+    x: g atan(F / (m g)) / k_p = 0.925 m (its tilt mapping asks g theta, the thrust gives
+    g tan theta), z: g (m_true / m_nom - 1) / k_p = 0.913 m."""
     if case == "force":
-        s = scenario.load("hover", [*HOVER_START, "duration_s=10", "disturbance=[{start_s=0.0, "
-                                    "duration_s=30.0, force_n=[1.0, 0, 0]}]"])
-        axis, offset = "x", 1.0 / (MASS_KG * 1.5)
+        s = scenario.load("hover", [*HOVER_START, "duration_s=20", *FORCE_1N_X])
+        axis, offset = "x", G * np.arctan(1.0 / (MASS_KG * G)) / 1.5
     else:
         s = scenario.load("payload")
         axis, offset = "z", -G * ((MASS_KG + 0.2) / MASS_KG - 1) / 3.0
@@ -243,7 +252,7 @@ def test_indi_removes_a_constant_unknown_force_where_the_pd_cannot(name, case):
     if name == "indi":
         assert abs(ss) < 1e-3
     else:
-        assert ss == pytest.approx(offset, rel=0.03)
+        assert ss == pytest.approx(offset, rel=0.01)
 
 
 def test_indi_filter_is_the_prewarped_butterworth():

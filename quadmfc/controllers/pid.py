@@ -51,8 +51,9 @@ def integral_gains(kp: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class PIDParams(PDParams):
     ki: Vec3 = param(tuple(float(k) for k in integral_gains(PDParams.kp)),
-                     "integral gains x, y, z, 1/s^3 (default k_p sqrt(k_p) / 4: integral time "
-                     "4 / w_n)", all_non_negative, "3 numbers >= 0")
+                     "integral gains x, y, z, 1/s^3 (default: k_p sqrt(k_p) / 4 of the default "
+                     "k_p, integral time 4 / w_n; set it with k_p)", all_non_negative,
+                     "3 numbers >= 0")
     integral_limit_mps2: Vec3 = param((2.0, 2.0, G / 2), "anti-windup clamp on the integral's "
                                       "contribution |k_i int e dt| per axis, m/s^2",
                                       all_non_negative, "3 numbers >= 0")
