@@ -131,6 +131,9 @@ def _builtin() -> Mapping[str, str]:
     return MappingProxyType({
         "pd": "quadmfc.controllers.pd:PD",
         "ipd": "quadmfc.controllers.ipd:IPD",
+        "pid": "quadmfc.controllers.pid:PID",
+        "lee": "quadmfc.controllers.lee:Lee",
+        "indi": "quadmfc.controllers.indi:INDI",
     })
 
 
