@@ -351,9 +351,8 @@ def _schema(d: Definition, rows: list[dict[str, Any]]):
         values = [r[name] for r in rows if r[name] is not None]
         if name in ("flight", "group", "seed"):
             tp = pa.int64()
-        elif name in ("controller", "kind", "status", "status_message"):
-            tp = pa.string()
-        elif values and all(isinstance(v, str) for v in values):
+        elif name in ("controller", "kind", "status", "status_message") or (
+                values and all(isinstance(v, str) for v in values)):
             tp = pa.string()
         elif values and all(isinstance(v, bool) for v in values):
             tp = pa.bool_()

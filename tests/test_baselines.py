@@ -2,7 +2,6 @@
 polynomials, steady-state errors under an unknown constant force, and the contract every
 position controller keeps (hover command, limits, direction, batch = alone)."""
 
-import itertools
 
 import numpy as np
 import pytest
@@ -284,80 +283,10 @@ def test_indi_cutoff_must_lie_below_nyquist():
         scenario.load("hover", ["controller.indi.filter_cutoff_hz=50"])
 
 
-# --- the contract, for each baseline ---------------------------------------------------------
-
-
-def _setup(n: int) -> controllers.Setup:
-    return controllers.Setup(n=n, dt=0.01, attitude_dt=0.002, nominal_mass_kg=MASS_KG,
-                             inertia_kgm2=(0.007, 0.007, 0.012), tilt_max_rad=0.5,
-                             thrust_max_n=24.0)
-
-
-def _make(name: str, n: int):
-    cls = controllers.resolve(name)
-    return cls(cls.Params(), _setup(n))
-
-
-def _at_rest(t: float, pos: np.ndarray) -> controllers.Measurement:
-    n = len(pos)
-    return controllers.Measurement(t, pos, np.zeros((n, 3)), np.zeros((n, 3)),
-                                   np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)), np.zeros((n, 3)),
-                                   np.tile([0.0, 0.0, G], (n, 1)))
-
-
-def _reference(pos) -> controllers.Reference:
-    return controllers.Reference(np.array(pos, float), np.zeros(3), np.zeros(3), 0.0)
+# --- registered, with the contract checks in tests/test_controller_contract.py --------------
 
 
 @pytest.mark.parametrize("name", BASELINES)
 def test_registered_with_a_summary(name):
     assert name in controllers.BUILTIN
     assert controllers.summary(controllers.resolve(name))
-
-
-@pytest.mark.parametrize("name", BASELINES)
-@pytest.mark.parametrize("n", [1, 4])
-def test_at_rest_on_the_reference_asks_hover(name, n):
-    ctrl = _make(name, n)
-    pos = np.tile([0.0, 0.0, 1.0], (n, 1))
-    ctrl.reset(pos, np.zeros((n, 3)), np.full(n, MASS_KG * G))
-    for k in range(3):
-        cmd = ctrl.update(_at_rest(0.01 * k, pos), _reference([0.0, 0.0, 1.0]))
-        assert cmd.thrust.shape == (n,) and cmd.attitude.shape == cmd.acceleration.shape == (n, 3)
-        np.testing.assert_allclose(cmd.thrust, MASS_KG * G, rtol=1e-9)
-        np.testing.assert_allclose(cmd.attitude, 0.0, atol=1e-12)
-
-
-@pytest.mark.parametrize("name", BASELINES)
-def test_tilt_and_thrust_limits_hold(name):
-    ctrl = _make(name, 2)
-    pos = np.array([[50.0, -50.0, -50.0], [-50.0, 50.0, 50.0]])
-    ctrl.reset(pos, np.zeros((2, 3)), np.full(2, MASS_KG * G))
-    for k in range(3):
-        cmd = ctrl.update(_at_rest(0.01 * k, pos), _reference([0.0, 0.0, 0.0]))
-        assert np.all(np.hypot(cmd.attitude[:, 0], cmd.attitude[:, 1]) <= 0.5 + 1e-12)
-        assert np.all((cmd.thrust >= 0) & (cmd.thrust <= 24.0))
-
-
-@pytest.mark.parametrize("name", BASELINES)
-def test_moves_towards_the_reference(name):
-    """Ahead in +x, +y, +z: pitch > 0 (pushes +x), roll < 0 (pushes +y), thrust > m g."""
-    ctrl = _make(name, 1)
-    pos = np.array([[0.0, 0.0, 1.0]])
-    ctrl.reset(pos, np.zeros((1, 3)), np.array([MASS_KG * G]))
-    cmd = ctrl.update(_at_rest(0.0, pos), _reference([1.0, 1.0, 2.0]))
-    assert cmd.attitude[0, 1] > 0 and cmd.attitude[0, 0] < 0
-    assert cmd.thrust[0] > MASS_KG * G
-
-
-@pytest.mark.parametrize("name", BASELINES)
-def test_a_flight_in_a_batch_is_the_flight_alone(name):
-    """Flights 0 and 2 of a batch of 3 (own seeds and payloads) against each flown alone."""
-    s = scenario.load("square", ["duration_s=3", "noise.position_std_m=0.002"])
-    batch = sim.fly(s, name, n=3, seeds=[3, 4, 5], payload_mass_kg=[0.0, 0.1, 0.2])
-    alone = {0: sim.fly(s, name, seeds=[3], payload_mass_kg=[0.0]),
-             2: sim.fly(s, name, seeds=[5], payload_mass_kg=[0.2])}
-    fields = ("pos", "vel", "quat", "thrust_cmd", "attitude_cmd", "accel_cmd", "rotor_thrust")
-    for (i, log), field in itertools.product(alone.items(), fields):
-        np.testing.assert_array_equal(getattr(batch, field)[i], getattr(log, field)[0],
-                                      err_msg=f"{field} of flight {i}")

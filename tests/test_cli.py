@@ -69,7 +69,7 @@ def test_show_prints_toml_that_run_accepts(tmp_path):
                                                        "expected a mass >= 0"]),
     (["run", "hover", "--set", "rates.attitude_hz=300"], ["rates.attitude_hz", "divisor"]),
     (["run", "hover", "--set", "nonsense"], ["--set", "expected KEY=VALUE"]),
-    (["run", "hover", "--ctrl", "lqr"], ["unknown controller 'lqr'", "ipd, pd"]),
+    (["run", "hover", "--ctrl", "lqr"], ["unknown controller 'lqr'", "indi, ipd, lee, pd, pid"]),
     (["compare", "hover", "--ctrl", "pd", "--ctrl", "mpc"], ["unknown controller 'mpc'"]),
     (["run", "hover", "--plot", "fig.jpg"], ["--plot fig.jpg", ".png or .svg"]),
     (["run", "hover", "--export", "log.xlsx"], ["--export", ".parquet or .csv"]),
@@ -108,7 +108,7 @@ def test_compare_writes_everything_and_json_has_the_keys(tmp_path):
     assert (tmp_path / "log.csv").stat().st_size > 0
     assert (tmp_path / "fig.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     results = json.loads((tmp_path / "r.json").read_text())
-    assert [r["controller"] for r in results] == ["pd", "ipd"]
+    assert [r["controller"] for r in results] == ["pd", "ipd", "pid", "lee", "indi"]
     for r in results:
         assert {"scenario", "controller", "status", "seed", "resolved_scenario", "versions",
                 "metrics"} <= set(r)

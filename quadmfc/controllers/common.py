@@ -28,6 +28,12 @@ E3 = np.array([0.0, 0.0, 1.0])
 GRAVITY = np.array([0.0, 0.0, -G])
 
 
+def column(v: float | np.ndarray) -> float | np.ndarray:
+    """A per-flight value of the setup or the params (a number, or an (n,) array in a sweep)
+    shaped to broadcast against (n, 3) arrays: (n, 1) for an array."""
+    return v[:, None] if isinstance(v, np.ndarray) and v.ndim == 1 else v
+
+
 def errors(meas: Measurement, ref: Reference) -> tuple[np.ndarray, np.ndarray]:
     """e = x - x_d and e' = v - v_d (n,3), the sign of the notes everywhere (the paper's eq. 10
     writes r - y)."""

@@ -40,6 +40,7 @@ y_k = b0 (x_k + 2 x_{k-1} + x_{k-2}) - a1 y_{k-1} - a2 y_{k-2}, b0 = W^2 / D,
 a1 = 2 (W^2 - 1) / D, a2 = (1 - sqrt(2) W + W^2) / D (unit gain at DC, a zero at Nyquist).
 """
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -47,7 +48,13 @@ import numpy as np
 
 from quadmfc.attitude import rotate
 from quadmfc.controllers import Command, Measurement, Reference, Setup
-from quadmfc.controllers.common import E3, errors, measured_acceleration, vector_command
+from quadmfc.controllers.common import (
+    E3,
+    column,
+    errors,
+    measured_acceleration,
+    vector_command,
+)
 from quadmfc.schema import Vec3, all_non_negative, param, positive
 from quadmfc.signals import XYZ, Signal
 
@@ -74,12 +81,17 @@ class Butterworth2:
     """Second-order Butterworth low-pass, bilinear transform prewarped at the cutoff, on (n,3)
     arrays, elementwise."""
 
-    def __init__(self, cutoff_hz: float, dt: float, n: int):
-        w = np.tan(np.pi * cutoff_hz * dt)
-        d = 1.0 + np.sqrt(2.0) * w + w * w
+    def __init__(self, cutoff_hz: float | np.ndarray, dt: float, n: int):
+        # per flight with scalar math: numpy's vector tan may round the last bit differently
+        # from its scalar one, and a flight must not change with the company it keeps
+        if np.ndim(cutoff_hz):
+            w = column(np.array([math.tan(math.pi * float(c) * dt) for c in cutoff_hz]))
+        else:
+            w = math.tan(math.pi * float(cutoff_hz) * dt)
+        d = 1.0 + math.sqrt(2.0) * w + w * w
         self.b0 = w * w / d
         self.a1 = 2.0 * (w * w - 1.0) / d
-        self.a2 = (1.0 - np.sqrt(2.0) * w + w * w) / d
+        self.a2 = (1.0 - math.sqrt(2.0) * w + w * w) / d
         self._x = np.zeros((2, n, 3))  # x_{k-1}, x_{k-2}
         self._y = np.zeros((2, n, 3))
 

@@ -45,7 +45,7 @@ import numpy as np
 
 from quadmfc.attitude import conjugate_product_matrix, error_quaternion, quat_from_euler
 from quadmfc.controllers import Command, Measurement, Reference, Setup
-from quadmfc.controllers.common import E3, errors, vector_command
+from quadmfc.controllers.common import E3, column, errors, vector_command
 from quadmfc.schema import Vec3, all_non_negative, param
 from quadmfc.vehicle import G
 
@@ -91,7 +91,7 @@ class Lee:
     Params = LeeParams
 
     def __init__(self, params: LeeParams, setup: Setup):
-        m = setup.nominal_mass_kg
+        m = column(setup.nominal_mass_kg)  # (n, 1) when the flights' masses differ
         self._kx_m = np.array(params.position_gain) / m
         self._kv_m = np.array(params.velocity_gain) / m
         self._g = G * E3
