@@ -92,12 +92,14 @@ def _check_controllers(scenario, names: list[str]) -> None:
         seen.add(name)
 
 
-def _check_writable(option: str, path: Path) -> None:
-    """Before any flying: the path has the right suffix and its folder can take a file."""
+def _check_writable(option: str, path: Path, suffixes: tuple[str, ...] = ()) -> None:
+    """Before any flying: the path has the right suffix (``suffixes``, or the option's own)
+    and its folder can take a file."""
     from quadmfc import export, plots
 
-    suffixes = {"--out": (".rrd",), "--json": (".json",), "--export": tuple(export.FORMATS),
-                "--plot": tuple(plots.FORMATS)}[option]
+    suffixes = suffixes or {"--out": (".rrd",), "--json": (".json",),
+                            "--export": tuple(export.FORMATS),
+                            "--plot": tuple(plots.FORMATS)}[option]
     if path.suffix.lower() not in suffixes:
         raise BadInput(f"{option} {path}: expected a file ending in " + " or ".join(suffixes))
     if path.is_dir():
@@ -363,6 +365,52 @@ def show(
     except BadInput as err:
         _fail(str(err))
     typer.echo(scenario_mod.dump(s), nl=False)
+
+
+@app.command()
+def sweep(
+    scenario: Annotated[str, typer.Argument(help="A bundled scenario's name or a TOML path.")],
+    ctrl: Annotated[list[str] | None, typer.Option(
+        "--ctrl", help="A controller to fly (repeatable); default the scenario's list.")] = None,
+    sets: SetOpt = None, seed: SeedOpt = None,
+    grid: Annotated[list[str] | None, typer.Option(
+        "--grid", metavar="KEY=START:STOP:COUNT",
+        help="A grid axis, or KEY=[v1, v2] (repeatable).")] = None,
+    random: Annotated[list[str] | None, typer.Option(
+        "--random", metavar="KEY=DIST:A:B",
+        help="A random axis: uniform:LO:HI, normal:MEAN:STD, loguniform:LO:HI, choice:A,B "
+             "(repeatable).")] = None,
+    samples: Annotated[int | None, typer.Option(help="Draws of the random axes.")] = None,
+    lhs: Annotated[bool, typer.Option("--lhs", help="Draw by Latin hypercube.")] = False,
+    seeds: Annotated[int | None, typer.Option(help="Seeds per point.")] = None,
+    combine: Annotated[str | None, typer.Option(help="product or zip.")] = None,
+    rng_seed: Annotated[int | None, typer.Option(help="Seed of the random draws.")] = None,
+    metric: Annotated[list[str] | None, typer.Option(
+        "--metric", metavar="NAME.AXIS", help="A metric to summarise (default rmse.3d).")] = None,
+    out: Annotated[Path | None, typer.Option(
+        help="The result file (.parquet); default runs/<scenario>-sweep.parquet.")] = None,
+    memory_gb: Annotated[float, typer.Option(help="Memory budget of a batch, GB.")] = 1.0,
+    chunk_flights: Annotated[int | None, typer.Option(
+        help="At most this many flights per batch.")] = None,
+    backend: Annotated[str, typer.Option(help="local or ray.")] = "local",
+    address: Annotated[str | None, typer.Option(
+        help="Ray cluster address (default RAY_ADDRESS, else a local Ray).")] = None,
+    json_path: JsonOpt = None, plot: PlotOpt = None,
+    record_worst: Annotated[int, typer.Option(
+        help="Record the K worst flights per controller.")] = 0,
+    quiet: QuietOpt = False,
+) -> None:
+    """Fly a population of flights over scenario keys: one Parquet row per flight, a summary."""
+    from quadmfc import sweeprun
+
+    if backend not in ("local", "ray"):
+        _fail(f"--backend: got {backend!r}, expected local or ray")
+    code = sweeprun.run(sweeprun.Options(
+        scenario, ctrl or [], sets or [], seed, grid or [], random or [], samples, lhs, seeds,
+        combine, rng_seed, metric or [], out, memory_gb, chunk_flights, backend, address,
+        json_path, plot, record_worst, quiet))
+    if code:
+        raise typer.Exit(code)
 
 
 def main() -> None:

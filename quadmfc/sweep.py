@@ -3,8 +3,9 @@
 A sweep is defined by :class:`Definition`: the scenario (a bundled name or a file, with
 ``--set`` overrides), the controllers, and its axes:
 
-- ``grid``: ``KEY=START:STOP:COUNT`` (COUNT values from START to STOP inclusive; integers if
-  START and STOP are and the step is whole) or ``KEY=[v1, v2, ...]`` (TOML values);
+- ``grid``: ``KEY=START:STOP:COUNT`` (COUNT values from START to STOP inclusive, to 12
+  significant digits; integers if START and STOP are and the step is whole) or
+  ``KEY=[v1, v2, ...]`` (TOML values);
 - ``random``: ``KEY=uniform:LO:HI``, ``normal:MEAN:STD``, ``loguniform:LO:HI`` or
   ``choice:A,B,...``, ``samples`` draws of all random keys jointly, independent or by Latin
   hypercube (``lhs``), from the sweep's own ``rng_seed``;
@@ -115,7 +116,8 @@ def parse_grid(text: str, source: str = "--grid") -> Axis:
     if count < 1 or (count == 1 and start != stop):
         raise _bad(source, key, f"got {raw!r}: an empty range (COUNT must be >= 1, and 1 only "
                    "when START = STOP)")
-    values = np.linspace(start, stop, count).tolist()
+    # 12 significant digits: 0:0.3:4 gives 0.1, not linspace's 0.10000000000000002
+    values = [float(f"{v:.12g}") for v in np.linspace(start, stop, count)]
     whole = all(p.strip().lstrip("+-").isdigit() for p in parts[:2])
     if whole and count > 1 and (stop - start) % (count - 1) == 0:
         values = [int(round(v)) for v in values]
@@ -131,7 +133,9 @@ def parse_random(text: str, source: str = "--random") -> Axis:
         raise _bad(source, key or text, f"got {raw!r}, expected one of " + ", ".join(
             f"{d}:..." for d in DISTRIBUTIONS))
     if kind == "choice":
-        options = [scenario.parse_override(f"v={o}")[1] for o in rest.split(",") if o.strip()]
+        _, options = scenario.parse_override(f"v=[{rest}]")  # TOML values: 1, [1, 2], "a"
+        if not isinstance(options, list):  # bare words: finite_difference,algebraic
+            options = [o.strip() for o in rest.split(",") if o.strip()]
         if not options:
             raise _bad(source, key, "choice: expected at least one option, choice:A,B,...")
         return Axis(key, "choice", args=tuple(options))
@@ -299,6 +303,15 @@ def chunks(d: Definition, loader: Callable, memory_bytes: int) -> list[Chunk]:
     return out
 
 
+def rechunk(all_chunks: Sequence[Chunk], most: int) -> list[Chunk]:
+    """The same chunks cut to at most ``most`` flights each, renumbered."""
+    out = []
+    for c in all_chunks:
+        for i in range(0, len(c.flights), most):
+            out.append(Chunk(len(out), c.group, c.controller, c.flights[i : i + most]))
+    return out
+
+
 def flight_bytes(s: scenario.Scenario) -> int:
     """A flight's memory while its chunk flies: its log (about 100 floats a tick, 8 B each),
     its MuJoCo data (about 0.2 MB) and the metrics' copies (half the log again)."""
@@ -394,17 +407,23 @@ def _part(out: Path, number: int) -> Path:
     return _parts(out) / f"chunk-{number:06d}.parquet"
 
 
-def prepare(d: Definition, out: Path) -> None:
-    """The parts folder for ``d``: new, or the same sweep's to resume; else ConfigError."""
+def _stamp(d: Definition, all_chunks: Sequence[Chunk]) -> str:
+    return json.dumps({"definition": json.loads(d.to_json()),
+                       "chunks": [[f.index for f in c.flights] for c in all_chunks]})
+
+
+def prepare(d: Definition, out: Path, all_chunks: Sequence[Chunk]) -> None:
+    """The parts folder for ``d`` cut in ``all_chunks``: new, or the same sweep's to resume;
+    else ConfigError."""
     folder = _parts(out)
     stamp = folder / "definition.json"
     if folder.exists():
-        if not stamp.exists() or stamp.read_text(encoding="utf-8") != d.to_json():
+        if not stamp.exists() or stamp.read_text(encoding="utf-8") != _stamp(d, all_chunks):
             raise ConfigError(str(folder), "", "holds another sweep's partial results; remove "
                               "it or choose another --out")
         return
     folder.mkdir(parents=True)
-    stamp.write_text(d.to_json(), encoding="utf-8")
+    stamp.write_text(_stamp(d, all_chunks), encoding="utf-8")
 
 
 def pending(d: Definition, out: Path, all_chunks: Sequence[Chunk]) -> list[Chunk]:
@@ -469,8 +488,9 @@ def run_ray(d: Definition, out: Path, todo: Sequence[Chunk], address: str | None
 def summary(table, metric_names: Sequence[str], resamples: int = 1000,
             rng_seed: int = 0) -> list[dict[str, Any]]:
     """Per controller and group: count, failure rate, and per metric (``name.axis``) mean with a
-    95 % bootstrap interval, median, p95 and worst (max) over the flights that flew the whole
-    scenario."""
+    95 % bootstrap interval (``resamples`` resamples of the flights), median, p95 and worst
+    (the value of largest magnitude: a signed error's worst is its largest deviation) over the
+    flights that flew the whole scenario."""
     rows = table.to_pylist()
     groups = sorted({r["group"] for r in rows})
     out = []
@@ -498,18 +518,18 @@ def _stats(v: np.ndarray, resamples: int, rng_seed: int) -> dict[str, float | No
     lo, hi = np.quantile(means, [0.025, 0.975])
     return {"mean": float(v.mean()), "ci_low": float(lo), "ci_high": float(hi),
             "median": float(np.median(v)), "p95": float(np.quantile(v, 0.95)),
-            "worst": float(v.max())}
+            "worst": float(v[np.argmax(np.abs(v))])}
 
 
 def worst(table, metric: str, k: int) -> dict[str, list[int]]:
     """Per controller, the ``k`` worst flights' indices: failures first, then the largest
-    ``metric`` (``name.axis``)."""
+    magnitude of ``metric`` (``name.axis``)."""
     col = metric.replace(".", "_")
     out: dict[str, list[int]] = {}
     rows = table.to_pylist()
     for c in dict.fromkeys(r["controller"] for r in rows):
         mine = [r for r in rows if r["controller"] == c]
-        mine.sort(key=lambda r: (r["status"] == "ok", -(r[col] if r[col] is not None
+        mine.sort(key=lambda r: (r["status"] == "ok", -(abs(r[col]) if r[col] is not None
                                                          else math.inf)))
         out[c] = [r["flight"] for r in mine[:k]]
     return out

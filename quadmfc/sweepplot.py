@@ -1,0 +1,126 @@
+"""Figures of a sweep: each summarised metric against each swept key, per controller.
+
+A panel per (metric, swept numeric key): the median over the flights at each value of the key
+(grid values; random draws in ten bins of equal count), a band from the 5th to the 95th
+percentile, and a cross at the top of the panel for every value where flights failed (their
+count beside it). A sweep over seeds alone gets the empirical distribution (ECDF) of each
+metric per controller instead. Colours are the controllers' own, as in recordings. Only
+matplotlib's Agg canvas is used.
+"""
+
+import textwrap
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quadmfc import style
+from quadmfc.metrics import UNITS
+from quadmfc.outfile import format_of, replacing
+from quadmfc.plots import FORMATS
+
+BINS = 10
+
+
+def _numeric_keys(d, rows) -> list[str]:
+    keys = []
+    for ax in d.axes:
+        values = [r[ax.key] for r in rows]
+        if all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
+            keys.append(ax.key)
+    return keys
+
+
+def _bins(x: np.ndarray) -> list[np.ndarray]:
+    """Index sets of the flights at each value (few values) or in each of BINS equal-count
+    bins."""
+    values = np.unique(x)
+    if len(values) <= BINS:
+        return [np.flatnonzero(x == v) for v in values]
+    order = np.argsort(x, kind="stable")
+    return [b for b in np.array_split(order, BINS) if len(b)]
+
+
+def build(table: Any, d) -> Any:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    rows = table.to_pylist()
+    keys = _numeric_keys(d, rows)
+    controllers = list(dict.fromkeys(r["controller"] for r in rows))
+    colors = [tuple(c / 255 for c in rgb) for rgb in style.colors(controllers)]
+    ncols = max(1, len(keys))
+    fig = Figure(figsize=(4.8 * ncols + 1, 3.4 * len(d.metrics) + 1.2), layout="constrained")
+    FigureCanvasAgg(fig)
+    grid = fig.add_gridspec(len(d.metrics), ncols)
+    for i, m in enumerate(d.metrics):
+        col = m.replace(".", "_")
+        unit = UNITS[m.partition(".")[0]]
+        label = f"{m} [{unit}]" if unit else m
+        for j in range(ncols):
+            ax = fig.add_subplot(grid[i, j], label=f"{m}|{keys[j] if keys else 'ecdf'}")
+            for c, color in zip(controllers, colors, strict=True):
+                mine = [r for r in rows if r["controller"] == c]
+                if keys:
+                    _against(ax, mine, keys[j], col, c, color)
+                else:
+                    _ecdf(ax, mine, col, c, color)
+            if keys:
+                ax.set_xlabel(keys[j])
+                ax.set_ylabel(label)
+            else:
+                ax.set_xlabel(label)
+                ax.set_ylabel("fraction of flights")
+            ax.grid(True, alpha=0.3)
+    handles, labels = fig.axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 6),
+               frameon=False)
+    n = len(rows)
+    what = f"Sweep of {d.scenario!r}: {n} flights"
+    if d.sets:
+        what += " with " + ", ".join(d.sets)
+    what = textwrap.fill(what, width=int(16 * (4.8 * ncols + 1)))
+    fig.suptitle(what + ("\nmedian and 5-95 % band; x: failed flights" if keys else ""),
+                 fontsize=10)
+    return fig
+
+
+def _against(ax: Any, rows: list, key: str, col: str, name: str, color: tuple) -> None:
+    x = np.array([r[key] for r in rows], dtype=float)
+    y = np.array([np.nan if r[col] is None else r[col] for r in rows], dtype=float)
+    ok = np.array([r["status"] == "ok" for r in rows])
+    centers, med, lo, hi, failed = [], [], [], [], []
+    for b in _bins(x):
+        centers.append(float(np.median(x[b])))
+        good = y[b][ok[b] & np.isfinite(y[b])]
+        med.append(np.median(good) if good.size else np.nan)
+        lo.append(np.quantile(good, 0.05) if good.size else np.nan)
+        hi.append(np.quantile(good, 0.95) if good.size else np.nan)
+        failed.append(int((~ok[b]).sum()))
+    ax.plot(centers, med, color=color, marker="o", markersize=3, linewidth=1.4, label=name)
+    ax.fill_between(centers, lo, hi, color=color, alpha=0.2, linewidth=0)
+    top = ax.get_xaxis_transform()
+    for cx, nf in zip(centers, failed, strict=True):
+        if nf:
+            ax.plot([cx], [0.97], transform=top, marker="x", color=color, markersize=8,
+                    markeredgewidth=2, linestyle="none")
+            ax.annotate(str(nf), (cx, 0.97), xycoords=top, xytext=(4, -3),
+                        textcoords="offset points", fontsize=7, color=color)
+
+
+def _ecdf(ax: Any, rows: list, col: str, name: str, color: tuple) -> None:
+    y = np.sort([r[col] for r in rows if r["status"] == "ok" and r[col] is not None])
+    failed = sum(r["status"] != "ok" for r in rows)
+    if y.size:
+        ax.step(y, np.arange(1, y.size + 1) / len(rows), where="post", color=color,
+                label=f"{name} ({failed} failed)" if failed else name)
+
+
+def figure(table: Any, d, path: Path) -> Path:
+    """Draw the sweep's figure and save it (PNG or SVG), atomically."""
+    path = Path(path)
+    fmt = format_of(path, FORMATS, "save a figure to")
+    fig = build(table, d)
+    with replacing(path) as tmp:
+        fig.savefig(tmp, format=fmt, dpi=110)
+    return path
