@@ -79,7 +79,7 @@ def build(table: Any, d) -> Any:
     what = f"Sweep of {d.scenario!r}: {n} flights"
     if d.sets:
         what += " with " + ", ".join(d.sets)
-    what = textwrap.fill(what, width=int(16 * (4.8 * ncols + 1)))
+    what = textwrap.fill(what, width=int(11 * (4.8 * ncols + 1)))  # characters per line
     fig.suptitle(what + ("\nmedian and 5-95 % band; x: failed flights" if keys else ""),
                  fontsize=10)
     return fig
