@@ -11,6 +11,13 @@
    controller code: drone-seconds per wall second, and the ratio to bare ``Batch.step`` of the
    same model and batch size, both in one call and in calls of ``substeps`` steps (the closed
    loop's own call pattern, so the difference is the controllers' Python).
+3. A sweep (``quadmfc.sweep``, the local backend) of ``--sweep-flights`` ``hover`` flights of
+   20 s per controller (payloads and seeds, so every batch is a population), for the five
+   built-in controllers: flights per minute, drone-seconds per second, its peak memory, and the
+   ratio of the time inside ``Batch.step`` to the sweep's whole time, against a bare
+   ``Batch.step`` of the same model, batch size and steps measured in the same run.
+4. Scaling: closed-loop drone-seconds per second against the batch size (1 to 10000) and the
+   number of threads, on 2 s ``hover`` flights.
 Both also say how much of the closed loop's own wall time was spent inside ``Batch.step``
 (physics of exactly the states flown, take-off contacts included): the rest is quadmfc's
 Python. Each timing is the best of ``--repeat`` runs.
@@ -135,11 +142,71 @@ def batch(quick: bool, repeat: int, n: int) -> None:
           f" loop / stepping = {total / stepping:.2f}")
 
 
+def sweep_figures(flights: int) -> None:
+    import resource
+    import tempfile
+
+    from quadmfc import sweep
+    from quadmfc.controllers import BUILTIN
+    from quadmfc.resources import scenarios_dir
+
+    text = (scenarios_dir() / "hover.toml").read_text()
+    seeds = 10
+    d = sweep.Definition(
+        scenario="hover", scenario_text=text, sets=("noise.velocity_std_mps=0.01",),
+        controllers=tuple(BUILTIN), seeds=seeds,
+        axes=(sweep.parse_grid(f"payload.mass_kg=0:0.2:{max(1, flights // seeds)}"),))
+    out = Path(tempfile.mkdtemp()) / "bench.parquet"
+    with tempfile.TemporaryDirectory() as folder:
+        all_chunks = sweep.chunks(d, sweep._Loader(d, Path(folder)), sweep.DEFAULT_MEMORY_BYTES)
+    sweep.prepare(d, out, all_chunks)
+    n = sum(len(c.flights) for c in all_chunks)
+    total, stepping = inside_step(lambda: sweep.run_local(d, out, all_chunks, None))
+    sweep.finish(d, out, all_chunks)
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
+    size = max(len(c.flights) for c in all_chunks)
+    s = scenario.load("hover")
+    steps = int(round(s.duration_s * s.rates.physics_hz))
+    model = build_model(s.rates.sim_dt)
+
+    def bare() -> None:
+        b = mjbatch.Batch(model, size, nthread=os.cpu_count() or 1)
+        b.reset(keyframe=model.key("hover").id)
+        for _ in range(steps // s.rates.substeps):
+            b.step(nstep=s.rates.substeps)
+
+    t_bare = best(bare, 1) * n / size
+    print(f"sweep of hover, {n} flights of {s.duration_s:g} s ({len(BUILTIN)} controllers, "
+          f"batches of up to {size}, {len(all_chunks)} batches)")
+    print(f"  sweep                {total:8.1f} s   {n / total * 60:9.0f} flights/min"
+          f"   {n * s.duration_s / total:6.0f} drone-s/s   peak RSS {rss:.2f} GB")
+    print(f"  bare Batch.step      {t_bare:8.1f} s   (same batch size and steps, from hover)"
+          f"   throughput ratio {t_bare / total:5.2f}")
+    print(f"  of the sweep's {total:.1f} s, {stepping:.1f} s inside Batch.step: "
+          f"physics / sweep = {stepping / total:.2f}")
+
+
+def scaling() -> None:
+    s = scenario.load("hover", ["duration_s=2"])
+    print("scaling, hover 2 s, iPD: drone-seconds per second (closed loop)")
+    print("  flights   " + "   ".join(f"{t} thread{'s' if t > 1 else ' '}"
+                                      for t in (1, os.cpu_count() or 1)))
+    for n in (1, 10, 100, 1000, 10000):
+        cells = []
+        for threads in (1, os.cpu_count() or 1):
+            t = best(lambda n=n, threads=threads: sim.fly(s, "ipd", n=n, nthread=threads), 1)
+            cells.append(f"{n * s.duration_s / t:9.0f}")
+        print(f"  {n:7d}  " + "  ".join(cells))
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="shorter flights")
     p.add_argument("--repeat", type=int, default=3, help="best of this many runs")
     p.add_argument("--flights", type=int, default=1000, help="batch size")
+    p.add_argument("--sweep-flights", type=int, default=10000,
+                   help="flights per controller in the sweep figure (0: none)")
+    p.add_argument("--scaling", action="store_true", help="the batch-size scaling table")
     p.add_argument("--readme", action="store_true", help="write the figures into README.md")
     a = p.parse_args()
     out = io.StringIO()
@@ -147,6 +214,10 @@ def main() -> None:
         print(f"quadmfc benchmark, mujoco {mujoco.__version__}, {os.cpu_count()} CPUs")
         single(a.quick, a.repeat)
         batch(a.quick, a.repeat if a.quick else 1, a.flights)
+        if a.sweep_flights:
+            sweep_figures(a.sweep_flights)
+        if a.scaling:
+            scaling()
     print(out.getvalue(), end="")
     if a.readme:
         readme.replace("speed", "```\n$ python benchmarks/speed.py\n" + out.getvalue() + "```")
