@@ -2,10 +2,12 @@
 
 Every field has a default; a scenario file states only what differs. Units are in the key names
 (``_s``, ``_m``, ``_hz``, ``_kg``, ``_n``, ``_deg``). A bundled scenario is named by its file
-stem in ``scenarios/``; any other TOML file is named by its path. ``--set key=value`` overrides
+stem in ``scenarios/``; any other TOML file by its path, which ends in ``.toml`` or holds a
+folder separator. A file may start with a UTF-8 byte order mark. ``--set key=value`` overrides
 apply dotted keys to the table before validation, values parsed as TOML.
 """
 
+import os
 import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -166,9 +168,16 @@ def bundled() -> dict[str, Path]:
 
 
 def resolve_path(name_or_path: str) -> Path:
-    """A bundled scenario's file, or the TOML file at that path; ConfigError if neither."""
+    """The TOML file at a path (an argument ending in ``.toml`` or holding a folder separator),
+    else the bundled scenario of that name; ConfigError if there is none. So a file or folder in
+    the working directory named like a bundled scenario does not shadow it."""
     path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
+    separators = [sep for sep in (os.sep, os.altsep) if sep]
+    if path.suffix.lower() == ".toml" or any(sep in name_or_path for sep in separators):
+        if path.is_dir():
+            raise ConfigError(str(path), "", "is a folder, not a scenario file")
+        if path.exists() and not path.is_file():
+            raise ConfigError(str(path), "", "is not a regular file")
         if not path.is_file():
             raise ConfigError(str(path), "", "no such scenario file")
         return path
@@ -209,7 +218,7 @@ def load(name_or_path: str, overrides: Iterable[str] = (), seed: int | None = No
     """Read, override and validate a scenario; ConfigError names the file, key and expectation."""
     path = resolve_path(name_or_path)
     try:
-        table = tomllib.loads(path.read_text(encoding="utf-8"))
+        table = tomllib.loads(path.read_text(encoding="utf-8-sig"))
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(str(path), "", f"TOML syntax error: {err}") from None
     except (OSError, UnicodeDecodeError) as err:

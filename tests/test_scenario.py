@@ -1,5 +1,7 @@
 """Scenario files: defaults, overrides, and one clear error per kind of bad input."""
 
+import os
+
 import pytest
 
 from quadmfc import scenario
@@ -93,3 +95,31 @@ def test_bad_override_names_set():
         scenario.load("hover", ["duration_s=-1"])
     with pytest.raises(ConfigError, match="--set: nonsense: expected KEY=VALUE"):
         scenario.load("hover", ["nonsense"])
+
+
+def test_a_utf8_bom_is_accepted(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbfduration_s = 3\n")
+    assert scenario.load(str(path)).duration_s == 3.0
+
+
+def test_a_folder_or_a_pipe_is_said_for_what_it_is(tmp_path):
+    folder = tmp_path / "folder.toml"
+    folder.mkdir()
+    with pytest.raises(ConfigError, match="folder.toml: is a folder"):
+        scenario.load(str(folder))
+    pipe = tmp_path / "pipe.toml"
+    os.mkfifo(pipe)
+    with pytest.raises(ConfigError, match="pipe.toml: is not a regular file"):
+        scenario.load(str(pipe))
+
+
+def test_a_bare_name_is_a_bundled_scenario_even_if_cwd_has_one_like_it(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "hover").mkdir()
+    (tmp_path / "square").write_text("duration_s = 1\n")
+    assert scenario.resolve_path("hover") == scenario.bundled()["hover"]
+    assert scenario.resolve_path("square") == scenario.bundled()["square"]
+    assert scenario.resolve_path("./square").resolve() == tmp_path / "square"
+    with pytest.raises(ConfigError, match="is a folder"):
+        scenario.resolve_path("./hover")
