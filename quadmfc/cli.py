@@ -221,11 +221,15 @@ def _table(logs, metrics: list[dict]) -> str:
 
 def _fly_and_report(name, controllers, sets, seed, out, no_record, json_path, export, plot,
                     quiet, default_out: str) -> None:
+    from quadmfc import scenario as scenario_mod
+
     try:
         scenario = _load(name, sets, seed)
         _check_controllers(controllers)
+        # named after the file, not the scenario's name: `run my_square.toml` keeps square's
+        stem = scenario_mod.resolve_path(name).stem
         record_path = None if no_record else (out or Path("runs") / default_out.format(
-            scenario=scenario.name))
+            scenario=stem))
         for option, path in (("--out", record_path), ("--json", json_path),
                              ("--export", export), ("--plot", plot)):
             if path is not None:

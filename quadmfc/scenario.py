@@ -8,6 +8,7 @@ apply dotted keys to the table before validation, values parsed as TOML.
 """
 
 import os
+import re
 import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -134,15 +135,25 @@ class Limits:
                                   positive, "a positive distance")
 
 
+# A name is safe as a file name and on one line: letters, digits, _, - and ., not . or - first.
+NAME = re.compile(r"\w[\w.-]{0,99}")
+SEED_END = 2**63  # seeds are int64 in the export
+# The body's height resting on its feet, m: <body name="quad" pos="0 0 0.05"> in
+# models/quadrotor.xml (a test checks); a start hovering lower would be inside the floor.
+REST_HEIGHT_M = 0.05
+
+
 CONTROLLER_KINDS = MappingProxyType({name: params for name, (_, params) in REGISTRY.items()})
 
 
 @dataclass(frozen=True)
 class Scenario:
-    name: str = param("scenario", "the scenario's name")
+    name: str = param("scenario", "the scenario's name", lambda v: NAME.fullmatch(v) is not None,
+                      "a name of letters, digits, _, - and . (not first), up to 100 characters")
     description: str = param("", "one line for `quadmfc scenarios`")
     duration_s: float = param(20.0, "flight time, s", positive, "a positive duration")
-    seed: int = param(0, "seed of the measurement noise", lambda v: v >= 0, "an integer >= 0")
+    seed: int = param(0, "seed of the measurement noise", lambda v: 0 <= v < SEED_END,
+                      "an integer in [0, 2^63)")
     controllers: tuple[str, ...] = param(
         ("pd", "ipd"), "what `quadmfc compare` flies by default",
         lambda v: len(v) > 0 and all(c in REGISTRY for c in v),
@@ -223,12 +234,13 @@ def load(name_or_path: str, overrides: Iterable[str] = (), seed: int | None = No
         raise ConfigError(str(path), "", f"TOML syntax error: {err}") from None
     except (OSError, UnicodeDecodeError) as err:
         raise ConfigError(str(path), "", f"cannot read: {err}") from None
-    table.setdefault("name", path.stem)
+    table.setdefault("name", re.sub(r"[^\w.-]", "_", path.stem).lstrip(".-")[:100] or "scenario")
     parsed = [parse_override(o) for o in overrides]
     apply_overrides(table, parsed)
     if seed is not None:
         table["seed"] = seed
-    source = str(path) if not parsed else f"{path} (with --set)"
+    flags = [flag for flag, used in (("--set", parsed), ("--seed", seed is not None)) if used]
+    source = f"{path} (with {' and '.join(flags)})" if flags else str(path)
     scenario = from_table(Scenario, table, source)
     check(scenario, source)
     return scenario
@@ -247,6 +259,10 @@ def check(s: Scenario, source: str) -> None:
     if s.duration_s < r.pos_dt:
         raise ConfigError(source, "duration_s",
                           f"got {s.duration_s}, expected at least one position period")
+    if not s.start.on_floor and s.start.position_m[2] < REST_HEIGHT_M:
+        raise ConfigError(source, "start.position_m",
+                          f"got z = {s.start.position_m[2]}, expected z >= {REST_HEIGHT_M} (the "
+                          "resting height, m) with start.on_floor = false")
     if s.reference.kind == "waypoints" and not s.reference.waypoints_m:
         raise ConfigError(source, "reference.waypoints_m",
                           "expected at least one waypoint for kind = \"waypoints\"")

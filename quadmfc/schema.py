@@ -249,13 +249,20 @@ def _write_table(
             _write_table(item, [*path, key + "[]"], lines, docs)
 
 
+# TOML basic-string escapes: quote, backslash and every control character, so a value prints on
+# one line and reads back the same.
+_ESCAPES = {c: f"\\u{ord(c):04x}" for c in map(chr, [*range(0x20), 0x7F])}
+_ESCAPES.update({'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f",
+                 "\r": "\\r"})
+
+
 def _value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, (int, float)):
         return repr(v)
     if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        return '"' + "".join(_ESCAPES.get(c, c) for c in v) + '"'
     if isinstance(v, list):
         return "[" + ", ".join(_value(x) for x in v) + "]"
     raise TypeError(f"cannot write {v!r} as TOML")

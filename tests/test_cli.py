@@ -77,6 +77,13 @@ def test_show_prints_toml_that_run_accepts(tmp_path):
                                                       "cannot write there"]),
     (["run", "hover", "--no-record", "--json", "/proc/none/r.json"], ["--json",
                                                                       "cannot write there"]),
+    (["run", "hover", "--set", "name=../../escaped"], ["(with --set): name: got '../../escaped'",
+                                                       "expected a name of letters"]),
+    (["run", "hover", "--seed", "9223372036854775808"], ["(with --seed): seed:",
+                                                         "expected an integer in [0, 2^63)"]),
+    (["run", "hover", "--set", "seed=9223372036854775808"], ["seed:", "[0, 2^63)"]),
+    (["run", "hover", "--set", "start.on_floor=false"], ["start.position_m", "got z = 0.0",
+                                                         "resting height"]),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args, words):
     one_line_error(cli(*args, cwd=tmp_path), *words)
@@ -87,6 +94,21 @@ def test_toml_syntax_error_names_file_and_line(tmp_path):
     bad.write_text('description = "x"\nduration_s = = 3\n')
     one_line_error(cli("run", str(bad), "--no-record"), "broken.toml", "TOML syntax error",
                    "line 2")
+
+
+@pytest.mark.parametrize("name", ["/tmp/abs", "sub/dir", "", "a\\u0000b", "new\\nline"])
+def test_a_bad_name_in_a_file_is_exit_2_naming_file_and_key(tmp_path, name):
+    path = tmp_path / "named.toml"
+    path.write_text(f'name = "{name}"\nduration_s = 0.05\n')
+    one_line_error(cli("run", str(path), cwd=tmp_path), "named.toml: name: got", "expected a name")
+    assert list(tmp_path.iterdir()) == [path]
+
+
+def test_default_recording_is_named_after_the_file(tmp_path):
+    (tmp_path / "my_square.toml").write_text(cli("show", "square").stdout)
+    proc = cli("run", "my_square.toml", "--set", "duration_s=0.05", "-q", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert [p.name for p in (tmp_path / "runs").iterdir()] == ["my_square-ipd.rrd"]
 
 
 def test_unwritable_output_is_said_before_flying(tmp_path):

@@ -63,6 +63,17 @@ def write(tmp_path, text):
     ("controllers = ['pd', 'mpc']", "controllers", "expected a non-empty list of pd, ipd"),
     ("[[disturbance]]\nstart_s = 1\nduration_s = 0.0", "disturbance[0].duration_s",
      "expected a positive duration"),
+    ('name = "../../escaped"', "name", "expected a name of letters, digits"),
+    ('name = "/tmp/abs"', "name", "expected a name of letters, digits"),
+    ('name = "sub/dir"', "name", "expected a name of letters, digits"),
+    ('name = ""', "name", "expected a name of letters, digits"),
+    ('name = ".hidden"', "name", "expected a name of letters, digits"),
+    ('name = "a\\u0000b"', "name", "expected a name of letters, digits"),
+    ('name = "two\\nlines"', "name", "expected a name of letters, digits"),
+    ("seed = 9223372036854775808", "seed", "expected an integer in [0, 2^63)"),
+    ("seed = -1", "seed", "expected an integer in [0, 2^63)"),
+    ("[start]\non_floor = false\nposition_m = [0, 0, 0.01]", "start.position_m",
+     "expected z >= 0.05"),
 ])
 def test_bad_values_name_file_key_and_expectation(tmp_path, text, key, words):
     path = write(tmp_path, text)
@@ -123,3 +134,38 @@ def test_a_bare_name_is_a_bundled_scenario_even_if_cwd_has_one_like_it(tmp_path,
     assert scenario.resolve_path("./square").resolve() == tmp_path / "square"
     with pytest.raises(ConfigError, match="is a folder"):
         scenario.resolve_path("./hover")
+
+
+def test_safe_names_and_the_default_name_from_the_file(tmp_path):
+    for name in ("hover_2", "my-square.v2", "Schwebe_über", "_x"):
+        assert scenario.load("hover", [f"name={name}"]).name == name
+    path = tmp_path / "my square (1).toml"
+    path.write_text("duration_s = 1\n")
+    assert scenario.load(str(path)).name == "my_square__1_"
+
+
+def test_seed_override_is_checked_and_named():
+    assert scenario.load("hover", seed=2**63 - 1).seed == 2**63 - 1
+    with pytest.raises(ConfigError, match=r"\(with --seed\): seed: got 9223372036854775808"):
+        scenario.load("hover", seed=2**63)
+
+
+def test_resting_height_is_the_models():
+    from quadmfc.vehicle import BODY, build_model
+
+    assert build_model().body(BODY).pos[2] == scenario.REST_HEIGHT_M
+    s = scenario.load("hover", ["start.on_floor=false", "start.position_m=[0, 0, 0.05]"])
+    assert s.start.position_m[2] == scenario.REST_HEIGHT_M
+    # on the floor, the start's z is ignored
+    assert scenario.load("hover", ["start.position_m=[0, 0, -3]"]).start.on_floor
+
+
+@pytest.mark.parametrize("text", ["tab\tnew\nline", "bell\x07 del\x7f nul\x00", 'q"uo\\te',
+                                  "\x1b[31mred"])
+def test_control_characters_round_trip_through_show(tmp_path, text):
+    s = scenario.load("hover", [f"description={text}"])
+    assert s.description == text.strip()
+    path = tmp_path / "again.toml"
+    path.write_text(scenario.dump(s))
+    assert scenario.load(str(path)) == s
+    assert all(line.isprintable() for line in scenario.dump(s).splitlines())
