@@ -30,17 +30,23 @@ from quadmfc.schema import (
 )
 from quadmfc.vehicle import MASS_KG
 
+MAX_RATE_HZ = 1_000_000  # a 1 us timestep; bounded so that 1 / rate is an ordinary float
+
+
+def _rate(v: int) -> bool:
+    return 0 < v <= MAX_RATE_HZ
+
 
 @dataclass(frozen=True)
 class Rates:
     """Loop rates. Each slower rate must divide the faster: substeps are whole numbers."""
 
-    physics_hz: int = param(1000, "MuJoCo step rate, Hz (timestep 1/physics_hz)", positive,
-                            "a positive integer")
-    attitude_hz: int = param(500, "attitude loop and mixer rate, Hz", positive,
-                             "a positive integer")
+    physics_hz: int = param(1000, "MuJoCo step rate, Hz (timestep 1/physics_hz)", _rate,
+                            f"an integer in 1..{MAX_RATE_HZ}")
+    attitude_hz: int = param(500, "attitude loop and mixer rate, Hz", _rate,
+                             f"an integer in 1..{MAX_RATE_HZ}")
     position_hz: int = param(100, "position loop (PD/iPD) rate, Hz; the flight log's rate",
-                             positive, "a positive integer")
+                             _rate, f"an integer in 1..{MAX_RATE_HZ}")
 
     @property
     def sim_dt(self) -> float:

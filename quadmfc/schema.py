@@ -12,7 +12,7 @@ tuples of those, nested config classes, tuples of config classes (TOML arrays of
 """
 
 import dataclasses
-import math
+import sys
 import types
 import typing
 from collections.abc import Callable, Mapping
@@ -27,7 +27,12 @@ class ConfigError(ValueError):
     def __init__(self, source: str, key: str, message: str):
         self.source, self.key, self.message = source, key, message
         where = f"{source}: {key}" if key else source
-        super().__init__(f"{where}: {message}")
+        super().__init__(printable(f"{where}: {message}"))
+
+
+def printable(text: str) -> str:
+    """``text`` on one line: each character that would break or colour it escaped (``\\n``)."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 def param(
@@ -104,7 +109,7 @@ def _convert(tp: Any, value: Any, source: str, key: str, meta: Mapping[str, Any]
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise bad()
-        if not math.isfinite(value):
+        if not abs(value) <= sys.float_info.max:  # NaN, inf, or an integer beyond any float
             raise bad("a finite number")
         return float(value)
     if tp is str:
@@ -159,7 +164,8 @@ def from_table(cls: type, table: Any, source: str, prefix: str = "") -> Any:
     hints = typing.get_type_hints(cls)
     for key in table:
         if key not in fields:
-            where = f"{prefix}.{key}" if prefix else key
+            shown = key or '""'  # an empty key, as TOML writes it
+            where = f"{prefix}.{shown}" if prefix else shown
             raise ConfigError(
                 source, where, "unknown key; allowed: " + ", ".join(fields)
             )

@@ -1,8 +1,16 @@
-"""Shared helpers: scenarios built from the bundled ones with overrides, as a user would."""
+"""Shared helpers: scenarios built from the bundled ones with overrides, as a user would; the
+hypothesis profiles (``HYPOTHESIS_PROFILE=slow pytest`` fuzzes twenty times longer)."""
+
+import os
 
 import pytest
+from hypothesis import settings
 
 from quadmfc import scenario
+
+settings.register_profile("quadmfc", max_examples=1000, deadline=None)
+settings.register_profile("slow", max_examples=20000, deadline=None)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "quadmfc"))
 
 HOVER_START = ["start.on_floor=false", "start.position_m=[0, 0, 1]", "disturbance=[]"]
 

@@ -1,0 +1,155 @@
+"""Fuzzing the scenario loader and ``--set``: any document and overrides either load or raise the
+one-line ConfigError, never anything else.
+
+The documents are built from the schema itself (the dataclasses of ``quadmfc/scenario.py``,
+walked with ``dataclasses.fields`` and their type hints), so a new key or controller is fuzzed
+without editing this file; each value is now and then replaced by junk (a wrong type, NaN, inf,
+a huge integer, an odd string or table), unknown keys are added, and the text is sometimes
+mutated. Profiles are in ``tests/conftest.py``: ``HYPOTHESIS_PROFILE=slow`` runs more examples.
+"""
+
+import contextlib
+import dataclasses
+import math
+import string
+import typing
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from quadmfc import scenario
+from quadmfc.schema import ConfigError, Vec3, _value
+
+# text a TOML file can hold (UTF-8: no lone surrogates), odd characters included
+TEXT = st.text(st.characters(exclude_categories=("Cs",)), max_size=12)
+ODD_INTS = st.sampled_from([0, -1, 2**63 - 1, 2**63, -(2**63) - 1, 10**400])
+ODD_FLOATS = st.sampled_from([math.nan, math.inf, -math.inf, 1e308, -0.0, 5e-324])
+JUNK = st.recursive(
+    st.one_of(st.booleans(), st.integers(), st.floats(), ODD_INTS, ODD_FLOATS, TEXT),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(TEXT, inner, max_size=3),
+    max_leaves=6,
+)
+
+
+def mostly(usual: st.SearchStrategy, rare: st.SearchStrategy) -> st.SearchStrategy:
+    """``usual`` 24 times in 25, else ``rare``: most documents stay loadable."""
+    return st.one_of([usual] * 24 + [rare])
+
+
+def value_of(tp: Any, meta: Mapping[str, Any]) -> st.SearchStrategy:
+    """Values of a config field's type as tomllib gives them (lists for tuples, dicts for
+    tables), out of range now and then."""
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if tp is bool:
+        good = st.booleans()
+    elif tp is int:
+        good = mostly(st.sampled_from([1, 2, 5, 10, 100, 500, 1000]),
+                      st.integers(-5, 5000) | ODD_INTS)
+    elif tp is float:
+        good = mostly(st.floats(0.01, 100) | st.integers(1, 100),
+                      st.floats(-1e3, 1e3) | st.integers(-5, 0) | ODD_INTS | ODD_FLOATS)
+    elif tp is str:
+        good = mostly(st.sampled_from(meta.get("choices") or ("x",)), TEXT)
+    elif tp == Vec3:
+        good = mostly(st.lists(value_of(float, {}), min_size=3, max_size=3),
+                      st.lists(value_of(float, {}), max_size=4))
+    elif origin is tuple:
+        good = st.lists(value_of(args[0], meta), max_size=3)
+    elif dataclasses.is_dataclass(tp):
+        good = table_of(tp)
+    elif origin in (Mapping, dict):
+        kinds = meta.get("kinds")
+        if kinds:
+            good = st.fixed_dictionaries({}, optional={k: table_of(c) for k, c in kinds.items()})
+        elif dataclasses.is_dataclass(args[1]):
+            good = st.dictionaries(TEXT, table_of(args[1]), max_size=3)
+        else:
+            good = st.dictionaries(TEXT, JUNK, max_size=3)
+    else:
+        raise TypeError(f"the fuzzer does not know config type {tp!r}")
+    return mostly(good, JUNK)
+
+
+def table_of(cls: type) -> st.SearchStrategy:
+    """Tables of a config class: any subset of its keys, now and then an unknown one."""
+    hints = typing.get_type_hints(cls)
+    known = st.fixed_dictionaries(
+        {}, optional={f.name: value_of(hints[f.name], f.metadata) for f in dataclasses.fields(cls)})
+    unknown = mostly(st.just({}), st.dictionaries(TEXT, JUNK, min_size=1, max_size=2))
+    return st.tuples(known, unknown).map(lambda t: {**t[1], **t[0]})
+
+
+def toml(v: Any) -> str:
+    """Inline TOML of a tomllib-like value (keys quoted, so any string is a key)."""
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{_value(k)} = {toml(x)}" for k, x in v.items()) + "}"
+    if isinstance(v, list):
+        return "[" + ", ".join(toml(x) for x in v) + "]"
+    return _value(v)
+
+
+def fields_of(cls: type, prefix: str = "") -> dict[str, tuple[Any, Mapping[str, Any]]]:
+    """Dotted key -> (type, metadata) of every field of the schema, as ``--set`` names them."""
+    hints, out = typing.get_type_hints(cls), {}
+    for f in dataclasses.fields(cls):
+        out[prefix + f.name] = (hints[f.name], f.metadata)
+        if dataclasses.is_dataclass(hints[f.name]):
+            out.update(fields_of(hints[f.name], f"{prefix}{f.name}."))
+        for kind, sub in (f.metadata.get("kinds") or {}).items():
+            out.update(fields_of(sub, f"{prefix}{f.name}.{kind}."))
+    return out
+
+
+FIELDS = fields_of(scenario.Scenario)
+# and a few that are not: unknown, empty, a child of a value, a table's unknown child
+KEYS = sorted(FIELDS) + ["", "nope", "name.x", "rates.nope", "controller.nope.kp"]
+
+
+@st.composite
+def override(draw) -> str:
+    """``KEY=VALUE``: a schema key (or a random one) and a value of its type as TOML text, or
+    raw text (a bare word, a syntax error, no ``=`` at all)."""
+    key = draw(st.sampled_from(KEYS))
+    value = draw((value_of(*FIELDS[key]) if key in FIELDS else JUNK).map(toml))
+    return draw(mostly(st.sampled_from([f"{key}={value}", f"{key} = {value}"]), TEXT))
+
+
+@st.composite
+def document(draw) -> str:
+    """A scenario file's text: a few of the schema's keys (whole tables or single values, now and
+    then an unknown key) given values, and sometimes mutated: a character inserted, or cut short."""
+    table: dict[str, Any] = {}
+    for key in sorted(draw(st.lists(st.sampled_from(KEYS), max_size=5))):
+        value = draw(value_of(*FIELDS[key]) if key in FIELDS else JUNK)
+        with contextlib.suppress(ConfigError):  # a key below one that is not a table
+            scenario.apply_overrides(table, [(key, value)])
+    text = "\n".join(f"{_value(k)} = {toml(v)}" for k, v in table.items()) + "\n"
+    how = draw(st.sampled_from(["as is"] * 8 + ["insert", "cut"]))
+    if how != "as is":
+        at = draw(st.integers(0, len(text)))
+        extra = draw(st.sampled_from(list(string.punctuation) + ["\n", "\x00", "\ufeff"]))
+        text = text[:at] + extra + text[at:] if how == "insert" else text[:at]
+    return text
+
+
+@pytest.fixture(scope="module")
+def scenario_file(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("fuzz") / "fuzz.toml"
+
+
+@given(text=document(), overrides=st.lists(override(), max_size=3),
+       seed=mostly(st.none() | st.integers(0, 5), st.integers(-5, 0) | ODD_INTS))
+def test_a_document_loads_or_is_one_config_error(scenario_file, text, overrides, seed):
+    scenario_file.write_text(text, encoding="utf-8")
+    try:
+        s = scenario.load(str(scenario_file), overrides, seed=seed)
+    except ConfigError as err:
+        assert str(err).isprintable(), str(err)  # one line, whatever the input held
+        return
+    # what loads, `show` prints back as TOML that loads the same
+    scenario_file.write_text(scenario.dump(s), encoding="utf-8")
+    assert scenario.load(str(scenario_file)) == s
