@@ -81,8 +81,10 @@ ROTOR_POSITIONS_M = ((ARM_M, 0.0, 0.0), (0.0, ARM_M, 0.0), (-ARM_M, 0.0, 0.0), (
 def write(logs: Sequence[FlightLog], path: Path, *, title: str) -> Path:
     """Write one recording of flight 0 of each log to ``path`` (.rrd) and return ``path``.
 
-    The file appears whole or not at all: the recording goes to a temporary file in the same
-    folder, moved into place when complete; on any failure (Ctrl-C included) it is removed.
+    The recording is encoded in memory, then written to a temporary file in the same folder
+    and moved into place: the file appears whole or not at all, and a full disk is an ordinary
+    OSError (rerun's own file sink can block forever in its flush when a write fails). On any
+    failure (Ctrl-C included) the temporary file is removed.
     """
     if not logs:
         raise ValueError("no flight log to record")
@@ -97,18 +99,18 @@ def write(logs: Sequence[FlightLog], path: Path, *, title: str) -> Path:
     rec = rr.RecordingStream(APP_ID)
     if not rr.is_enabled(rec):
         raise RuntimeError("rerun logging is disabled (environment variable RERUN=off?)")
+    memory = rec.memory_recording()
+    _write(rec, flights, names, colors, series, title)
+    data = memory.drain_as_bytes()  # the whole .rrd, footer included
     with replacing(path) as tmp:
-        try:
-            _write(rec, tmp, flights, names, colors, series, title)
-        finally:
-            rec.disconnect()  # finalizes the file (footer); harmless if already done
+        tmp.write_bytes(data)
     return path
 
 
-def _write(rec: rr.RecordingStream, tmp: Path, flights: Sequence[FlightLog],
-           names: Sequence[str], colors: Sequence[Color], series: "list[_Series]",
-           title: str) -> None:
-    rec.save(tmp, default_blueprint=_blueprint(flights, series))
+def _write(rec: rr.RecordingStream, flights: Sequence[FlightLog], names: Sequence[str],
+           colors: Sequence[Color], series: "list[_Series]", title: str) -> None:
+    # the default layout, as rec.save(default_blueprint=...) would store it
+    rec.send_blueprint(_blueprint(flights, series), make_active=False, make_default=True)
     rec.send_recording_name(title)
     _properties(rec, flights, names, title)
     _world(rec, flights)
@@ -117,7 +119,6 @@ def _write(rec: rr.RecordingStream, tmp: Path, flights: Sequence[FlightLog],
         _events(rec, log, name)
     for s in series:
         _send_series(rec, s)
-    rec.flush()
 
 
 def _names(controllers: Sequence[str]) -> list[str]:

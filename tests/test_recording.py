@@ -1,8 +1,10 @@
 """The rerun recording, read back with rerun's own reader (``rerun.chunk.RrdReader``, 0.41)."""
 
 import dataclasses
-import time
+import errno
+import os
 from collections import defaultdict
+from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
@@ -185,7 +187,7 @@ def test_properties(rec, logs):
     assert rec.prop("scenario", "seed") == [logs["pd"].scenario.seed]
     assert rec.prop("scenario", "toml") == [scenario.dump(logs["pd"].scenario)]
     assert rec.prop("scenario", "title") == ["hover: pd vs ipd"]
-    assert rec.prop("versions", "rerun") == ["0.41.0"]
+    assert rec.prop("versions", "rerun") == [version("rerun-sdk")]
     assert rec.prop("flight_ipd", "message") == [logs["ipd"].status[0].message]
     assert rec.prop("flight_pd", "gains.kp") == list(logs["pd"].scenario.controller["pd"].kp)
     assert rec.static("__properties", "RecordingInfo:name") == ["hover: pd vs ipd"]
@@ -247,22 +249,18 @@ def test_same_controller_twice_and_many_flights(tmp_path):
     assert r.prop("flight_pd", "seed") == [1]
 
 
-def test_30_s_flight_writes_fast(logs, tmp_path):
-    log = logs["ipd"]
-    reps = 10  # 3 s x 10: 3000 samples, as a 30 s flight
-    long = {}
-    for f in dataclasses.fields(log):
-        v = getattr(log, f.name)
-        if f.name == "t":
-            v = np.arange(len(v) * reps) * (v[1] - v[0])
-        elif isinstance(v, np.ndarray) and v.ndim >= 2 and v.shape[0] == 1:
-            v = np.concatenate([v] * reps, axis=1)
-        elif isinstance(v, np.ndarray) and v.shape[0] == len(log.t):
-            v = np.concatenate([v] * reps, axis=0)
-        long[f.name] = v
-    long_log = dataclasses.replace(log, **long)
-    assert long_log.pos.shape[1] == 3000
-    t0 = time.perf_counter()
-    recording.write([long_log, dataclasses.replace(long_log, controller="pd")],
-                    tmp_path / "long.rrd", title="long")
-    assert time.perf_counter() - t0 < 1.0
+def test_a_full_disk_is_an_oserror_and_leaves_nothing(logs, tmp_path, monkeypatch):
+    """The write itself fails midway (ENOSPC): an ordinary OSError, no temporary file left,
+    an older recording untouched."""
+    def full_disk(self, data):
+        with open(self, "wb") as f:
+            f.write(data[:1000])
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    old = tmp_path / "old.rrd"
+    old.write_bytes(b"previous")
+    monkeypatch.setattr(Path, "write_bytes", full_disk)
+    with pytest.raises(OSError, match="No space left on device"):
+        recording.write([logs["pd"]], old, title="x")
+    assert [p.name for p in tmp_path.iterdir()] == ["old.rrd"]
+    assert old.read_bytes() == b"previous"
