@@ -1,6 +1,6 @@
 """From a checkout: ``python cli.py ...`` is the installed ``quadmfc`` command."""
 
-from quadmfc.cli import main
+from quadmfc.__main__ import main
 
 if __name__ == "__main__":
     main()

@@ -1,17 +1,25 @@
 """The ``quadmfc`` command (and ``python cli.py`` from a checkout): fly, compare, inspect.
 
 Exit codes: 0 when the flights ran (a controller that diverged is a result, not an error),
-2 for bad input (one line on stderr, no traceback), 130 on Ctrl-C (files already written stay
-valid; outputs are written to a temporary file and renamed into place).
+1 for a failed write (one line per output on stderr naming it and the OS error; the other
+outputs are still written), 2 for bad input (one line on stderr, no traceback), 130 on Ctrl-C
+or SIGTERM (the flight so far is written; outputs are written to a temporary file and renamed
+into place). ``quadmfc.__main__`` is the entry point, which handles Ctrl-C from the first instant.
 
 Start-up stays lean: rerun, matplotlib, pyarrow and mujoco are imported only by the commands
 that use them.
+
+With the environment variable ``QUADMFC_ANNOUNCE=1``, ``run`` and ``compare`` print
+``quadmfc: flying <scenario> with <controller>`` on stderr as each flight's loop starts, for
+tests and scripts that wait for a run to be in flight (say, before signalling it).
 """
 
+import contextlib
 import json
 import os
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -26,22 +34,54 @@ app = typer.Typer(
 )
 
 
+ANNOUNCE = "QUADMFC_ANNOUNCE"
+PACKAGES = ("mujoco", "numpy", "rerun-sdk", "matplotlib", "pyarrow", "typer")
+
+
 class BadInput(Exception):
     """A one-line message for the user; exit code 2."""
 
 
-def _fail(message: str) -> None:
+class WriteFailed(Exception):
+    """An output that could not be written, as one line for the user; exit code 1."""
+
+
+def _error(message: str) -> None:
     typer.echo(f"quadmfc: error: {message}", err=True)
+
+
+def _fail(message: str) -> None:
+    _error(message)
     raise typer.Exit(2)
+
+
+def _out(text: str, nl: bool = True) -> None:
+    """Print on stdout; a full device or a closed pipe raises WriteFailed."""
+    try:
+        typer.echo(text, nl=nl)
+    except OSError as err:
+        # what is still buffered cannot be written either: let it go, not fail again at exit
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        raise WriteFailed(f"stdout: cannot write: {err.strerror or err}") from None
+
+
+def _versions() -> dict[str, str]:
+    """Versions of quadmfc, the packages it runs on (read from their metadata, so nothing is
+    imported) and Python."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"quadmfc": __version__}
+    for name in PACKAGES:
+        with contextlib.suppress(PackageNotFoundError):
+            out[name] = version(name)
+    out["python"] = sys.version.split()[0]
+    return out
 
 
 def _version(value: bool) -> None:
     if value:
-        import mujoco
-        import numpy
-
-        typer.echo(f"quadmfc {__version__} (mujoco {mujoco.__version__}, "
-                   f"numpy {numpy.__version__})")
+        others = ", ".join(f"{k} {v}" for k, v in _versions().items() if k != "quadmfc")
+        _out(f"quadmfc {__version__} ({others})")
         raise typer.Exit()
 
 
@@ -118,21 +158,6 @@ def _write_json(path: Path, data: Any) -> None:
         tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
 
 
-def _versions() -> dict[str, str]:
-    import mujoco
-    import numpy
-
-    out = {"quadmfc": __version__, "mujoco": mujoco.__version__, "numpy": numpy.__version__,
-           "python": sys.version.split()[0]}
-    try:
-        from importlib.metadata import version
-
-        out["rerun-sdk"] = version("rerun-sdk")
-    except Exception:  # noqa: BLE001 - a missing optional package is no error here
-        pass
-    return out
-
-
 def _result(log, metrics: dict) -> dict[str, Any]:
     from quadmfc.schema import to_table
 
@@ -154,26 +179,38 @@ def _fly_all(scenario, controllers: list[str], quiet: bool) -> list:
     from quadmfc import sim
 
     show = not quiet and sys.stderr.isatty()
+    announce = os.environ.get(ANNOUNCE) == "1"
     logs = []
     for name in controllers:
-        if show:
-            with typer.progressbar(length=1000, label=f"{scenario.name} {name}",
-                                   file=sys.stderr) as bar:
-                done = [0]
-
-                def progress(fraction: float, bar=bar, done=done) -> None:
-                    step = int(fraction * 1000) - done[0]
-                    if step > 0:
-                        bar.update(step)
-                        done[0] += step
-
-                log = sim.fly(scenario, name, progress=progress)
-        else:
-            log = sim.fly(scenario, name)
+        bar = (typer.progressbar(length=1000, label=f"{scenario.name} {name}", file=sys.stderr)
+               if show else contextlib.nullcontext())
+        with bar:
+            said = f"quadmfc: flying {scenario.name} with {name}" if announce else None
+            log = sim.fly(scenario, name, progress=_progress(bar if show else None, said))
         logs.append(log)
         if log.status[0].code == "interrupted":
             break
     return logs
+
+
+def _progress(bar, say: str | None) -> Callable[[float], None] | None:
+    """The flight's progress callback: advances the bar, and says ``say`` on stderr once, as
+    the loop starts; None when there is neither."""
+    if bar is None and say is None:
+        return None
+    done = 0
+
+    def progress(fraction: float) -> None:
+        nonlocal done, say
+        if say is not None:
+            typer.echo(say, err=True)
+            say = None
+        step = int(fraction * 1000) - done
+        if bar is not None and step > 0:
+            bar.update(step)
+            done += step
+
+    return progress
 
 
 def _fmt(v: float | None) -> str:
@@ -219,11 +256,24 @@ def _table(logs, metrics: list[dict]) -> str:
     return "\n".join(out)
 
 
+def _mujoco_log(quiet: bool) -> None:
+    """MuJoCo's warnings (say, an unstable simulation) go to stderr, or nowhere with --quiet;
+    never to a MUJOCO_LOG.TXT in the working directory."""
+    import mujoco
+
+    config = mujoco.MjLogConfig.get()
+    config.logto_file = False
+    config.logto_console = not quiet
+    config.set()
+
+
 def _fly_and_report(name, controllers, sets, seed, out, no_record, json_path, export, plot,
                     quiet, default_out: str) -> None:
     from quadmfc import scenario as scenario_mod
 
     try:
+        if no_record and out is not None:
+            raise BadInput(f"--out {out}: contradicts --no-record; give one or the other")
         scenario = _load(name, sets, seed)
         _check_controllers(controllers)
         # named after the file, not the scenario's name: `run my_square.toml` keeps square's
@@ -239,52 +289,93 @@ def _fly_and_report(name, controllers, sets, seed, out, no_record, json_path, ex
 
     from quadmfc import metrics as metrics_mod
 
+    _mujoco_log(quiet)
     logs = _fly_all(scenario, controllers, quiet)
     metrics = [metrics_mod.compute(log) for log in logs]
     interrupted = any(log.status[0].code == "interrupted" for log in logs)
-    written = []
-    if record_path is not None:
+    outputs = _outputs(logs, metrics, record_path, json_path, export, plot,
+                       many=len(controllers) > 1)
+    written, failed = _write_all(outputs)
+    if not quiet:
+        _out(_table(logs, metrics))
+        for path in written:
+            _out(f"wrote {path}")
+        if record_path in written:
+            _out(f"open the recording with: rerun {record_path}")
+    if interrupted:
+        typer.echo("quadmfc: interrupted; the flight so far is in the files above", err=True)
+    if failed:
+        raise typer.Exit(1)
+    if interrupted:
+        raise typer.Exit(130)
+
+
+def _outputs(logs, metrics, record_path, json_path, export, plot,
+             many: bool) -> list[tuple[str, Path, Callable[[], Any]]]:
+    """(option, path, write) of each output asked for, in the order they are written."""
+    def record() -> None:
         from quadmfc import recording
 
-        recording.write(logs, record_path, title=f"{scenario.name}: "
+        recording.write(logs, record_path, title=f"{logs[0].scenario.name}: "
                         + " vs ".join(log.controller for log in logs))
-        written.append(record_path)
-    if json_path is not None:
-        results = [_result(log, m) for log, m in zip(logs, metrics, strict=True)]
-        _write_json(json_path, results if len(controllers) > 1 else results[0])
-        written.append(json_path)
-    if export is not None:
+
+    def results() -> None:
+        out = [_result(log, m) for log, m in zip(logs, metrics, strict=True)]
+        _write_json(json_path, out if many else out[0])
+
+    def table() -> None:
         from quadmfc.export import export as export_logs
 
         export_logs(logs, export)
-        written.append(export)
-    if plot is not None:
+
+    def figure() -> None:
         from quadmfc.plots import figure
 
         figure(logs, plot)
-        written.append(plot)
-    if not quiet:
-        typer.echo(_table(logs, metrics))
-        for path in written:
-            typer.echo(f"wrote {path}")
-        if record_path is not None:
-            typer.echo(f"open the recording with: rerun {record_path}")
-    if interrupted:
-        typer.echo("quadmfc: interrupted; the flight so far is in the files above", err=True)
-        raise typer.Exit(130)
+
+    return [(option, path, write) for option, path, write in (
+        ("--out", record_path, record), ("--json", json_path, results),
+        ("--export", export, table), ("--plot", plot, figure)) if path is not None]
+
+
+def _write_all(outputs: list[tuple[str, Path, Callable[[], Any]]]) -> tuple[list, list]:
+    """Write each output; one that fails is said in one line and the others still written.
+    Ctrl-C here (a second one, or the first) stops the writing: what was and was not written is
+    said, exit 130. Returns (paths written, paths failed)."""
+    written, failed = [], []
+    for i, (option, path, write) in enumerate(outputs):
+        try:
+            write()
+        except OSError as err:
+            _error(f"{option} {path}: cannot write: {err.strerror or err}")
+            failed.append(path)
+        except KeyboardInterrupt:
+            done = ", ".join(str(p) for p in written) or "nothing"
+            typer.echo(f"quadmfc: interrupted while writing; written: {done}; not written: "
+                       + ", ".join(str(p) for _, p, _ in outputs[i:]), err=True)
+            raise typer.Exit(130) from None
+        else:
+            written.append(path)
+    return written, failed
 
 
 @app.command()
 def run(
     scenario: Annotated[str, typer.Argument(help="A bundled scenario's name or a TOML path.")],
-    ctrl: Annotated[str, typer.Option("--ctrl", help="The position controller.")] = "ipd",
+    ctrl: Annotated[list[str] | None, typer.Option(
+        "--ctrl", help="The position controller (default ipd).")] = None,
     sets: SetOpt = None, seed: SeedOpt = None, out: OutOpt = None,
     no_record: NoRecordOpt = False, json_path: JsonOpt = None, export: ExportOpt = None,
     plot: PlotOpt = None, quiet: QuietOpt = False,
 ) -> None:
     """Fly one scenario with one controller: a recording, a metrics table, and more on request."""
-    _fly_and_report(scenario, [ctrl], sets, seed, out, no_record, json_path, export, plot,
-                    quiet, "{scenario}-" + ctrl + ".rrd")
+    # a list, so that a second --ctrl is an error rather than silently the only one flown
+    if ctrl and len(ctrl) > 1:
+        _fail(f"--ctrl given {len(ctrl)} times; run flies one controller, compare flies "
+              f"several: quadmfc compare {scenario} " + " ".join(f"--ctrl {c}" for c in ctrl))
+    name = ctrl[0] if ctrl else "ipd"
+    _fly_and_report(scenario, [name], sets, seed, out, no_record, json_path, export, plot,
+                    quiet, "{scenario}-" + name + ".rrd")
 
 
 @app.command()
@@ -316,7 +407,7 @@ def scenarios() -> None:
     width = max(len(n) for n in files)
     for name in files:
         s = scenario_mod.load(name)
-        typer.echo(f"{name.ljust(width)}  {s.description}")
+        _out(f"{name.ljust(width)}  {s.description}")
 
 
 @app.command()
@@ -331,12 +422,13 @@ def show(
         s = _load(scenario, sets, seed)
     except BadInput as err:
         _fail(str(err))
-    typer.echo(scenario_mod.dump(s), nl=False)
+    _out(scenario_mod.dump(s), nl=False)
 
 
 def main() -> None:
+    """Run the command; a failed write to stdout is one line on stderr and exit 1."""
     try:
         app()
-    except KeyboardInterrupt:
-        typer.echo("quadmfc: interrupted", err=True)
-        sys.exit(130)
+    except WriteFailed as err:
+        _error(str(err))
+        sys.exit(1)

@@ -2,19 +2,102 @@
 
 import json
 import os
+import queue
+import resource
 import signal
 import subprocess
 import sys
-import time
+import threading
+from importlib.metadata import version
 
 import pytest
 
 QUICK = ["--set", "duration_s=1.5"]
+ANNOUNCE = {**os.environ, "QUADMFC_ANNOUNCE": "1"}
+LONG = ["--set", "duration_s=600"]  # minutes of flying: still in flight when signalled
+# `python -c FAULTY_WRITES ARGS` is the command with outputs whose suffix is in FAIL_SUFFIXES
+# failing at their end with FAIL (a full disk, or a Ctrl-C while writing)
+FAULTY_WRITES = """
+import contextlib, errno, os
+from pathlib import Path
+from quadmfc import outfile
+
+real = outfile.replacing
+
+@contextlib.contextmanager
+def replacing(path):
+    with real(path) as tmp:
+        yield tmp
+        if Path(path).suffix in os.environ["FAIL_SUFFIXES"].split():
+            raise eval(os.environ["FAIL"])
+
+outfile.replacing = replacing
+from quadmfc.__main__ import main
+main()
+"""
+ENOSPC = "OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))"
+# a Ctrl-C while the command's modules are imported (the way the console script starts, or -m)
+INTERRUPTED_IMPORTS = """
+import sys
+class Interrupt:
+    def find_spec(self, name, path=None, target=None):
+        if name == "typer":
+            raise KeyboardInterrupt
+sys.meta_path.insert(0, Interrupt())
+"""
+ENTRY_POINTS = {
+    "console script": "from importlib.metadata import entry_points\n"
+                      "sys.exit(entry_points(group='console_scripts')['quadmfc'].load()())",
+    "python -m": "import runpy\nrunpy.run_module('quadmfc', run_name='__main__')",
+}
 
 
-def cli(*args, cwd=None, timeout=120):
-    return subprocess.run([sys.executable, "-m", "quadmfc", *args], capture_output=True,
-                          text=True, cwd=cwd, timeout=timeout)
+def cli(*args, cwd=None, timeout=120, env=None, stdout=subprocess.PIPE):
+    return subprocess.run([sys.executable, "-m", "quadmfc", *args], stdout=stdout,
+                          stderr=subprocess.PIPE, text=True, cwd=cwd, timeout=timeout, env=env)
+
+
+def faulty_cli(fail: str, suffixes: str, *args, cwd):
+    env = {**os.environ, "FAIL": fail, "FAIL_SUFFIXES": suffixes}
+    return subprocess.run([sys.executable, "-c", FAULTY_WRITES, *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=120, env=env)
+
+
+class Flying:
+    """A run in flight: started with QUADMFC_ANNOUNCE=1, it has said that it flies once
+    ``wait()`` returns. No clock is involved; the timeouts only stop a test that would hang."""
+
+    def __init__(self, *args, cwd):
+        self.proc = subprocess.Popen([sys.executable, "-m", "quadmfc", *args], cwd=cwd,
+                                     env=ANNOUNCE, stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, text=True)
+        self.lines: queue.Queue = queue.Queue()
+        self.stderr: list[str] = []
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self) -> None:
+        for line in self.proc.stderr:
+            self.stderr.append(line)
+            self.lines.put(line)
+        self.lines.put(None)
+
+    def wait(self) -> None:
+        while (line := self.lines.get(timeout=120)) is not None:
+            if line.startswith("quadmfc: flying "):
+                return
+        raise AssertionError("the run ended before flying: " + "".join(self.stderr))
+
+    def signal_and_finish(self, sig: int) -> tuple[str, str]:
+        self.proc.send_signal(sig)
+        out = self.proc.stdout.read()
+        self.proc.wait(timeout=120)
+        while self.lines.get(timeout=120) is not None:
+            pass
+        return out, "".join(self.stderr)
+
+
+def dot_files(folder):
+    return [p.name for p in folder.rglob(".*")]
 
 
 def one_line_error(proc, *words):
@@ -27,8 +110,9 @@ def one_line_error(proc, *words):
     return lines[0]
 
 
-def test_help_does_not_import_rerun_or_matplotlib():
-    code = ("import sys\nfrom quadmfc.cli import app\ntry:\n    app(['--help'])\n"
+@pytest.mark.parametrize("option", ["--help", "--version"])
+def test_help_and_version_do_not_import_rerun_or_matplotlib(option):
+    code = (f"import sys\nfrom quadmfc.cli import app\ntry:\n    app(['{option}'])\n"
             "except SystemExit:\n    pass\n"
             "print(sorted(m for m in ('rerun', 'matplotlib', 'pyarrow', 'mujoco') "
             "if m in sys.modules))")
@@ -39,6 +123,8 @@ def test_help_does_not_import_rerun_or_matplotlib():
 def test_version():
     proc = cli("--version")
     assert proc.returncode == 0 and proc.stdout.startswith("quadmfc ")
+    for package in ("mujoco", "numpy", "rerun-sdk", "matplotlib", "pyarrow"):
+        assert f"{package} {version(package)}" in proc.stdout
 
 
 def test_scenarios_lists_the_bundled_ones():
@@ -84,6 +170,9 @@ def test_show_prints_toml_that_run_accepts(tmp_path):
     (["run", "hover", "--set", "seed=9223372036854775808"], ["seed:", "[0, 2^63)"]),
     (["run", "hover", "--set", "start.on_floor=false"], ["start.position_m", "got z = 0.0",
                                                          "resting height"]),
+    (["run", "hover", "--ctrl", "pd", "--ctrl", "ipd"], ["--ctrl given 2 times",
+                                                         "quadmfc compare hover --ctrl pd"]),
+    (["run", "hover", "--no-record", "--out", "x.rrd"], ["--out x.rrd", "--no-record"]),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args, words):
     one_line_error(cli(*args, cwd=tmp_path), *words)
@@ -112,11 +201,8 @@ def test_default_recording_is_named_after_the_file(tmp_path):
 
 
 def test_unwritable_output_is_said_before_flying(tmp_path):
-    t0 = time.perf_counter()
-    proc = cli("run", "square", "--set", "duration_s=600", "--plot", "/proc/none/f.png",
-               cwd=tmp_path)
-    one_line_error(proc, "--plot")
-    assert time.perf_counter() - t0 < 30  # a 600 s flight would take far longer
+    proc = cli("run", "square", *LONG, "--plot", "/proc/none/f.png", cwd=tmp_path, env=ANNOUNCE)
+    one_line_error(proc, "--plot")  # the only line: no "quadmfc: flying"
     assert not (tmp_path / "runs").exists()
 
 
@@ -153,19 +239,87 @@ def test_a_diverging_controller_is_a_result_not_an_error(tmp_path):
     assert (tmp_path / "runs" / "hover-ipd.rrd").stat().st_size > 0
 
 
-@pytest.mark.slow
-def test_ctrl_c_stops_cleanly_and_leaves_valid_files(tmp_path):
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "quadmfc", "run", "square", "--set", "duration_s=3000",
-         "--json", "r.json"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-        text=True)
-    time.sleep(4.0)
-    proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_or_sigterm_stops_cleanly_and_leaves_valid_files(tmp_path, sig):
+    run = Flying("run", "square", *LONG, "--json", "r.json", cwd=tmp_path)
+    run.wait()
+    out, err = run.signal_and_finish(sig)
+    assert run.proc.returncode == 130, err
     assert "Traceback" not in err
+    assert "interrupted; the flight so far is in the files above" in err
     r = json.loads((tmp_path / "r.json").read_text())
     assert r["status"] == "interrupted"
     assert (tmp_path / "runs" / "square-ipd.rrd").stat().st_size > 0
-    leftovers = [f for f in os.listdir(tmp_path) if f.startswith(".")]
-    assert leftovers == []
+    assert dot_files(tmp_path) == []
+
+
+def test_ctrl_c_while_writing_says_what_was_and_was_not_written(tmp_path):
+    proc = faulty_cli("KeyboardInterrupt()", ".json", "run", "hover", "--set", "duration_s=0.5",
+                      "--json", "r.json", "--export", "log.csv", cwd=tmp_path)
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr.splitlines() == ["quadmfc: interrupted while writing; written: "
+                                        "runs/hover-ipd.rrd; not written: r.json, log.csv"]
+    assert [p.name for p in tmp_path.rglob("*") if p.is_file()] == ["hover-ipd.rrd"]
+
+
+@pytest.mark.parametrize("entry", ENTRY_POINTS)
+def test_ctrl_c_while_starting_up_is_quiet(entry):
+    proc = subprocess.run([sys.executable, "-c", INTERRUPTED_IMPORTS + ENTRY_POINTS[entry],
+                           "--version"], capture_output=True, text=True, timeout=120)
+    assert (proc.returncode, proc.stderr) == (130, "quadmfc: interrupted\n")
+
+
+def test_a_full_disk_fails_one_output_and_the_others_are_written(tmp_path):
+    proc = faulty_cli(ENOSPC, ".json", "run", "hover", "--set", "duration_s=0.5", "--json",
+                      "r.json", "--export", "log.csv", cwd=tmp_path)
+    assert proc.returncode == 1, proc.stderr
+    assert proc.stderr == "quadmfc: error: --json r.json: cannot write: No space left on device\n"
+    assert "rmse" in proc.stdout and "wrote log.csv" in proc.stdout  # the table is printed
+    assert sorted(p.name for p in tmp_path.rglob("*") if p.is_file()) == ["hover-ipd.rrd",
+                                                                            "log.csv"]
+
+
+def test_a_file_size_limit_fails_the_big_outputs_and_the_run_goes_on(tmp_path):
+    """Real failing writes (RLIMIT_FSIZE: the kernel refuses to grow a file past 20 kB) in the
+    recording, the export and the figure, and only the JSON fits. The recording used to hang
+    in rerun's own file sink."""
+    def limit() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past it fails with EFBIG
+
+    proc = subprocess.run([sys.executable, "-m", "quadmfc", "run", "hover", "--set",
+                           "duration_s=0.5", "--json", "r.json", "--export", "log.csv", "--plot",
+                           "fig.svg"], capture_output=True, text=True, cwd=tmp_path, timeout=120,
+                          preexec_fn=limit)
+    assert proc.returncode == 1, proc.stderr
+    lines = proc.stderr.splitlines()
+    assert [line.split(": cannot write: ")[0] for line in lines] == [
+        "quadmfc: error: --out runs/hover-ipd.rrd", "quadmfc: error: --export log.csv",
+        "quadmfc: error: --plot fig.svg"]
+    assert all("File too large" in line for line in lines)
+    assert json.loads((tmp_path / "r.json").read_text())["status"] == "ok"
+    assert "wrote r.json" in proc.stdout and "rerun runs/" not in proc.stdout
+    assert [p.name for p in tmp_path.rglob("*") if p.is_file()] == ["r.json"]
+
+
+@pytest.mark.parametrize("args", [["show", "square"], ["scenarios"], ["--version"],
+                                  ["run", "hover", "--set", "duration_s=0.5", "--no-record",
+                                   "--json", "r.json"]])
+def test_stdout_on_a_full_device_is_one_line_and_exit_1(tmp_path, args):
+    with open("/dev/full", "w") as full:
+        proc = cli(*args, cwd=tmp_path, stdout=full)
+    assert proc.returncode == 1, proc.stderr
+    assert proc.stderr == "quadmfc: error: stdout: cannot write: No space left on device\n"
+    if "--json" in args:
+        assert json.loads((tmp_path / "r.json").read_text())["status"] == "ok"
+
+
+def test_mujoco_warnings_go_to_stderr_or_with_quiet_nowhere_and_never_to_a_log_file(tmp_path):
+    unstable = ["run", "hover", "--set", "duration_s=0.5", "--no-record", "--set",
+                "disturbance=[{start_s=0.1, duration_s=0.01, force_n=[0, 0, 1e30]}]"]
+    loud = cli(*unstable, cwd=tmp_path)
+    assert loud.returncode == 0 and "diverged" in loud.stdout
+    assert "The simulation is unstable" in loud.stderr
+    quiet = cli(*unstable, "-q", cwd=tmp_path)
+    assert (quiet.returncode, quiet.stdout, quiet.stderr) == (0, "", "")
+    assert list(tmp_path.iterdir()) == []  # no MUJOCO_LOG.TXT
