@@ -235,10 +235,22 @@ def load(name_or_path: str, overrides: Iterable[str] = (), seed: int | None = No
     """Read, override and validate a scenario; ConfigError names the file, key and expectation."""
     path = resolve_path(name_or_path)
     try:
-        table = tomllib.loads(path.read_text(encoding="utf-8-sig"))
+        data = path.read_bytes()
+    except OSError as err:
+        raise ConfigError(str(path), "", f"cannot read: {err.strerror or err}") from None
+    return parse(data, path, overrides, seed)
+
+
+def parse(data: bytes, path: Path, overrides: Iterable[str] = (),
+          seed: int | None = None) -> Scenario:
+    """The scenario in a file's bytes (UTF-8, a byte order mark allowed), as read from ``path``
+    (which errors name, and which names a scenario without a ``name``); ``load`` without the
+    reading."""
+    try:
+        table = tomllib.loads(data.decode("utf-8-sig"))
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(str(path), "", f"TOML syntax error: {err}") from None
-    except (OSError, UnicodeDecodeError) as err:
+    except UnicodeDecodeError as err:
         raise ConfigError(str(path), "", f"cannot read: {err}") from None
     table.setdefault("name", re.sub(r"[^\w.-]", "_", path.stem).lstrip(".-")[:100] or "scenario")
     parsed = [parse_override(o) for o in overrides]

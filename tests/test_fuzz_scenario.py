@@ -5,7 +5,8 @@ The documents are built from the schema itself (the dataclasses of ``quadmfc/sce
 walked with ``dataclasses.fields`` and their type hints), so a new key or controller is fuzzed
 without editing this file; each value is now and then replaced by junk (a wrong type, NaN, inf,
 a huge integer, an odd string or table), unknown keys are added, and the text is sometimes
-mutated. Profiles are in ``tests/conftest.py``: ``HYPOTHESIS_PROFILE=slow`` runs more examples.
+mutated. The documents go through ``scenario.parse``, which is ``scenario.load`` once the file
+is read. Profiles are in ``tests/conftest.py``: ``HYPOTHESIS_PROFILE=slow`` runs more examples.
 """
 
 import contextlib
@@ -17,7 +18,6 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -106,16 +106,23 @@ def fields_of(cls: type, prefix: str = "") -> dict[str, tuple[Any, Mapping[str, 
 
 FIELDS = fields_of(scenario.Scenario)
 # and a few that are not: unknown, empty, a child of a value, a table's unknown child
-KEYS = sorted(FIELDS) + ["", "nope", "name.x", "rates.nope", "controller.nope.kp"]
+KEYS = st.sampled_from(sorted(FIELDS) + ["", "nope", "name.x", "rates.nope", "controller.nope.kp"])
+# built once: a strategy built inside a draw is validated anew each time, which is slow
+VALUES = {key: value_of(*FIELDS[key]) for key in FIELDS}
+RAW = mostly(st.just(False), st.just(True))
+MUTATION = st.sampled_from(["as is"] * 8 + ["insert", "cut"])
+INSERTED = st.sampled_from(list(string.punctuation) + ["\n", "\x00", "\ufeff"])
 
 
 @st.composite
 def override(draw) -> str:
     """``KEY=VALUE``: a schema key (or a random one) and a value of its type as TOML text, or
     raw text (a bare word, a syntax error, no ``=`` at all)."""
-    key = draw(st.sampled_from(KEYS))
-    value = draw((value_of(*FIELDS[key]) if key in FIELDS else JUNK).map(toml))
-    return draw(mostly(st.sampled_from([f"{key}={value}", f"{key} = {value}"]), TEXT))
+    if draw(RAW):
+        return draw(TEXT)
+    key = draw(KEYS)
+    value = toml(draw(VALUES.get(key, JUNK)))
+    return f"{key} = {value}" if draw(st.booleans()) else f"{key}={value}"
 
 
 @st.composite
@@ -123,33 +130,28 @@ def document(draw) -> str:
     """A scenario file's text: a few of the schema's keys (whole tables or single values, now and
     then an unknown key) given values, and sometimes mutated: a character inserted, or cut short."""
     table: dict[str, Any] = {}
-    for key in sorted(draw(st.lists(st.sampled_from(KEYS), max_size=5))):
-        value = draw(value_of(*FIELDS[key]) if key in FIELDS else JUNK)
+    for key in sorted(draw(st.lists(KEYS, max_size=5))):
+        value = draw(VALUES.get(key, JUNK))
         with contextlib.suppress(ConfigError):  # a key below one that is not a table
             scenario.apply_overrides(table, [(key, value)])
     text = "\n".join(f"{_value(k)} = {toml(v)}" for k, v in table.items()) + "\n"
-    how = draw(st.sampled_from(["as is"] * 8 + ["insert", "cut"]))
+    how = draw(MUTATION)
     if how != "as is":
         at = draw(st.integers(0, len(text)))
-        extra = draw(st.sampled_from(list(string.punctuation) + ["\n", "\x00", "\ufeff"]))
-        text = text[:at] + extra + text[at:] if how == "insert" else text[:at]
+        text = text[:at] + draw(INSERTED) + text[at:] if how == "insert" else text[:at]
     return text
 
 
-@pytest.fixture(scope="module")
-def scenario_file(tmp_path_factory) -> Path:
-    return tmp_path_factory.mktemp("fuzz") / "fuzz.toml"
+PATH = Path("fuzz.toml")  # never opened: `parse` is `load` after reading the file
 
 
 @given(text=document(), overrides=st.lists(override(), max_size=3),
        seed=mostly(st.none() | st.integers(0, 5), st.integers(-5, 0) | ODD_INTS))
-def test_a_document_loads_or_is_one_config_error(scenario_file, text, overrides, seed):
-    scenario_file.write_text(text, encoding="utf-8")
+def test_a_document_loads_or_is_one_config_error(text, overrides, seed):
     try:
-        s = scenario.load(str(scenario_file), overrides, seed=seed)
+        s = scenario.parse(text.encode(), PATH, overrides, seed=seed)
     except ConfigError as err:
         assert str(err).isprintable(), str(err)  # one line, whatever the input held
         return
     # what loads, `show` prints back as TOML that loads the same
-    scenario_file.write_text(scenario.dump(s), encoding="utf-8")
-    assert scenario.load(str(scenario_file)) == s
+    assert scenario.parse(scenario.dump(s).encode(), PATH) == s
