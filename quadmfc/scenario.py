@@ -2,10 +2,13 @@
 
 Every field has a default; a scenario file states only what differs. Units are in the key names
 (``_s``, ``_m``, ``_hz``, ``_kg``, ``_n``, ``_deg``). A bundled scenario is named by its file
-stem in ``scenarios/``; any other TOML file is named by its path. ``--set key=value`` overrides
+stem in ``scenarios/``; any other TOML file by its path, which ends in ``.toml`` or holds a
+folder separator. A file may start with a UTF-8 byte order mark. ``--set key=value`` overrides
 apply dotted keys to the table before validation, values parsed as TOML.
 """
 
+import os
+import re
 import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -32,17 +35,23 @@ from quadmfc.schema import (
 # belief, not the vehicle's mass (which the model holds): a scenario may make them wrong.
 TABLE_I_MASS_KG = 0.716
 
+MAX_RATE_HZ = 1_000_000  # a 1 us timestep; bounded so that 1 / rate is an ordinary float
+
+
+def _rate(v: int) -> bool:
+    return 0 < v <= MAX_RATE_HZ
+
 
 @dataclass(frozen=True)
 class Rates:
     """Loop rates. Each slower rate must divide the faster: substeps are whole numbers."""
 
-    physics_hz: int = param(1000, "MuJoCo step rate, Hz (timestep 1/physics_hz)", positive,
-                            "a positive integer")
-    attitude_hz: int = param(500, "attitude loop and mixer rate, Hz", positive,
-                             "a positive integer")
+    physics_hz: int = param(1000, "MuJoCo step rate, Hz (timestep 1/physics_hz)", _rate,
+                            f"an integer in 1..{MAX_RATE_HZ}")
+    attitude_hz: int = param(500, "attitude loop and mixer rate, Hz", _rate,
+                             f"an integer in 1..{MAX_RATE_HZ}")
     position_hz: int = param(100, "position loop (PD/iPD) rate, Hz; the flight log's rate",
-                             positive, "a positive integer")
+                             _rate, f"an integer in 1..{MAX_RATE_HZ}")
 
     @property
     def sim_dt(self) -> float:
@@ -158,12 +167,22 @@ CONTROLLERS = Variants(
 )
 
 
+# A name is safe as a file name and on one line: letters, digits, _, - and ., not . or - first.
+NAME = re.compile(r"\w[\w.-]{0,99}")
+SEED_END = 2**63  # seeds are int64 in the export
+# The body's height resting on its feet, m: <body name="quad" pos="0 0 0.05"> in
+# models/quadrotor.xml (a test checks); a start hovering lower would be inside the floor.
+REST_HEIGHT_M = 0.05
+
+
 @dataclass(frozen=True)
 class Scenario:
-    name: str = param("scenario", "the scenario's name")
+    name: str = param("scenario", "the scenario's name", lambda v: NAME.fullmatch(v) is not None,
+                      "a name of letters, digits, _, - and . (not first), up to 100 characters")
     description: str = param("", "one line for `quadmfc scenarios`")
     duration_s: float = param(20.0, "flight time, s", positive, "a positive duration")
-    seed: int = param(0, "seed of the measurement noise", lambda v: v >= 0, "an integer >= 0")
+    seed: int = param(0, "seed of the measurement noise", lambda v: 0 <= v < SEED_END,
+                      "an integer in [0, 2^63)")
     controllers: tuple[str, ...] = param(
         tuple(controllers_mod.BUILTIN), "what `quadmfc compare` flies by default (names of "
         "[controller.NAME] tables)", lambda v: len(v) > 0 and len(set(v)) == len(v),
@@ -189,9 +208,16 @@ def bundled() -> dict[str, Path]:
 
 
 def resolve_path(name_or_path: str) -> Path:
-    """A bundled scenario's file, or the TOML file at that path; ConfigError if neither."""
+    """The TOML file at a path (an argument ending in ``.toml`` or holding a folder separator),
+    else the bundled scenario of that name; ConfigError if there is none. So a file or folder in
+    the working directory named like a bundled scenario does not shadow it."""
     path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
+    separators = [sep for sep in (os.sep, os.altsep) if sep]
+    if path.suffix.lower() == ".toml" or any(sep in name_or_path for sep in separators):
+        if path.is_dir():
+            raise ConfigError(str(path), "", "is a folder, not a scenario file")
+        if path.exists() and not path.is_file():
+            raise ConfigError(str(path), "", "is not a regular file")
         if not path.is_file():
             raise ConfigError(str(path), "", "no such scenario file")
         return path
@@ -232,18 +258,31 @@ def load(name_or_path: str, overrides: Iterable[str] = (), seed: int | None = No
     """Read, override and validate a scenario; ConfigError names the file, key and expectation."""
     path = resolve_path(name_or_path)
     try:
-        table = tomllib.loads(path.read_text(encoding="utf-8"))
+        data = path.read_bytes()
+    except OSError as err:
+        raise ConfigError(str(path), "", f"cannot read: {err.strerror or err}") from None
+    return parse(data, path, overrides, seed)
+
+
+def parse(data: bytes, path: Path, overrides: Iterable[str] = (),
+          seed: int | None = None) -> Scenario:
+    """The scenario in a file's bytes (UTF-8, a byte order mark allowed), as read from ``path``
+    (which errors name, and which names a scenario without a ``name``); ``load`` without the
+    reading."""
+    try:
+        table = tomllib.loads(data.decode("utf-8-sig"))
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(str(path), "", f"TOML syntax error: {err}") from None
-    except (OSError, UnicodeDecodeError) as err:
+    except UnicodeDecodeError as err:
         raise ConfigError(str(path), "", f"cannot read: {err}") from None
-    table.setdefault("name", path.stem)
+    table.setdefault("name", re.sub(r"[^\w.-]", "_", path.stem).lstrip(".-")[:100] or "scenario")
     table.pop("sweep", None)  # a sweep's definition: `quadmfc sweep` reads it, flights do not
     parsed = [parse_override(o) for o in overrides]
     apply_overrides(table, parsed)
     if seed is not None:
         table["seed"] = seed
-    source = str(path) if not parsed else f"{path} (with --set)"
+    flags = [flag for flag, used in (("--set", parsed), ("--seed", seed is not None)) if used]
+    source = f"{path} (with {' and '.join(flags)})" if flags else str(path)
     scenario = from_table(Scenario, table, source)
     check(scenario, source)
     return scenario
@@ -262,6 +301,10 @@ def check(s: Scenario, source: str) -> None:
     if s.duration_s < r.pos_dt:
         raise ConfigError(source, "duration_s",
                           f"got {s.duration_s}, expected at least one position period")
+    if not s.start.on_floor and s.start.position_m[2] < REST_HEIGHT_M:
+        raise ConfigError(source, "start.position_m",
+                          f"got z = {s.start.position_m[2]}, expected z >= {REST_HEIGHT_M} (the "
+                          "resting height, m) with start.on_floor = false")
     if s.reference.kind == "waypoints" and not s.reference.waypoints_m:
         raise ConfigError(source, "reference.waypoints_m",
                           "expected at least one waypoint for kind = \"waypoints\"")

@@ -13,8 +13,8 @@ tuples of those, nested config classes, tuples of config classes (TOML arrays of
 """
 
 import dataclasses
-import math
 import re
+import sys
 import types
 import typing
 from collections.abc import Callable, Mapping
@@ -29,7 +29,12 @@ class ConfigError(ValueError):
     def __init__(self, source: str, key: str, message: str):
         self.source, self.key, self.message = source, key, message
         where = f"{source}: {key}" if key else source
-        super().__init__(f"{where}: {message}")
+        super().__init__(printable(f"{where}: {message}"))
+
+
+def printable(text: str) -> str:
+    """``text`` on one line: each character that would break or colour it escaped (``\\n``)."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -132,7 +137,7 @@ def _convert(tp: Any, value: Any, source: str, key: str, meta: Mapping[str, Any]
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise bad()
-        if not math.isfinite(value):
+        if not abs(value) <= sys.float_info.max:  # NaN, inf, or an integer beyond any float
             raise bad("a finite number")
         return float(value)
     if tp is str:
@@ -199,7 +204,8 @@ def from_table(cls: type, table: Any, source: str, prefix: str = "") -> Any:
     hints = typing.get_type_hints(cls)
     for key in table:
         if key not in fields:
-            where = f"{prefix}.{key}" if prefix else key
+            shown = key or '""'  # an empty key, as TOML writes it
+            where = f"{prefix}.{shown}" if prefix else shown
             raise ConfigError(
                 source, where, "unknown key; allowed: " + ", ".join(fields)
             )
@@ -299,13 +305,20 @@ def value_text(v: Any) -> str:
     return _value(v)
 
 
+# TOML basic-string escapes: quote, backslash and every control character, so a value prints on
+# one line and reads back the same.
+_ESCAPES = {c: f"\\u{ord(c):04x}" for c in map(chr, [*range(0x20), 0x7F])}
+_ESCAPES.update({'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f",
+                 "\r": "\\r"})
+
+
 def _value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, (int, float)):
         return repr(v)
     if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        return '"' + "".join(_ESCAPES.get(c, c) for c in v) + '"'
     if isinstance(v, list):
         return "[" + ", ".join(_value(x) for x in v) + "]"
     if isinstance(v, dict):  # an inline table

@@ -1,6 +1,10 @@
-"""Shared helpers: scenarios built from the bundled ones with overrides, as a user would."""
+"""Shared helpers: scenarios built from the bundled ones with overrides, as a user would; the
+hypothesis profiles (``HYPOTHESIS_PROFILE=slow pytest`` fuzzes twenty times longer)."""
+
+import os
 
 import pytest
+from hypothesis import settings
 
 from quadmfc import scenario
 
@@ -15,6 +19,10 @@ W_MAX = 838.0  # rad/s
 TAU_UP_S, TAU_DOWN_S = 0.0125, 0.025
 SPIN = (-1, 1, -1, 1)  # RotorS direction: -1 cw, +1 ccw
 G = 9.81
+
+settings.register_profile("quadmfc", max_examples=1000, deadline=None)
+settings.register_profile("slow", max_examples=20000, deadline=None)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "quadmfc"))
 
 HOVER_START = ["start.on_floor=false", "start.position_m=[0, 0, 1]", "disturbance=[]"]
 

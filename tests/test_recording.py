@@ -1,7 +1,10 @@
 """The rerun recording, read back with rerun's own reader (``rerun.chunk.RrdReader``, 0.41)."""
 
 import dataclasses
+import errno
+import os
 from collections import defaultdict
+from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
@@ -189,7 +192,7 @@ def test_properties(rec, logs):
     assert rec.prop("scenario", "seed") == [logs["pd"].scenario.seed]
     assert rec.prop("scenario", "toml") == [scenario.dump(logs["pd"].scenario)]
     assert rec.prop("scenario", "title") == ["hover: pd vs ipd"]
-    assert rec.prop("versions", "rerun") == ["0.41.0"]
+    assert rec.prop("versions", "rerun") == [version("rerun-sdk")]
     assert rec.prop("flight_ipd", "message") == [logs["ipd"].status[0].message]
     assert rec.prop("flight_pd", "params.kp") == list(
         logs["pd"].scenario.controller["pd"].params.kp)
@@ -250,3 +253,20 @@ def test_same_controller_twice_and_many_flights(tmp_path):
     t, _ = r.scalars("plots/pos/z/pd_2")
     assert len(t) == batch.pos.shape[1]
     assert r.prop("flight_pd", "seed") == [1]
+
+
+def test_a_full_disk_is_an_oserror_and_leaves_nothing(logs, tmp_path, monkeypatch):
+    """The write itself fails midway (ENOSPC): an ordinary OSError, no temporary file left,
+    an older recording untouched."""
+    def full_disk(self, data):
+        with open(self, "wb") as f:
+            f.write(data[:1000])
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    old = tmp_path / "old.rrd"
+    old.write_bytes(b"previous")
+    monkeypatch.setattr(Path, "write_bytes", full_disk)
+    with pytest.raises(OSError, match="No space left on device"):
+        recording.write([logs["pd"]], old, title="x")
+    assert [p.name for p in tmp_path.iterdir()] == ["old.rrd"]
+    assert old.read_bytes() == b"previous"

@@ -1,5 +1,7 @@
 """Scenario files: defaults, overrides, and one clear error per kind of bad input."""
 
+import os
+
 import pytest
 
 from quadmfc import scenario
@@ -62,6 +64,21 @@ def write(tmp_path, text):
      "got 'mpc', expected names of [controller.NAME]"),
     ("[[disturbance]]\nstart_s = 1\nduration_s = 0.0", "disturbance[0].duration_s",
      "expected a positive duration"),
+    ('name = "../../escaped"', "name", "expected a name of letters, digits"),
+    ('name = "/tmp/abs"', "name", "expected a name of letters, digits"),
+    ('name = "sub/dir"', "name", "expected a name of letters, digits"),
+    ('name = ""', "name", "expected a name of letters, digits"),
+    ('name = ".hidden"', "name", "expected a name of letters, digits"),
+    ('name = "a\\u0000b"', "name", "expected a name of letters, digits"),
+    ('name = "two\\nlines"', "name", "expected a name of letters, digits"),
+    ("[rates]\nphysics_hz = 1" + "0" * 400, "rates.physics_hz", "an integer in 1..1000000"),
+    ("[payload]\nmass_kg = 1" + "0" * 400, "payload.mass_kg", "expected a finite number"),
+    ('"" = 1', '""', "unknown key"),
+    ('description = "\\u001b[2J"\nduraton_s = 1', "duraton_s", "unknown key"),
+    ("seed = 9223372036854775808", "seed", "expected an integer in [0, 2^63)"),
+    ("seed = -1", "seed", "expected an integer in [0, 2^63)"),
+    ("[start]\non_floor = false\nposition_m = [0, 0, 0.01]", "start.position_m",
+     "expected z >= 0.05"),
 ])
 def test_bad_values_name_file_key_and_expectation(tmp_path, text, key, words):
     path = write(tmp_path, text)
@@ -103,3 +120,66 @@ def test_differences_say_what_was_flown_beside_the_file():
     assert scenario.differences(s, base) == [
         "seed=4", "payload.mass_kg=0.3", "disturbance=[]", "noise.position_std_m=0.002"]
     assert scenario.differences(base, base) == []
+
+
+def test_a_utf8_bom_is_accepted(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbfduration_s = 3\n")
+    assert scenario.load(str(path)).duration_s == 3.0
+
+
+def test_a_folder_or_a_pipe_is_said_for_what_it_is(tmp_path):
+    folder = tmp_path / "folder.toml"
+    folder.mkdir()
+    with pytest.raises(ConfigError, match="folder.toml: is a folder"):
+        scenario.load(str(folder))
+    pipe = tmp_path / "pipe.toml"
+    os.mkfifo(pipe)
+    with pytest.raises(ConfigError, match="pipe.toml: is not a regular file"):
+        scenario.load(str(pipe))
+
+
+def test_a_bare_name_is_a_bundled_scenario_even_if_cwd_has_one_like_it(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "hover").mkdir()
+    (tmp_path / "square").write_text("duration_s = 1\n")
+    assert scenario.resolve_path("hover") == scenario.bundled()["hover"]
+    assert scenario.resolve_path("square") == scenario.bundled()["square"]
+    assert scenario.resolve_path("./square").resolve() == tmp_path / "square"
+    with pytest.raises(ConfigError, match="is a folder"):
+        scenario.resolve_path("./hover")
+
+
+def test_safe_names_and_the_default_name_from_the_file(tmp_path):
+    for name in ("hover_2", "my-square.v2", "Schwebe_über", "_x"):
+        assert scenario.load("hover", [f"name={name}"]).name == name
+    path = tmp_path / "my square (1).toml"
+    path.write_text("duration_s = 1\n")
+    assert scenario.load(str(path)).name == "my_square__1_"
+
+
+def test_seed_override_is_checked_and_named():
+    assert scenario.load("hover", seed=2**63 - 1).seed == 2**63 - 1
+    with pytest.raises(ConfigError, match=r"\(with --seed\): seed: got 9223372036854775808"):
+        scenario.load("hover", seed=2**63)
+
+
+def test_resting_height_is_the_models():
+    from quadmfc.vehicle import BODY, build_model
+
+    assert build_model().body(BODY).pos[2] == scenario.REST_HEIGHT_M
+    s = scenario.load("hover", ["start.on_floor=false", "start.position_m=[0, 0, 0.05]"])
+    assert s.start.position_m[2] == scenario.REST_HEIGHT_M
+    # on the floor, the start's z is ignored
+    assert scenario.load("hover", ["start.position_m=[0, 0, -3]"]).start.on_floor
+
+
+@pytest.mark.parametrize("text", ["tab\tnew\nline", "bell\x07 del\x7f nul\x00", 'q"uo\\te',
+                                  "\x1b[31mred"])
+def test_control_characters_round_trip_through_show(tmp_path, text):
+    s = scenario.load("hover", [f"description={text}"])
+    assert s.description == text.strip()
+    path = tmp_path / "again.toml"
+    path.write_text(scenario.dump(s))
+    assert scenario.load(str(path)) == s
+    assert all(line.isprintable() for line in scenario.dump(s).splitlines())
