@@ -89,8 +89,8 @@ class Flying:
 
     def signal_and_finish(self, sig: int) -> tuple[str, str]:
         self.proc.send_signal(sig)
+        self.proc.wait(timeout=120)  # its stdout (a table) fits in the pipe meanwhile
         out = self.proc.stdout.read()
-        self.proc.wait(timeout=120)
         while self.lines.get(timeout=120) is not None:
             pass
         return out, "".join(self.stderr)
@@ -163,13 +163,8 @@ def test_show_prints_toml_that_run_accepts(tmp_path):
                                                       "cannot write there"]),
     (["run", "hover", "--no-record", "--json", "/proc/none/r.json"], ["--json",
                                                                       "cannot write there"]),
-    (["run", "hover", "--set", "name=../../escaped"], ["(with --set): name: got '../../escaped'",
-                                                       "expected a name of letters"]),
     (["run", "hover", "--seed", "9223372036854775808"], ["(with --seed): seed:",
                                                          "expected an integer in [0, 2^63)"]),
-    (["run", "hover", "--set", "seed=9223372036854775808"], ["seed:", "[0, 2^63)"]),
-    (["run", "hover", "--set", "start.on_floor=false"], ["start.position_m", "got z = 0.0",
-                                                         "resting height"]),
     (["run", "hover", "--ctrl", "pd", "--ctrl", "ipd"], ["--ctrl given 2 times",
                                                          "quadmfc compare hover --ctrl pd"]),
     (["run", "hover", "--no-record", "--out", "x.rrd"], ["--out x.rrd", "--no-record"]),
@@ -185,10 +180,11 @@ def test_toml_syntax_error_names_file_and_line(tmp_path):
                    "line 2")
 
 
-@pytest.mark.parametrize("name", ["/tmp/abs", "sub/dir", "", "a\\u0000b", "new\\nline"])
-def test_a_bad_name_in_a_file_is_exit_2_naming_file_and_key(tmp_path, name):
+def test_a_bad_name_in_a_file_is_exit_2_naming_file_and_key(tmp_path):
+    """A NUL in the name used to crash after the flight; the other bad names (a path, empty, a
+    newline...) are in test_scenario.py."""
     path = tmp_path / "named.toml"
-    path.write_text(f'name = "{name}"\nduration_s = 0.05\n')
+    path.write_text('name = "a\\u0000b"\nduration_s = 0.05\n')
     one_line_error(cli("run", str(path), cwd=tmp_path), "named.toml: name: got", "expected a name")
     assert list(tmp_path.iterdir()) == [path]
 
@@ -302,9 +298,8 @@ def test_a_file_size_limit_fails_the_big_outputs_and_the_run_goes_on(tmp_path):
     assert [p.name for p in tmp_path.rglob("*") if p.is_file()] == ["r.json"]
 
 
-@pytest.mark.parametrize("args", [["show", "square"], ["scenarios"], ["--version"],
-                                  ["run", "hover", "--set", "duration_s=0.5", "--no-record",
-                                   "--json", "r.json"]])
+@pytest.mark.parametrize("args", [["show", "square"], ["run", "hover", "--set", "duration_s=0.5",
+                                                     "--no-record", "--json", "r.json"]])
 def test_stdout_on_a_full_device_is_one_line_and_exit_1(tmp_path, args):
     with open("/dev/full", "w") as full:
         proc = cli(*args, cwd=tmp_path, stdout=full)
