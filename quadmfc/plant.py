@@ -8,6 +8,12 @@ flight, through ``Batch.expand('actuator_dynprm')``. A command held constant is 
 without crossing it, so the choice made at the start of the tick holds over the whole tick: the
 asymmetric lag is exact and costs MuJoCo nothing.
 
+Rotors (:mod:`quadmfc.actuators`): per flight and rotor, the lag constants, and a thrust gain
+(the real k_f over the nominal, times the effectiveness left by faults) as the actuators'
+``gainprm`` through ``Batch.expand('actuator_gainprm')``, expanded only when some gain is not 1.
+``act`` stays the lagged command (what a nominal rotor gives); :meth:`Plant.rotor_thrust` is the
+thrust MuJoCo applies.
+
 External wrenches: each force model (:mod:`quadmfc.forces`) is asked once per attitude tick and
 its wrench is held for the tick's physics steps, unless it returns a schedule of runs within the
 tick (a prescribed pulse of one physics step is applied exactly). Forces and torques act at the
@@ -21,6 +27,7 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
+from quadmfc import actuators as actuators_mod
 from quadmfc.attitude import quat_from_euler
 from quadmfc.forces import ForceModel, Wrench, merge
 from quadmfc.scenario import Scenario
@@ -50,7 +57,8 @@ class Plant:
     """
 
     def __init__(self, s: Scenario, masses: np.ndarray, per_flight_mass: bool,
-                 nthread: int | None, forces: Sequence[ForceModel] = ()):
+                 nthread: int | None, forces: Sequence[ForceModel] = (),
+                 rotors: actuators_mod.PerFlight | None = None):
         r, n = s.rates, len(masses)
         self.model = build_model(r.sim_dt, s.payload.mass_kg, s.payload.offset_m)
         self.vehicle = Vehicle.from_model(self.model)
@@ -67,13 +75,19 @@ class Plant:
         # the accelerometer's reading, like qacc that of the last physics step
         self.specific_force = b.sensor("accelerometer").data
         self._tau = b.expand("actuator_dynprm")
+        v = self.vehicle
+        if rotors is None:
+            rotors = actuators_mod.from_scenario(s, n, v.tau_up_s, v.tau_down_s)
+        self.rotors = rotors
+        self._tau_up, self._tau_down = rotors.tau_up_s, rotors.tau_down_s
+        self._gains = (None if rotors.nominal_gain else
+                       actuators_mod.Gains(rotors, b.expand("actuator_gainprm")[:, :, 0]))
         self._body = self.model.body(BODY).id
         self._bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
         self.forces = tuple(forces)
         self._force_sum = np.zeros((n, 3))  # N s of external force since the last take
         self._pushed = False  # some wrench is set in xfrc_applied
 
-        v = self.vehicle
         self.rest_z = v.rest_height_m
         start = np.array(s.start.position_m)
         start[2] = self.rest_z if s.start.on_floor else start[2]
@@ -81,7 +95,9 @@ class Plant:
         self.qpos[:, 0:3] = start
         self.qpos[:, 3:7] = quat_from_euler(np.array([[0.0, 0.0, np.deg2rad(s.start.yaw_deg)]]))
         total_mass = v.mass_kg + masses
-        self.act[:] = 0.0 if s.start.on_floor else (total_mass * G / 4.0)[:, None]
+        # hovering: the lagged commands that hold the vehicle's weight with its real rotors
+        hold = (total_mass * G / 4.0)[:, None] / rotors.k_f_scale
+        self.act[:] = 0.0 if s.start.on_floor else hold
         self.ctrl[:] = self.act
         if s.start.on_floor:
             # settle onto the soft floor contacts first, so that t = 0 is truly at rest
@@ -91,6 +107,10 @@ class Plant:
             self.qvel[:] = 0.0
         b.forward()
 
+    def rotor_thrust(self) -> np.ndarray:
+        """(n, 4) N: the thrust each rotor gives now, its gain times its lagged command."""
+        return self.act if self._gains is None else self.act * self._gains.gain
+
     def bad_qacc(self) -> np.ndarray:
         """(n,) bool: MuJoCo found the acceleration unusable (and reset the simulation)."""
         return self.batch.warning[:, self._bad_qacc, 1] > 0
@@ -99,9 +119,10 @@ class Plant:
         """From time ``t`` (s), command the rotor thrusts (n, 4) N and step the flights ``ids``
         (None: all) one attitude tick, with the motor lag's up/down constant chosen per rotor
         and the force models' wrenches."""
-        v = self.vehicle
         self.ctrl[:] = thrusts
-        self._tau[:, :, 0] = np.where(thrusts > self.act, v.tau_up_s, v.tau_down_s)
+        self._tau[:, :, 0] = np.where(thrusts > self.act, self._tau_up, self._tau_down)
+        if self._gains is not None:
+            self._gains.update(t)
         if not self.forces:
             self.batch.step(ids, self.substeps)
             return

@@ -24,7 +24,10 @@ Entities (``<c>`` is the controller name, e.g. ``pd``, ``ipd``; a repeated name 
   a scalar one), in its unit, and its ``reference`` signal under
   ``plots/<signal>/<component>/reference``. Each view is a tab of the default layout, a plot per
   component; a controller's own diagnostics (the iPD's ``f_hat``) and the derived signals that
-  need them (``e_est``) appear only for the controllers that have them.
+  need them (``e_est``) appear only for the controllers that have them. A signal drawn
+  ``beside`` another (the measured position beside the true one) goes into that one's plots as
+  ``plots/<other>/<component>/<c>_measured``, a thinner, lighter line, and only when the two
+  differ (a flight without sensor effects draws no copy of its truth).
 - ``events/<c>``: TextLog ``"[<c>] <kind>: <text>"`` of each event (level ERROR for diverged,
   crashed, flipped; WARN for saturation, interrupted; else INFO), and ``"[<c>] end: <message>"``
   at the end of a flight that flew the whole scenario.
@@ -310,8 +313,19 @@ def _reference_series(log: FlightLog) -> list[_Series]:
 
 
 def _flight_series(log: FlightLog, name: str, color: Color) -> list[_Series]:
-    return [_Series(_entity(sig, j, name), log.t, v, name, color)
-            for sig in _plotted(log) for j, v in enumerate(_columns(getattr(log, sig.name)[0]))]
+    out = []
+    signals = {s.name: s for s in log.all_signals}
+    for sig in _plotted(log):
+        values = getattr(log, sig.name)[0]
+        if sig.beside is None:
+            out += [_Series(_entity(sig, j, name), log.t, v, name, color)
+                    for j, v in enumerate(_columns(values))]
+        elif not np.array_equal(values, getattr(log, sig.beside)[0], equal_nan=True):
+            truth, who = signals[sig.beside], f"{name}_measured"
+            out += [_Series(_entity(truth, j, who), log.t, v, f"{name} measured",
+                            _shade(color, 0.45), 1.0)
+                    for j, v in enumerate(_columns(values))]
+    return out
 
 
 def _send_series(rec: rr.RecordingStream, s: _Series) -> None:
@@ -379,7 +393,8 @@ def _tabs(flights: Sequence[FlightLog], series: Sequence[_Series]) -> list[rrb.G
     views: dict[str, dict[str, Signal]] = {}
     for f in flights:
         for sig in _plotted(f):
-            views.setdefault(sig.view, {}).setdefault(sig.name, sig)
+            if sig.beside is None:  # drawn in the plots of the signal it is beside
+                views.setdefault(sig.view, {}).setdefault(sig.name, sig)
     tabs = []
     for view, sigs in views.items():
         plots = [_plot(sig, j, series, legend=i == 0 and j == 0)

@@ -14,6 +14,7 @@ from types import MappingProxyType
 from typing import Any
 
 from quadmfc import controllers as controllers_mod
+from quadmfc.actuators import ActuatorParams, MotorFault
 from quadmfc.attitude import AttitudeParams
 from quadmfc.resources import scenarios_dir
 from quadmfc.schema import (
@@ -27,6 +28,7 @@ from quadmfc.schema import (
     positive,
     to_toml,
 )
+from quadmfc.sensors import spec as sensors_spec
 
 # The mass the controllers believe in by default: Table I's 0.716 kg. It is the controllers'
 # belief, not the vehicle's mass (which the model holds): a scenario may make them wrong.
@@ -175,6 +177,9 @@ class Scenario:
     payload: Payload = param(Payload(), "extra payload")
     disturbance: tuple[Disturbance, ...] = param((), "external force pulses")
     noise: Noise = param(Noise(), "measurement noise")
+    sensors: sensors_spec.Sensors = param(sensors_spec.Sensors(), "per-signal sensor effects")
+    actuators: ActuatorParams = param(ActuatorParams(), "the real rotors against the nominal")
+    motor_fault: tuple[MotorFault, ...] = param((), "rotor faults")
     limits: Limits = param(Limits(), "limits and failure thresholds")
     attitude: AttitudeParams = param(AttitudeParams(), "attitude inner loop")
     controller: Mapping[str, Variant] = param(
@@ -275,6 +280,7 @@ def check(s: Scenario, source: str) -> None:
         if problem is not None:
             key, message = problem
             raise ConfigError(source, f"controller.{name}.{key}", message)
+    sensors_spec.check(s, source)
     for i, d in enumerate(s.disturbance):
         if d.duration_s < r.sim_dt:
             raise ConfigError(source, f"disturbance[{i}].duration_s",

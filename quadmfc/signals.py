@@ -32,8 +32,10 @@ class Signal:
     (K, ...) for every flight of a log (time, reference), the others (n, K, ...). ``kind`` is
     ``"float"`` (NaN after an early end) or ``"bool"`` (False). ``view`` is the tab of the
     recording it is drawn in (None: logged and exported, not drawn); ``reference`` names a shared
-    signal drawn under it for comparison. ``derive(log)`` makes a derived signal from others
-    (never stored), available when every signal in ``requires`` is.
+    signal drawn under it for comparison; ``beside`` names another signal in whose plots it is
+    drawn, thinner, when the two differ (a measurement beside its truth). ``derive(log)`` makes
+    a derived signal from others (never stored), available when every signal in ``requires``
+    is.
     """
 
     name: str
@@ -44,6 +46,7 @@ class Signal:
     kind: str = "float"
     view: str | None = None
     reference: str | None = None
+    beside: str | None = None
     derive: Callable[[Any], np.ndarray] | None = None
     requires: tuple[str, ...] = ()
 
@@ -90,15 +93,26 @@ LOGGED: tuple[Signal, ...] = (
     Signal("euler", "rad", "true attitude, ZYX Euler angles", EULER),
     Signal("omega", "rad/s", "true body angular velocity, body frame", ("p", "q", "r")),
     Signal("acc", "m/s^2", "true acceleration (the simulator's), world ENU", XYZ),
-    Signal("meas_pos", "m", "position as the position controller measured it", XYZ),
+    Signal("specific_force", "m/s^2", "true accelerometer reading (acceleration minus gravity), "
+           "body frame", XYZ),
+    Signal("meas_pos", "m", "position as the position controller measured it", XYZ,
+           view=TRACKING, beside="pos"),
     Signal("meas_vel", "m/s", "velocity as the position controller measured it", XYZ),
+    Signal("meas_quat", "", "attitude as the controllers measured it at t (the attitude loop's "
+           "sample of t)", ("w", *XYZ)),
+    Signal("meas_euler", "rad", "meas_quat as ZYX Euler angles", EULER),
+    Signal("meas_omega", "rad/s", "body rates as the controllers measured them at t, body frame",
+           ("p", "q", "r")),
+    Signal("meas_specific_force", "m/s^2", "accelerometer reading as the position controller "
+           "measured it, body frame", XYZ),
     Signal("thrust_cmd", "N", "collective thrust asked by the position loop", view=COMMANDS),
     Signal("attitude_cmd", "rad", "desired attitude asked by the position loop", EULER,
            view=COMMANDS),
     Signal("accel_cmd", "m/s^2", "position-loop output as applied: the commanded acceleration, "
            "world (z: what the thrust gives the nominal mass at the measured tilt, minus g)",
            XYZ, view=COMMANDS),
-    Signal("rotor_thrust", "N", "lagged thrust of each rotor", ROTORS),
+    Signal("rotor_thrust", "N", "thrust of each rotor: its lagged command times its gain "
+           "(actuators.k_f_scale, motor faults)", ROTORS),
     Signal("ext_force", "N", "mean external force (all force models) over the period after t, "
            "world ENU", XYZ),
     Signal("saturated", "", "a rotor hit a limit during the period after t", kind="bool"),
@@ -107,7 +121,8 @@ LOGGED: tuple[Signal, ...] = (
 DERIVED: tuple[Signal, ...] = (
     Signal("error", "m", "tracking error e = x - x_d", XYZ, view=TRACKING, derive=_error,
            requires=("pos", "ref_pos")),
-    Signal("rotor_speed", "rad/s", "speed of each rotor, from thrust = k_f w^2", ROTORS,
+    Signal("rotor_speed", "rad/s", "speed of each rotor, from thrust = k_f w^2 with the nominal "
+           "k_f (with a fault: the speed a sound rotor would need for that thrust)", ROTORS,
            view=COMMANDS, derive=_rotor_speed, requires=("rotor_thrust",)),
     Signal("e_est", "m/s^2", "estimation error e_est = F - F_hat, F from the true acceleration "
            "(paper Fig. 11)", XYZ, view=ESTIMATOR, derive=_e_est,

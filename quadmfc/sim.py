@@ -7,13 +7,16 @@ update. One flight is a batch of one: the same code flies one flight or thousand
 
 Each position tick k, at t[k]:
 1. the true state is logged (:mod:`quadmfc.signals` declares every signal);
-2. the sensors turn the truth into what the controller measures (:mod:`quadmfc.sensors`);
+2. the sensors turn the truth into what the controller measures (:mod:`quadmfc.sensors`):
+   the attitude-rate effects first (the attitude and body rates that the attitude loop also
+   reads at t_k), then the position-rate ones; both are logged beside the truth;
 3. the position controller turns measurement and reference into a command
    (:mod:`quadmfc.controllers`), logged with its diagnostics;
 4. the monitor decides which flights end (:mod:`quadmfc.monitor`);
-5. for each attitude tick of the period, the attitude loop and mixer turn the command into
-   rotor thrusts and the plant steps the physics with the force models' wrenches
-   (:mod:`quadmfc.plant`, :mod:`quadmfc.forces`).
+5. for each attitude tick of the period, the attitude-rate sensors (if any) give the attitude
+   loop its measurement, the attitude loop and mixer turn the command into rotor thrusts and
+   the plant steps the physics with the rotors' faults and the force models' wrenches
+   (:mod:`quadmfc.plant`, :mod:`quadmfc.actuators`, :mod:`quadmfc.forces`).
 """
 
 import math
@@ -23,7 +26,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from quadmfc import controllers, forces, sensors
+from quadmfc import actuators, controllers, forces, sensors
 from quadmfc.attitude import euler_from_quat
 from quadmfc.flightlog import Event, FlightLog
 from quadmfc.mixer import Mixer
@@ -93,6 +96,7 @@ class _Loop:
     attitude: controllers.AttitudeLoop
     mixer: Mixer
     effects: tuple[sensors.SensorEffect, ...]
+    attitude_effects: tuple[sensors.AttitudeEffect, ...] = ()
 
 
 def fly(
@@ -105,6 +109,8 @@ def fly(
     progress: Callable[[float], None] | None = None,
     force_models: Sequence[forces.ForceModel] = (),
     sensor_effects: Sequence[sensors.SensorEffect] = (),
+    attitude_effects: Sequence[sensors.AttitudeEffect] = (),
+    rotors: actuators.PerFlight | None = None,
 ) -> FlightLog:
     """Fly ``n`` flights of ``scenario`` with its controller named ``controller`` (a key of
     ``scenario.controller``: ``[controller.NAME]``).
@@ -112,7 +118,10 @@ def fly(
     ``seeds`` (default: the scenario's seed for every flight) seed each flight's measurement
     noise; ``payload_mass_kg`` (default: the scenario's) gives each flight its own payload, a
     per-flight model field of the batch. ``force_models`` and ``sensor_effects`` are added to
-    the scenario's own (see :mod:`quadmfc.forces`, :mod:`quadmfc.sensors`).
+    the scenario's own (see :mod:`quadmfc.forces`, :mod:`quadmfc.sensors`), and
+    ``attitude_effects`` to its attitude-rate ones. ``rotors`` (default: the scenario's
+    ``[actuators]`` and ``[[motor_fault]]`` for every flight) gives each flight its own rotors
+    (:class:`quadmfc.actuators.PerFlight`).
     ``progress(fraction)`` is called now and then. Ctrl-C ends the flights where they are and
     raises :class:`FlightInterrupted`, whose ``log`` holds them (status ``interrupted``).
     """
@@ -132,7 +141,7 @@ def fly(
     log = Log(LOGGED + tuple(getattr(cls, "DIAGNOSTICS", ())), n, n_ticks, s.name)
 
     models = [*forces.from_scenario(s, n), *force_models]
-    plant = Plant(s, masses, payload_mass_kg is not None, nthread, models)
+    plant = Plant(s, masses, payload_mass_kg is not None, nthread, models, rotors)
     v = plant.vehicle
     setup = controllers.Setup(
         n=n, dt=r.pos_dt, attitude_dt=r.ctrl_dt, nominal_mass_kg=s.limits.nominal_mass_kg,
@@ -143,7 +152,8 @@ def fly(
     ctrl.reset(plant.qpos[:, 0:3].copy(), plant.qvel[:, 0:3].copy(), plant.act.sum(axis=1))
     loop = _Loop(plant, ctrl, controllers.attitude_loop(ctrl, s.attitude, setup),
                  Mixer(v.geometry),
-                 (*sensors.from_scenario(s, seeds, n_ticks), *sensor_effects))
+                 (*sensors.from_scenario(s, seeds, n_ticks), *sensor_effects),
+                 (*sensors.attitude_from_scenario(s, seeds, n_ticks), *attitude_effects))
 
     t = np.arange(n_ticks) * r.pos_dt
     traj = sample(s.reference, plant.start, t)
@@ -179,6 +189,9 @@ def fly(
 def _scenario_events(s: Scenario, masses: np.ndarray) -> list[Event]:
     out = [Event(0.0, i, "payload", f"payload {m:.3g} kg attached")
            for i, m in enumerate(masses) if m > 0]
+    for f in s.motor_fault:
+        out.append(Event(f.start_s, -1, "motor_fault",
+                         f"rotor {f.rotor} keeps {100 * f.effectiveness:.3g} % of its thrust"))
     for d in s.disturbance:
         kind = "impulse" if d.duration_s <= 0.05 else "force"
         out.append(Event(d.start_s, -1, kind,
@@ -195,6 +208,8 @@ def _run(loop: _Loop, log: Log, mon: Monitor, traj, t: np.ndarray, s: Scenario,
     qpos, qvel = plant.qpos, plant.qvel
     d = log.data
     pos_log, vel_log, quat_log, euler_log = d["pos"], d["vel"], d["quat"], d["euler"]
+    omega_log = d["omega"]
+    att_effects = loop.attitude_effects
     n_ticks, A = len(t), r.attitude_per_position
     sat_now = np.zeros(len(qpos), dtype=bool)
     every = max(1, n_ticks // 100)
@@ -204,17 +219,28 @@ def _run(loop: _Loop, log: Log, mon: Monitor, traj, t: np.ndarray, s: Scenario,
         tick[0], tk = k, float(t[k])
         # 1. the truth at t_k, straight into the log
         pos_log[:, k], vel_log[:, k] = qpos[:, 0:3], qvel[:, 0:3]
-        quat_log[:, k], d["omega"][:, k] = qpos[:, 3:7], qvel[:, 3:6]
+        quat_log[:, k], omega_log[:, k] = qpos[:, 3:7], qvel[:, 3:6]
         euler = euler_from_quat(quat_log[:, k])
         euler_log[:, k] = euler
         d["acc"][:, k] = plant.qacc[:, 0:3]
-        d["rotor_thrust"][:, k] = plant.act
-        # 2. what the controller measures
-        meas = controllers.Measurement(tk, pos_log[:, k], vel_log[:, k], euler, quat_log[:, k],
-                                       d["omega"][:, k], plant.specific_force)
+        d["rotor_thrust"][:, k] = plant.rotor_thrust()
+        d["specific_force"][:, k] = plant.specific_force
+        # 2. what the controllers measure: the attitude-rate sample of t_k, then the rest
+        quat, rates = quat_log[:, k], omega_log[:, k]
+        if att_effects:
+            for effect in att_effects:
+                quat, rates = effect.apply(k * A, quat, rates)
+            meas_euler = euler_from_quat(quat)
+        else:
+            meas_euler = euler
+        meas = controllers.Measurement(tk, pos_log[:, k], vel_log[:, k], meas_euler, quat,
+                                       rates, plant.specific_force)
         for effect in loop.effects:
             meas = effect.apply(k, meas)
         d["meas_pos"][:, k], d["meas_vel"][:, k] = meas.pos, meas.vel
+        d["meas_quat"][:, k], d["meas_euler"][:, k] = meas.quat, meas.euler
+        d["meas_omega"][:, k] = meas.omega
+        d["meas_specific_force"][:, k] = meas.specific_force
         # 3. the position controller
         cmd = ctrl.update(meas, controllers.Reference(traj.pos[k], traj.vel[k], traj.acc[k],
                                                       traj.yaw))
@@ -231,7 +257,13 @@ def _run(loop: _Loop, log: Log, mon: Monitor, traj, t: np.ndarray, s: Scenario,
         sat_now[:] = False
         att.set_target(cmd)
         for j in range(A):
-            thrusts = mixer.mix(cmd.thrust, att.update(qpos[:, 3:7], qvel[:, 3:6]))
+            if not att_effects:
+                quat, rates = qpos[:, 3:7], qvel[:, 3:6]
+            elif j:
+                quat, rates = qpos[:, 3:7], qvel[:, 3:6]
+                for effect in att_effects:
+                    quat, rates = effect.apply(k * A + j, quat, rates)
+            thrusts = mixer.mix(cmd.thrust, att.update(quat, rates))
             if mixer.any_saturated:
                 sat_now |= mixer.saturated
             plant.step(tk + j * r.ctrl_dt, thrusts, ids)
