@@ -250,3 +250,17 @@ def test_same_controller_twice_and_many_flights(tmp_path):
     t, _ = r.scalars("plots/pos/z/pd_2")
     assert len(t) == batch.pos.shape[1]
     assert r.prop("flight_pd", "seed") == [1]
+
+
+def test_measured_position_beside_the_truth(tmp_path, logs):
+    """A noisy flight draws its measured position in the position plots; a clean one does not."""
+    s = scenario.load("hover", ["duration_s=0.5", "sensors.position.std_m=0.01"])
+    noisy = sim.fly(s, "pd")
+    r = Recording(recording.write([noisy], tmp_path / "noisy.rrd", title="noisy"))
+    for i, ax in enumerate("xyz"):
+        t, v = r.scalars(f"plots/pos/{ax}/pd_measured")
+        np.testing.assert_array_equal(t, ns(noisy.t))
+        np.testing.assert_array_equal(v, noisy.meas_pos[0, :, i])
+    clean = Recording(recording.write([sim.fly(scenario.load("hover", ["duration_s=0.5"]), "pd")],
+                                      tmp_path / "clean.rrd", title="clean"))
+    assert not [e for e in clean.chunks if e.endswith("_measured")]

@@ -176,3 +176,18 @@ def test_attitude_noise_is_a_rotation_of_the_given_size():
     angle = 2 * np.arccos(np.clip(out[:, 0], -1, 1))
     # |e| of a 3-axis Gaussian of std 0.01: rms 0.01 sqrt(3)
     assert np.sqrt((angle**2).mean()) == pytest.approx(0.01 * np.sqrt(3), rel=0.05)
+
+
+@pytest.mark.slow
+def test_sensors_scenario_rmse_and_what_the_delay_costs():
+    """RotorS's odometry noise on the square: both finite; the 20 ms delay costs the iPD
+    (whose estimator differentiates the late velocity) about ten times its RMSE, the PD
+    almost nothing."""
+    s = scenario.load("sensors")
+    prompt = scenario.load("sensors", ["sensors.position.delay_s=0", "sensors.velocity.delay_s=0"])
+    rmse = {(c, late): metrics.compute(sim.fly(x, c))["rmse"]["3d"]
+            for c in ("pd", "ipd") for late, x in ((True, s), (False, prompt))}
+    assert all(v is not None and np.isfinite(v) for v in rmse.values())
+    assert rmse["ipd", True] / rmse["ipd", False] > 5
+    assert rmse["pd", True] == pytest.approx(rmse["pd", False], rel=0.1)
+    assert rmse["ipd", True] < rmse["pd", True]
