@@ -11,6 +11,14 @@ thrust at the top, collective over attitude at the bottom, yaw last. Concretely:
    tilt authority beats climb rate;
 4. the yaw share is scaled by the largest factor in [0, 1] that still fits;
 5. a final clip removes rounding residue.
+
+A lost rotor (``[[motor_fault]]``, :mod:`quadmfc.actuators`) is not known here: the mixer keeps
+sharing thrust and torques as if the four rotors were sound (the controllers are model-free or
+nominal). The loops close around the loss. With rotor 0 at effectiveness eta, hovering needs
+real thrusts T_1 = T_2 = T_3 = eta T_0, so the mixer is asked for (1 + 3 eta) T_0 and gets
+4 eta T_0, and the attitude loop holds the pitch and yaw torques that the imbalance needs with
+steady angle errors. A stopped rotor (eta = 0) cannot be balanced in yaw by the other three:
+the vehicle flips, and the monitor ends the flight (README "Sensors and actuators").
 """
 
 import numpy as np

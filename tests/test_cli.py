@@ -62,7 +62,7 @@ def test_show_prints_toml_that_run_accepts(tmp_path):
 
 
 @pytest.mark.parametrize("args, words", [
-    (["run", "hoover"], ["unknown scenario", "hover, payload, setpoint, square"]),
+    (["run", "hoover"], ["unknown scenario", "hover, motor-fault, payload, sensors, setpoint"]),
     (["run", "hover", "--set", "durration_s=3"], ["durration_s", "unknown key; allowed:",
                                                    "duration_s"]),
     (["run", "hover", "--set", "payload.mass_kg=-2"], ["payload.mass_kg", "got -2",

@@ -80,7 +80,7 @@ def test_toml_syntax_error_gives_file_and_line(tmp_path):
 
 
 def test_unknown_scenario_lists_the_bundled_ones():
-    with pytest.raises(ConfigError, match="unknown scenario; bundled: hover, payload"):
+    with pytest.raises(ConfigError, match="unknown scenario; bundled: hover, motor-fault, payload"):
         scenario.load("hoover")
 
 
