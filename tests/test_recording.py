@@ -270,3 +270,17 @@ def test_a_full_disk_is_an_oserror_and_leaves_nothing(logs, tmp_path, monkeypatc
         recording.write([logs["pd"]], old, title="x")
     assert [p.name for p in tmp_path.iterdir()] == ["old.rrd"]
     assert old.read_bytes() == b"previous"
+
+
+def test_measured_position_beside_the_truth(tmp_path, logs):
+    """A noisy flight draws its measured position in the position plots; a clean one does not."""
+    s = scenario.load("hover", ["duration_s=0.5", "sensors.position.std_m=0.01"])
+    noisy = sim.fly(s, "pd")
+    r = Recording(recording.write([noisy], tmp_path / "noisy.rrd", title="noisy"))
+    for i, ax in enumerate("xyz"):
+        t, v = r.scalars(f"plots/pos/{ax}/pd_measured")
+        np.testing.assert_array_equal(t, ns(noisy.t))
+        np.testing.assert_array_equal(v, noisy.meas_pos[0, :, i])
+    clean = Recording(recording.write([sim.fly(scenario.load("hover", ["duration_s=0.5"]), "pd")],
+                                      tmp_path / "clean.rrd", title="clean"))
+    assert not [e for e in clean.chunks if e.endswith("_measured")]
