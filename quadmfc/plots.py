@@ -321,9 +321,14 @@ def figure(logs: Sequence[FlightLog], path: Path, note: str = "") -> Path:
     """Draw the scenario's figure for ``logs`` (overlaid) and save it to ``path``: PNG or SVG
     by its extension, else ValueError. Written to a temporary file beside ``path`` and moved
     into place. Returns ``path``."""
+    return save(build(logs, note), path)
+
+
+def save(fig: "Figure", path: Path, dpi: int = 120) -> Path:
+    """Save ``fig`` to ``path``, PNG or SVG by its extension (else ValueError), through a
+    temporary file moved into place. Returns ``path``."""
     path = Path(path)
     fmt = format_of(path, FORMATS, "save a figure to")
-    fig = build(logs, note)
     with replacing(path) as tmp:
-        fig.savefig(tmp, format=fmt, dpi=120)
+        fig.savefig(tmp, format=fmt, dpi=dpi)
     return path

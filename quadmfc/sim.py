@@ -23,6 +23,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from types import MappingProxyType
+from typing import Any
 
 import numpy as np
 
@@ -106,21 +107,15 @@ def fly(
     n: int = 1,
     seeds: Sequence[int] | None = None,
     payload_mass_kg: Sequence[float] | None = None,
-    nthread: int | None = None,
-    progress: Callable[[float], None] | None = None,
-    force_models: Sequence[forces.ForceModel] = (),
-    sensor_effects: Sequence[sensors.SensorEffect] = (),
-    attitude_effects: Sequence[sensors.AttitudeEffect] = (),
-    rotors: actuators.PerFlight | None = None,
+    **options: Any,
 ) -> FlightLog:
     """Fly ``n`` flights of ``scenario`` with its controller named ``controller`` (a key of
     ``scenario.controller``: ``[controller.NAME]``).
 
     ``seeds`` (default: the scenario's seed for every flight) seed each flight's measurement
     noise; ``payload_mass_kg`` (default: the scenario's) gives each flight its own payload, a
-    per-flight model field of the batch. ``rotors`` (default: the scenario's ``[actuators]`` and
-    ``[[motor_fault]]`` for every flight) gives each flight its own rotors
-    (:class:`quadmfc.actuators.PerFlight`). The rest is :func:`fly_flights`'s.
+    per-flight model field of the batch. ``options`` are :func:`fly_flights`'s (``nthread``,
+    ``progress``, ``force_models``, ``sensor_effects``, ``attitude_effects``, ``rotors``).
     """
     seeds = tuple(seeds) if seeds is not None else (scenario.seed,) * n
     masses = (list(payload_mass_kg) if payload_mass_kg is not None
@@ -130,8 +125,7 @@ def fly(
     flights = [replace(scenario, seed=int(seed), payload=replace(scenario.payload,
                                                                  mass_kg=float(m)))
                for seed, m in zip(seeds, masses, strict=True)]
-    return fly_flights(flights, controller, nthread, progress, force_models, sensor_effects,
-                       attitude_effects, rotors)
+    return fly_flights(flights, controller, **options)
 
 
 def fly_flights(
@@ -150,9 +144,11 @@ def fly_flights(
 
     ``force_models`` and ``sensor_effects`` are added to the scenario's own (see
     :mod:`quadmfc.forces`, :mod:`quadmfc.sensors`), and ``attitude_effects`` to its
-    attitude-rate ones; ``rotors`` as for :func:`fly`. ``progress(fraction)`` is called now and
-    then. Ctrl-C ends the flights where they are and raises :class:`FlightInterrupted`, whose
-    ``log`` holds them (status ``interrupted``).
+    attitude-rate ones. ``rotors`` (default: the scenario's ``[actuators]`` and
+    ``[[motor_fault]]`` for every flight) gives each flight its own rotors
+    (:class:`quadmfc.actuators.PerFlight`). ``progress(fraction)`` is called now and then.
+    Ctrl-C ends the flights where they are and raises :class:`FlightInterrupted`, whose ``log``
+    holds them (status ``interrupted``).
     """
     s, r, n = flights[0], flights[0].rates, len(flights)
     if controller not in s.controller:

@@ -16,8 +16,7 @@ import numpy as np
 
 from quadmfc import style
 from quadmfc.metrics import UNITS
-from quadmfc.outfile import format_of, replacing
-from quadmfc.plots import FORMATS
+from quadmfc.plots import save
 
 BINS = 10
 
@@ -118,9 +117,4 @@ def _ecdf(ax: Any, rows: list, col: str, name: str, color: tuple) -> None:
 
 def figure(table: Any, d, path: Path) -> Path:
     """Draw the sweep's figure and save it (PNG or SVG), atomically."""
-    path = Path(path)
-    fmt = format_of(path, FORMATS, "save a figure to")
-    fig = build(table, d)
-    with replacing(path) as tmp:
-        fig.savefig(tmp, format=fmt, dpi=110)
-    return path
+    return save(build(table, d), path, dpi=110)
