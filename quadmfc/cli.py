@@ -508,6 +508,75 @@ def sweep(
         raise typer.Exit(code)
 
 
+@app.command()
+def tune(
+    scenarios: Annotated[list[str], typer.Argument(
+        help="Bundled scenario names or TOML paths: the cost is their mean.")],
+    ctrl: Annotated[str, typer.Option("--ctrl", help="The controller to tune.")] = "ipd",
+    budget: Annotated[int, typer.Option(help="Flights to spend, in all.")] = 600,
+    param: Annotated[list[str] | None, typer.Option(
+        "--param", metavar="NAME[.AXIS]",
+        help="A parameter (or one axis of it) to tune; default all numeric ones.")] = None,
+    effort_weight: Annotated[float, typer.Option(
+        help="Weight of the control effort per second in the cost, s^4/m.")] = 0.01,
+    penalty: Annotated[float, typer.Option(help="Cost of a flight that failed, m.")] = 10.0,
+    seeds: Annotated[int, typer.Option(help="Noise seeds per scenario.")] = 1,
+    popsize: Annotated[int | None, typer.Option(help="CMA-ES population size.")] = None,
+    rng_seed: Annotated[int, typer.Option(help="Seed of CMA-ES.")] = 1,
+    sets: SetOpt = None,
+    out: Annotated[Path | None, typer.Option(
+        help="Write the tuned [controller.NAME_tuned] fragment here (.toml).")] = None,
+    json_path: JsonOpt = None, plot: PlotOpt = None, quiet: QuietOpt = False,
+) -> None:
+    """Tune a controller's parameters by CMA-ES on the mean cost over scenarios."""
+    from quadmfc import tune as tune_mod
+    from quadmfc.schema import ConfigError
+
+    try:
+        loaded = [_load(name, sets, None) for name in scenarios]
+        for option, path, suffixes in (("--out", out, (".toml",)), ("--json", json_path, ()),
+                                       ("--plot", plot, ())):
+            if path is not None:
+                _check_writable(option, path, suffixes)
+        show = not quiet and sys.stderr.isatty()
+        bar = (typer.progressbar(length=budget, label=f"tuning {ctrl}", file=sys.stderr,
+                                 show_eta=True) if show else contextlib.nullcontext())
+        with bar:
+            result = tune_mod.tune(
+                loaded, ctrl, budget, param or (), tune_mod.Cost(effort_weight, penalty),
+                popsize, rng_seed, seeds, progress=bar.update if show else None)
+    except (BadInput, ConfigError) as err:
+        _fail(str(err))
+    fragment = result.fragment()
+    what = " + ".join(scenarios)
+    outputs = []
+    if out is not None:
+        outputs.append(("--out", out, lambda: _write_text(out, fragment)))
+    if json_path is not None:
+        outputs.append(("--json", json_path, lambda: _write_json(json_path, {
+            "controller": ctrl, "kind": result.kind, "scenarios": scenarios,
+            "cost": result.cost, "start_cost": result.start_cost, "flights": result.flights,
+            "history": [{"best": b, "median": m} for b, m in result.history],
+            "effort_weight": effort_weight, "penalty": penalty, "rng_seed": rng_seed,
+            "fragment": fragment, "versions": _versions()})))
+    if plot is not None:
+        outputs.append(("--plot", plot, lambda: tune_mod.figure(result, plot, what)))
+    written, failed = _write_all(outputs)
+    if not quiet:
+        _out(fragment.rstrip())
+        for path in written:
+            _out(f"wrote {path}")
+    if failed:
+        raise typer.Exit(1)
+
+
+def _write_text(path: Path, text: str) -> None:
+    from quadmfc.outfile import replacing
+
+    with replacing(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+
+
 def main() -> None:
     """Run the command; a failed write to stdout is one line on stderr and exit 1."""
     try:

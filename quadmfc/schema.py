@@ -241,10 +241,11 @@ def to_table(obj: Any) -> dict[str, Any]:
     return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
 
 
-def to_toml(obj: Any) -> str:
-    """TOML text of a config: scalars first, then sub-tables, arrays of tables last."""
+def to_toml(obj: Any, docs: bool = True) -> str:
+    """TOML text of a config: scalars first, then sub-tables, arrays of tables last; each key
+    with its doc as a comment, unless ``docs`` is false."""
     lines: list[str] = []
-    _write_table(to_table(obj), [], lines, _docs(obj))
+    _write_table(to_table(obj), [], lines, _docs(obj) if docs else {})
     return "\n".join(lines).strip() + "\n"
 
 
