@@ -15,6 +15,8 @@ from typing import Any
 
 from quadmfc import controllers as controllers_mod
 from quadmfc.attitude import AttitudeParams
+from quadmfc.forces.aero import Aero
+from quadmfc.forces.wind import Wind
 from quadmfc.resources import scenarios_dir
 from quadmfc.schema import (
     ConfigError,
@@ -175,6 +177,9 @@ class Scenario:
     payload: Payload = param(Payload(), "extra payload")
     disturbance: tuple[Disturbance, ...] = param((), "external force pulses")
     noise: Noise = param(Noise(), "measurement noise")
+    aero: Aero = param(Aero(), "aerodynamic drag: rotor drag and rolling moment, body drag")
+    wind: Wind = param(Wind(), "the air's motion (steady, gusts, turbulence) and RotorS's wind "
+                       "force")
     limits: Limits = param(Limits(), "limits and failure thresholds")
     attitude: AttitudeParams = param(AttitudeParams(), "attitude inner loop")
     controller: Mapping[str, Variant] = param(

@@ -12,6 +12,7 @@ tick; the command of sample k is what that update returned. World ENU, SI units,
 quaternions w x y z (MuJoCo's order).
 """
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -46,6 +47,7 @@ class Signal:
     reference: str | None = None
     derive: Callable[[Any], np.ndarray] | None = None
     requires: tuple[str, ...] = ()
+    fill: float = math.nan  # the value of a sample nothing wrote (a float signal)
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -102,6 +104,8 @@ LOGGED: tuple[Signal, ...] = (
     Signal("ext_force", "N", "mean external force (all force models) over the period after t, "
            "world ENU", XYZ),
     Signal("saturated", "", "a rotor hit a limit during the period after t", kind="bool"),
+    Signal("wind", "m/s", "wind velocity at the vehicle at t, world ENU (the drag sees the "
+           "airspeed vel - wind; 0 in still air)", XYZ, fill=0.0),
 )
 
 DERIVED: tuple[Signal, ...] = (

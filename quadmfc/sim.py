@@ -75,7 +75,7 @@ class Log:
         for s in self.signals:
             shape = (n_ticks, *s.shape) if s.shared else (n, n_ticks, *s.shape)
             self.data[s.name] = (np.zeros(shape, dtype=bool) if s.kind == "bool"
-                                 else np.full(shape, np.nan))
+                                 else np.full(shape, s.fill))
 
     def end(self, flight: int, after: int) -> None:
         """Flight ``flight`` ended at sample ``after - 1``: later samples are NaN (False)."""
@@ -131,7 +131,7 @@ def fly(
     n_ticks = int(round(s.duration_s * r.position_hz))
     log = Log(LOGGED + tuple(getattr(cls, "DIAGNOSTICS", ())), n, n_ticks, s.name)
 
-    models = [*forces.from_scenario(s, n), *force_models]
+    models = [*forces.from_scenario(s, n, seeds), *force_models]
     plant = Plant(s, masses, payload_mass_kg is not None, nthread, models)
     v = plant.vehicle
     setup = controllers.Setup(
@@ -199,6 +199,7 @@ def _run(loop: _Loop, log: Log, mon: Monitor, traj, t: np.ndarray, s: Scenario,
     sat_now = np.zeros(len(qpos), dtype=bool)
     every = max(1, n_ticks // 100)
     diagnostics = [sig.name for sig in getattr(ctrl, "DIAGNOSTICS", ())]
+    samplers = [m for m in plant.forces if hasattr(m, "sample")]
     ids = None  # all flights, until some end
     for k in range(n_ticks):
         tick[0], tk = k, float(t[k])
@@ -227,6 +228,10 @@ def _run(loop: _Loop, log: Log, mon: Monitor, traj, t: np.ndarray, s: Scenario,
             if not mon.alive.any():
                 return
             ids = np.flatnonzero(mon.alive)
+        # what the force models log at t_k (the wind), before its attitude ticks use it
+        for model in samplers:
+            for name, value in model.sample(tk).items():
+                d[name][:, k] = value
         # 5. the attitude loop, mixer and physics, the command held for the position period
         sat_now[:] = False
         att.set_target(cmd)

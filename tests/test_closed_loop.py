@@ -101,7 +101,9 @@ def test_ipd_with_lambda_below_half_the_input_gain_diverges():
 
 @pytest.fixture(scope="module")
 def hover_logs():
-    s = scenario.load("hover")
+    # rotor drag off: these tests read the impulse alone in ext_force (the drag would add its
+    # own small force at every sample)
+    s = scenario.load("hover", ["aero.rotor_drag=false"])
     return s, {c: sim.fly(s, c) for c in ("pd", "ipd")}
 
 
@@ -141,7 +143,9 @@ def test_same_scenario_and_seed_same_bits(ctrl):
 def test_a_short_impulse_between_ticks_is_applied_and_logged_whole():
     """50 N for one physics step (1 ms) at t = 2.003 s, inside a position period: the vehicle's
     momentum jumps by 0.05 N s, and the log's mean force over that period keeps the impulse."""
+    # rotor drag off: the log's mean external force is then the impulse alone
     s = scenario.load("hover", ["start.on_floor=false", "start.position_m=[0, 0, 1]",
+                                "aero.rotor_drag=false",
                                 "disturbance=[{start_s = 2.003, duration_s = 0.001, "
                                 "force_n = [50.0, 0.0, 0.0]}]", "duration_s=2.05"])
     log = sim.fly(s, "pd")

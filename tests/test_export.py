@@ -55,6 +55,7 @@ def expected(logs) -> dict[str, np.ndarray]:
             vec("rotor_thrust", "0123", log.rotor_thrust[i], "_n")
             vec("ext_force", "xyz", log.ext_force[i], "_n")
             put("saturated", log.saturated[i])
+            vec("wind", "xyz", log.wind[i], "_mps")
             none = np.full((k, 3), np.nan)
             vec("f_hat", "xyz", log.f_hat[i] if log.has("f_hat") else none, "_mps2")
             vec("f_input", "xyz", log.f_input[i] if log.has("f_input") else none, "_mps2")

@@ -12,7 +12,9 @@ from rerun.chunk import RrdReader
 from quadmfc import recording, scenario, sim
 from quadmfc.flightlog import Event, Status
 
-OVERRIDES = ["duration_s=3", "disturbance=[{start_s=1.0, duration_s=0.01, force_n=[0,0,-100]}]"]
+# rotor drag off: the force arrow is then the impulse's alone (tests/test_aero.py records wind)
+OVERRIDES = ["duration_s=3", "disturbance=[{start_s=1.0, duration_s=0.01, force_n=[0,0,-100]}]",
+             "aero.rotor_drag=false"]
 
 
 @pytest.fixture(scope="module")

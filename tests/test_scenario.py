@@ -5,7 +5,7 @@ import pytest
 from quadmfc import scenario
 from quadmfc.schema import ConfigError
 
-BUNDLED = ("hover", "setpoint", "payload", "square")
+BUNDLED = ("hover", "setpoint", "payload", "square", "wind", "gust")
 
 
 @pytest.mark.parametrize("name", BUNDLED)
@@ -80,7 +80,7 @@ def test_toml_syntax_error_gives_file_and_line(tmp_path):
 
 
 def test_unknown_scenario_lists_the_bundled_ones():
-    with pytest.raises(ConfigError, match="unknown scenario; bundled: hover, payload"):
+    with pytest.raises(ConfigError, match="unknown scenario; bundled: gust, hover, payload"):
         scenario.load("hoover")
 
 

@@ -7,11 +7,16 @@ It returns the wrench on each flight's centre of mass, world frame, held for the
 steps; or a :data:`Schedule` of runs (physics steps, wrench) covering the tick, for a change
 inside it; or None for nothing this tick.
 
+Optional: ``sample(t) -> {signal name: (n, ...) array}``, the values the model logs at position
+tick t (signals declared in :data:`quadmfc.signals.LOGGED`, e.g. ``wind``), asked before the
+tick's attitude ticks.
+
 The scenario's own force models are built by :func:`from_scenario` from :data:`BUILDERS`; a
 new model is a new file here plus one entry there. A library caller passes more to
 ``quadmfc.fly(..., forces=[...])``.
 """
 
+import inspect
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -71,15 +76,23 @@ def merge(parts: Sequence[Wrench | Schedule | None], substeps: int) -> Schedule 
 
 
 def _builders() -> tuple[Callable[..., ForceModel | None], ...]:
-    from quadmfc.forces import pulses
+    from quadmfc.forces import aero, pulses, wind
 
-    return (pulses.from_scenario,)
+    return (pulses.from_scenario, aero.from_scenario, wind.force_from_scenario)
 
 
 BUILDERS = _builders()
-"""Each ``builder(scenario, n) -> ForceModel | None`` adds a model when the scenario asks."""
+"""Each ``builder(scenario, n) -> ForceModel | None`` adds a model when the scenario asks; a
+builder with a ``seeds`` parameter also gets each flight's seed (random models)."""
 
 
-def from_scenario(s: Any, n: int) -> list[ForceModel]:
-    """The force models scenario ``s`` asks for, for ``n`` flights."""
-    return [m for b in BUILDERS if (m := b(s, n)) is not None]
+def from_scenario(s: Any, n: int, seeds: Sequence[int] | None = None) -> list[ForceModel]:
+    """The force models scenario ``s`` asks for, for ``n`` flights (``seeds``: one per flight,
+    default the scenario's)."""
+    seeds = tuple(seeds) if seeds is not None else (s.seed,) * n
+    out = []
+    for b in BUILDERS:
+        seeded = "seeds" in inspect.signature(b).parameters
+        if (m := b(s, n, seeds=seeds) if seeded else b(s, n)) is not None:
+            out.append(m)
+    return out
