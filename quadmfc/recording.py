@@ -18,7 +18,8 @@ Entities (``<c>`` is the controller name, e.g. ``pd``, ``ipd``; a repeated name 
   ``world/<c>/quad/{hub,arms,rotors}`` read from the model; ``world/<c>/trail`` (one segment per
   sample: the 3D view shows everything up to the time cursor, so the trail grows as time plays);
   ``world/<c>/force`` (Arrows3D pointing at the vehicle, 0.005 m per N, at the samples where the
-  external force ``ext_force`` is non-zero, so only while it acts).
+  external force ``ext_force`` is non-zero, so only while it acts); ``world/<c>/wind`` (the
+  same for the wind velocity ``wind``, 0.1 m per m/s, only while there is wind).
 - Plots (Scalars), made from the signals' declarations (:mod:`quadmfc.signals`): every signal
   with a ``view`` is logged under ``plots/<signal>/<component>/<c>`` (``plots/<signal>/<c>`` for
   a scalar one), in its unit, and its ``reference`` signal under
@@ -58,6 +59,7 @@ APP_ID = "quadmfc"
 TIMELINE = "sim_time"
 AXES = ("x", "y", "z")
 ARROW_M_PER_N = 0.005
+ARROW_M_PER_MPS = 0.1
 
 _REFERENCE_COLOR: Color = (170, 170, 170)
 _LEVELS = {
@@ -255,20 +257,28 @@ def _flight_3d(rec: rr.RecordingStream, log: FlightLog, name: str, color: Color)
         strips = np.stack([pos[:-1][seg], pos[1:][seg]], axis=1)
         rec.send_columns(f"world/{name}/trail", indexes=[_time(t[1:][seg])],
                          columns=rr.LineStrips3D.columns(strips=strips))
-    force = log.ext_force[0]
-    hit = ok & np.any(force != 0, axis=1)
-    if hit.any():
-        # one arrow per sample where a force acts, and an empty one after, so the 3D view
-        # (which shows the latest value) shows the force only while it acts
-        after = np.flatnonzero(np.diff(hit.astype(int)) == -1) + 1
-        keep = np.sort(np.concatenate([np.flatnonzero(hit), after]))
-        vec = force[keep] * ARROW_M_PER_N
-        labels = [f"{f:.3g} N" if f > 0 else "" for f in np.linalg.norm(force[keep], axis=1)]
-        rec.log(f"world/{name}/force", rr.Arrows3D.from_fields(
-            colors=[(240, 40, 40)], radii=[0.012]), static=True)
-        rec.send_columns(f"world/{name}/force", indexes=[_time(t[keep])],
-                         columns=rr.Arrows3D.columns(
-                             vectors=vec, origins=pos[keep] - vec, labels=labels))
+    _arrows(rec, f"world/{name}/force", t, pos, log.ext_force[0], ok, ARROW_M_PER_N, "N",
+            (240, 40, 40))
+    if log.has("wind"):
+        _arrows(rec, f"world/{name}/wind", t, pos, log.wind[0], ok, ARROW_M_PER_MPS, "m/s",
+                (60, 170, 230))
+
+
+def _arrows(rec: rr.RecordingStream, entity: str, t: np.ndarray, pos: np.ndarray,
+            values: np.ndarray, ok: np.ndarray, scale: float, unit: str, color: Color) -> None:
+    """Arrows pointing at the vehicle, ``scale`` m per ``unit``, at the samples where
+    ``values`` (K, 3) is non-zero, and an empty one after each such run, so the 3D view (which
+    shows the latest value) shows them only while non-zero."""
+    hit = ok & np.any(values != 0, axis=1)
+    if not hit.any():
+        return
+    after = np.flatnonzero(np.diff(hit.astype(int)) == -1) + 1
+    keep = np.sort(np.concatenate([np.flatnonzero(hit), after]))
+    vec = values[keep] * scale
+    labels = [f"{f:.3g} {unit}" if f > 0 else "" for f in np.linalg.norm(values[keep], axis=1)]
+    rec.log(entity, rr.Arrows3D.from_fields(colors=[color], radii=[0.012]), static=True)
+    rec.send_columns(entity, indexes=[_time(t[keep])], columns=rr.Arrows3D.columns(
+        vectors=vec, origins=pos[keep] - vec, labels=labels))
 
 
 # --- time series --------------------------------------------------------------------------------

@@ -191,3 +191,87 @@ def test_drag_held_for_an_attitude_tick_against_every_physics_step():
     diff = np.abs(effect[500] - effect[1000]).max()
     assert size > 0.1  # the drag matters: about 0.4 m downwind
     assert diff < 0.01 * size, (diff, size)
+
+
+def pd_gust_peak(b_n_per_mps: float, m_kg: float, kp: float, kd: float, peak_mps: float,
+                 duration_s: float) -> float:
+    """Largest |x| of the linear PD x loop under the drag b (w - x') of a 1-cos gust:
+    x'' = -kp x - kd x' + b (w(t) - x') / m (semi-implicit Euler, 0.1 ms)."""
+    dt, x, v, top = 1e-4, 0.0, 0.0, 0.0
+    for k in range(int(round(5 * duration_s / dt))):
+        t = k * dt
+        w = peak_mps / 2 * (1 - np.cos(2 * np.pi * t / duration_s)) if t < duration_s else 0.0
+        v += (-kp * x - kd * v + b_n_per_mps * (w - v) / m_kg) * dt
+        x += v * dt
+        top = max(top, abs(x))
+    return top
+
+
+@pytest.fixture(scope="module")
+def gust_logs():
+    s = scenario.load("gust")
+    return s, {c: sim.fly(s, c) for c in s.controllers}
+
+
+def test_gust_pd_peak_is_the_linear_loop_under_rotor_drag(gust_logs):
+    """The PD's peak deviation during the 5 m/s, 2 s gust against the linear x loop driven by
+    the hover drag 0.146 (w - x') N: 0.189 m predicted, within 5 % (measured 0.193 m: the tilt
+    and the attitude loop's lag are what the linear loop leaves out)."""
+    s, logs = gust_logs
+    g = s.wind.gust[0]
+    gains = s.controller["pd"].params
+    bound = pd_gust_peak(4 * C_D * W_HOVER, MASS_KG, gains.kp[0], gains.kd[0], g.peak_mps[0],
+                         g.duration_s)
+    assert bound == pytest.approx(0.189, abs=1e-3)
+    k = int(round(g.start_s * s.rates.position_hz))
+    peak = np.abs(logs["pd"].error[0, k:]).max()
+    assert peak == pytest.approx(bound, rel=0.05)
+    assert np.abs(logs["pd"].error[0, :k]).max() < 1e-3  # nothing before the gust
+
+
+def test_gust_both_recover_and_ipd_deviates_less(gust_logs):
+    _, logs = gust_logs
+    peaks = {}
+    for c, log in logs.items():
+        assert log.status[0].ok
+        e = np.linalg.norm(log.error[0], axis=1)
+        peaks[c] = e[1000:].max()
+        assert e[-100:].max() < 0.02  # back within 2 cm by the last second (8 s after)
+    assert peaks["ipd"] < 0.1 * peaks["pd"]
+    w = logs["pd"].wind[0, :, 0]
+    assert w.max() == pytest.approx(5.0, rel=1e-3) and w[:1000].max() == 0.0
+
+
+@pytest.mark.slow
+def test_wind_square_both_fly_and_ipd_holds_closer():
+    """The square in 3 m/s with light turbulence: both controllers fly it (finite RMSE) and the
+    iPD's error along the wind over the last hold (the last second, the square closed) is
+    smaller than the PD's, which sits downwind by 0.146 * 3 / (0.716 * 1.5) = 0.41 m in the
+    steady wind (measured 0.44 m: the turbulence's u component, 7.8 s correlation time, adds
+    its slow part; seed 0)."""
+    s = scenario.load("wind")
+    x_err = {}
+    for c in s.controllers:
+        log = sim.fly(s, c)
+        assert log.status[0].ok, log.status[0].message
+        assert np.isfinite(metrics.compute(log)["rmse"]["3d"])
+        x_err[c] = log.error[0, -100:, 0].mean()
+    assert x_err["pd"] == pytest.approx(0.41, abs=0.1)
+    assert abs(x_err["ipd"]) < 0.1 * x_err["pd"]
+
+
+def test_recording_draws_the_wind_at_the_vehicle(gust_logs, tmp_path):
+    from test_recording import Recording, ns
+
+    from quadmfc import recording
+
+    _, logs = gust_logs
+    log = logs["pd"]
+    path = recording.write([log], tmp_path / "gust.rrd", title="gust")
+    t, vec = Recording(path).rows("world/pd/wind", "Arrows3D:vectors")
+    k = np.flatnonzero(np.any(log.wind[0] != 0, axis=1))
+    # an arrow while the gust blows, then an empty one: gone as soon as it stops
+    np.testing.assert_array_equal(t, ns(log.t[[*k, k[-1] + 1]]))
+    np.testing.assert_allclose(np.array([r[0] for r in vec]),
+                               np.vstack([log.wind[0, k], [[0, 0, 0]]])
+                               * recording.ARROW_M_PER_MPS)
