@@ -4,6 +4,9 @@
     python benchmarks/speed.py --quick    # shorter flights, same measurements
     python benchmarks/speed.py --readme   # and put the figures into README.md
 
+Both flights have the rotor drag on (the default); each is also flown without it, to say what the
+drag costs.
+
 1. ``square`` with the iPD, one flight, no recording: real-time factor, and the ratio of the
    flight's wall time to bare ``mj_step`` over the same model and number of physics steps, both
    as a Python loop (one ``mj_step`` call a step) and as one ``mj_step(m, d, nstep)`` call (C).
@@ -32,6 +35,8 @@ from mujoco import batch as mjbatch  # noqa: E402
 from quadmfc import scenario, sim  # noqa: E402
 from quadmfc.vehicle import build_model  # noqa: E402
 from scripts import readme  # noqa: E402
+
+NO_DRAG = "aero.rotor_drag=false"
 
 
 class StepTimer:
@@ -93,9 +98,12 @@ def single(quick: bool, repeat: int) -> None:
         mujoco.mj_step(model, d, nstep=steps)
 
     fly = best(lambda: sim.fly(s, "ipd"), repeat)
+    dry = scenario.load("square", [*(["duration_s=10"] if quick else []), NO_DRAG])
+    no_drag = best(lambda: sim.fly(dry, "ipd"), repeat)
     py, c = best(bare_python, repeat), best(bare_c, repeat)
     print(f"square, iPD, 1 flight, {s.duration_s:g} s = {steps} physics steps, no recording")
     print(f"  flight loop          {fly * 1e3:8.1f} ms   {s.duration_s / fly:6.1f}x real time")
+    print(f"  without rotor drag   {no_drag * 1e3:8.1f} ms   drag costs {fly / no_drag - 1:+.0%}")
     print(f"  bare mj_step, Python {py * 1e3:8.1f} ms   ({py / steps * 1e6:.2f} us/step)"
           f"   ratio {fly / py:5.2f}")
     print(f"  bare mj_step, C      {c * 1e3:8.1f} ms   ({c / steps * 1e6:.2f} us/step)"
@@ -120,12 +128,15 @@ def batch(quick: bool, repeat: int, n: int) -> None:
             b.step(nstep=nstep)
 
     fly = best(lambda: sim.fly(s, "ipd", n=n), repeat)
+    dry = scenario.load("hover", [*(["duration_s=2"] if quick else []), NO_DRAG])
+    no_drag = best(lambda: sim.fly(dry, "ipd", n=n), repeat)
     one = best(lambda: bare(steps), repeat)
     sub = best(lambda: bare(s.rates.substeps), repeat)
     drone_s = n * s.duration_s
     print(f"hover, iPD, {n} flights in one Batch on {threads} threads, {s.duration_s:g} s each")
     print(f"  closed loop          {fly:8.2f} s   {drone_s / fly:9.0f} drone-s/s"
           f"   {n * steps / fly / 1e6:5.2f} M drone-steps/s")
+    print(f"  without rotor drag   {no_drag:8.2f} s   drag costs {fly / no_drag - 1:+.0%}")
     print(f"  bare Batch, 1 call   {one:8.2f} s   {drone_s / one:9.0f} drone-s/s"
           f"   ratio {fly / one:5.2f}")
     print(f"  bare Batch, {s.rates.substeps} steps/call {sub:6.2f} s   "

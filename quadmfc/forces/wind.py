@@ -83,10 +83,9 @@ class WindForce:
     gust_n: float = param(0.0, "gust force, N (windGustForceMean)")
     gust_direction: Vec3 = param((0.0, 1.0, 0.0), "its direction, world ENU "
                                  "(windGustDirection)")
-    gust_start_s: float = param(10.0, "gust start, s (windGustStart)", non_negative,
-                                "a time >= 0")
-    gust_duration_s: float = param(0.0, "gust duration, s (windGustDuration)", non_negative,
-                                   "a duration >= 0")
+    gust_start_s: float = param(10.0, "gust start, s (windGustStart)", non_negative, "a time >= 0")
+    gust_duration_s: float = param(
+        0.0, "gust duration, s (windGustDuration)", non_negative, "a duration >= 0")
 
 
 @dataclass(frozen=True)
