@@ -19,6 +19,8 @@ from typing import Any
 from quadmfc import controllers as controllers_mod
 from quadmfc.actuators import ActuatorParams, MotorFault
 from quadmfc.attitude import AttitudeParams
+from quadmfc.forces.aero import Aero
+from quadmfc.forces.wind import Wind
 from quadmfc.resources import scenarios_dir
 from quadmfc.schema import (
     ConfigError,
@@ -199,6 +201,9 @@ class Scenario:
     sensors: sensors_spec.Sensors = param(sensors_spec.Sensors(), "per-signal sensor effects")
     actuators: ActuatorParams = param(ActuatorParams(), "the real rotors against the nominal")
     motor_fault: tuple[MotorFault, ...] = param((), "rotor faults")
+    aero: Aero = param(Aero(), "aerodynamic drag: rotor drag and rolling moment, body drag")
+    wind: Wind = param(Wind(), "the air's motion (steady, gusts, turbulence) and RotorS's wind "
+                       "force")
     limits: Limits = param(Limits(), "limits and failure thresholds")
     attitude: AttitudeParams = param(AttitudeParams(), "attitude inner loop")
     controller: Mapping[str, Variant] = param(

@@ -124,12 +124,13 @@ def test_lee_x_step_is_the_same_loop_behind_its_attitude_law():
     overshoot, rel 25 % settling. With the linearised attitude law in the loop,
     x'' = g theta, (J s^2 + k_w s + k_R) theta = k_R theta_d, g theta_d = u:
     X / X_d = k_R k_x/m / (J s^4 + k_w s^3 + k_R s^2 + k_R k_v/m s + k_R k_x/m), 19.2 % and
-    4.16 s, within the PD's tolerances."""
+    4.16 s, within the PD's tolerances. Rotor drag (0.146 N per m/s at hover) is a damping the
+    formula leaves out, so it is off here."""
     kp, kd = _lee_loop()
     p = LeeParams()
     J, k_r, k_w = 0.007, p.attitude_gain[1], p.angular_rate_gain[1]
     s = scenario.load("hover", [*HOVER_START, "reference.target_m=[0.2, 0, 1]",
-                                "duration_s=10"])
+                                "duration_s=10", "aero.rotor_drag=false"])
     assert s.rates.position_hz == 100
     m = metrics.compute(sim.fly(s, "lee"))
     overshoot, settling = second_order(kp, kd)
