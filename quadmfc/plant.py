@@ -87,6 +87,7 @@ class Plant:
         self.forces = tuple(forces)
         self._force_sum = np.zeros((n, 3))  # N s of external force since the last take
         self._pushed = False  # some wrench is set in xfrc_applied
+        self._applied: Wrench | None = None  # the wrench set there, if one alone
 
         self.rest_z = v.rest_height_m
         start = np.array(s.start.position_m)
@@ -130,7 +131,7 @@ class Plant:
         if runs is None:
             if self._pushed:
                 self._xfrc[:, self._body] = 0.0
-                self._pushed = False
+                self._pushed, self._applied = False, None
             self.batch.step(ids, self.substeps)
             return
         for nstep, wrench in runs:
@@ -141,9 +142,12 @@ class Plant:
         xfrc = self._xfrc
         if w is None:
             xfrc[:, self._body] = 0.0
+            self._applied = None
             return
-        xfrc[:, self._body, 0:3] = w.force
-        xfrc[:, self._body, 3:6] = 0.0 if w.torque is None else w.torque
+        if w is not self._applied:  # a held wrench (the same object) is in place already
+            xfrc[:, self._body, 0:3] = w.force
+            xfrc[:, self._body, 3:6] = 0.0 if w.torque is None else w.torque
+            self._applied = w
         self._force_sum += w.force * (nstep * self.sim_dt)
         self._pushed = True
 

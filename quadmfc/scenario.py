@@ -308,6 +308,11 @@ def check(s: Scenario, source: str) -> None:
         raise ConfigError(source, "rates.position_hz",
                           f"got {r.position_hz}, expected a divisor of "
                           f"attitude_hz={r.attitude_hz}")
+    rate = s.aero.rate_hz(r)
+    if r.attitude_hz % rate or rate % r.position_hz:
+        raise ConfigError(source, "aero.update_hz",
+                          f"got {s.aero.update_hz}, expected 0 or a multiple of position_hz="
+                          f"{r.position_hz} that divides attitude_hz={r.attitude_hz}")
     if s.duration_s < r.pos_dt:
         raise ConfigError(source, "duration_s",
                           f"got {s.duration_s}, expected at least one position period")

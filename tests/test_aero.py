@@ -1,6 +1,6 @@
 """Aerodynamics and wind against closed forms: RotorS's rotor drag at hover, the PD's offset in a
 steady wind, no drag from axial motion, the Dryden spectra, a gust's integral, the cost of
-holding the drag for an attitude tick, and seeds bit for bit."""
+holding the drag for a position period, and seeds bit for bit."""
 
 import numpy as np
 import pytest
@@ -175,20 +175,20 @@ def test_turbulence_has_its_own_stream():
 
 
 @pytest.mark.slow
-def test_drag_held_for_an_attitude_tick_against_every_physics_step():
+def test_drag_held_for_a_position_period_against_every_physics_step():
     """The square in a 3 m/s wind, PD: what the drag does to the flight (drag on minus drag
-    off) with the drag evaluated once per 2 ms attitude tick and held, against the same with
-    the attitude loop, and so the drag, at the physics rate (1 kHz). The drag moves the
-    vehicle by centimetres; holding it for 2 ms changes that by well under 1 % of it."""
-    base = ["duration_s=30", "wind.steady_mps=[3, 0, 0]"]
+    off) with the drag evaluated once per 10 ms position period and held (the default), against
+    the same evaluated every physics step (1 kHz, with the attitude loop at 1 kHz too). The
+    drag moves the vehicle by decimetres; holding it for 10 ms changes that by under 1 % of
+    it."""
+    base = ["duration_s=30", "wind.steady_mps=[3, 0, 0]", "rates.attitude_hz=1000"]
     effect = {}
-    for rate in (500, 1000):
-        on = sim.fly(scenario.load("square", [*base, f"rates.attitude_hz={rate}"]), "pd")
-        off = sim.fly(scenario.load("square", [*base, f"rates.attitude_hz={rate}",
-                                               "aero.rotor_drag=false"]), "pd")
+    for rate in (0, 1000):
+        on = sim.fly(scenario.load("square", [*base, f"aero.update_hz={rate}"]), "pd")
+        off = sim.fly(scenario.load("square", [*base, "aero.rotor_drag=false"]), "pd")
         effect[rate] = on.pos[0] - off.pos[0]
     size = np.abs(effect[1000]).max()
-    diff = np.abs(effect[500] - effect[1000]).max()
+    diff = np.abs(effect[0] - effect[1000]).max()
     assert size > 0.1  # the drag matters: about 0.4 m downwind
     assert diff < 0.01 * size, (diff, size)
 

@@ -59,6 +59,14 @@ class Aero:
                                 "an area >= 0")
     air_density_kgpm3: float = param(1.225, "air density rho, kg/m^3", non_negative,
                                      "a density >= 0")
+    update_hz: int = param(
+        0, "how often the drag and the wind are evaluated, Hz, each held until the next (0: the "
+        "position-loop rate); a multiple of rates.position_hz that divides rates.attitude_hz",
+        lambda v: v >= 0, "an integer >= 0")
+
+    def rate_hz(self, rates) -> int:
+        """The evaluation rate, Hz: ``update_hz``, or the position-loop rate for 0."""
+        return self.update_hz or rates.position_hz
 
 
 # Quaternion (w x y z) products q_a q_b (index 4 a + b) -> rotation matrix, body to world,
@@ -100,15 +108,19 @@ class AirDrag:
     or None) from the air velocity, with the wind of ``wind`` (None: still air), for a vehicle
     whose rotors sit at ``positions_m`` (body frame) with thrust = ``k_f`` w^2.
 
-    ``update`` returns the wrench at the centre of mass, world frame, for the attitude tick;
-    ``sample`` gives the loop the wind to log."""
+    ``update`` returns the wrench at the centre of mass, world frame, for the attitude tick:
+    evaluated every ``hold`` attitude ticks (``aero.update_hz``) and held in between, since it
+    changes with the slow velocity and rotor speeds (a test bounds the error against evaluating
+    it every physics step); ``sample`` gives the loop the wind to log."""
 
     def __init__(self, n: int, positions_m: np.ndarray, k_f: float,
                  rotor_drag_ns2pm: np.ndarray | None = None,
                  rolling_moment_ns2: np.ndarray | None = None,
                  linear_nspm: np.ndarray | None = None, quadratic_kgpm: np.ndarray | None = None,
-                 wind: WindField | None = None):
+                 wind: WindField | None = None, tick_s: float = 0.002, hold: int = 1):
         self.wind = wind
+        self._tick_s, self._hold = tick_s, hold
+        self._held: Wrench | None = None
         self._rotor = rotor_drag_ns2pm is not None
         if self._rotor:
             drag = np.broadcast_to(np.asarray(rotor_drag_ns2pm, dtype=float), (n,))
@@ -144,6 +156,12 @@ class AirDrag:
         return (rot[:, None] * body.reshape(n, 2, 1, 3)).sum(3)
 
     def update(self, t: float, plant) -> Wrench | None:
+        if int(round(t / self._tick_s)) % self._hold:
+            return self._held
+        self._held = self._evaluate(t, plant)
+        return self._held
+
+    def _evaluate(self, t: float, plant) -> Wrench | None:
         qvel = plant.qvel
         air = self.air_velocity(t, qvel[:, 0:3])
         force = torque = None
@@ -185,5 +203,5 @@ def from_scenario(s, n: int, seeds: Sequence[int] | None = None) -> AirDrag | No
         rolling_moment_ns2=np.full(n, a.rolling_moment_ns2) if a.rotor_drag else None,
         linear_nspm=np.full(n, a.body_drag_linear_nspm) if a.body_drag_linear_nspm else None,
         quadratic_kgpm=np.full(n, quadratic) if quadratic else None,
-        wind=wind,
+        wind=wind, tick_s=s.rates.ctrl_dt, hold=s.rates.attitude_hz // a.rate_hz(s.rates),
     )

@@ -7,10 +7,10 @@ Everything is per flight: the steady wind, the gusts' peaks, the turbulence's in
 scale lengths are (n, ...) arrays, filled from the scenario's single values (a sweep may give
 each flight its own, see :class:`WindField`).
 
-Rates: the wind velocity is a function of time sampled once per attitude tick (at the tick's
-start, held for its physics steps, like the drag it feeds); the loop logs the sample of each
-position tick (signal ``wind``). The wind force is prescribed, so it is applied exactly at
-physics-step resolution, as the scenario's pulses are.
+Rates: the wind velocity is a function of time sampled ``aero.update_hz`` times a second (at
+the start of an attitude tick, held until the next sample, like the drag it feeds); the loop
+logs the sample of each position tick (signal ``wind``). The wind force is prescribed, so it
+is applied exactly at physics-step resolution, as the scenario's pulses are.
 
 Dryden turbulence (MIL-F-8785C / MIL-HDBK-1797, the low-altitude forms) is the output of the
 shaping filters, with T = L / V,
@@ -21,7 +21,7 @@ shaping filters, with T = L / V,
 driven by unit white noise, whose one-sided power spectra over omega (rad/s) are
 :func:`dryden_psd`: Phi_u = sigma_u^2 (2 L_u / (pi V)) / (1 + (L_u omega / V)^2) and
 Phi_v = sigma_v^2 (L_v / (pi V)) (1 + 3 (L_v omega / V)^2) / (1 + (L_v omega / V)^2)^2; each
-integrates to sigma^2. The filters are discretised exactly at the attitude period (the states'
+integrates to sigma^2. The filters are discretised exactly at that sampling period (the states'
 transition matrix and the noise covariance that keeps the stationary covariance), and start
 from their stationary distribution. u is along the steady wind's horizontal direction (world x
 when there is none), v horizontal to its left, w up. V is the mean airspeed the forms are
@@ -241,7 +241,7 @@ def field_from_scenario(s, n: int, seeds: Sequence[int]) -> WindField | None:
     speed = np.array([max(math.sqrt(float(x * x + y * y + z * z)), tb.min_airspeed_mps)
                       for x, y, z in steady])
     dryden = Dryden(np.tile(tb.sigma_mps, (n, 1)), np.tile(tb.scale_m, (n, 1)), speed,
-                    s.rates.ctrl_dt, seeds)
+                    1.0 / s.aero.rate_hz(s.rates), seeds)
     return WindField(steady, gusts, dryden, u_axis)
 
 
