@@ -429,8 +429,8 @@ def fly_lambdas(axis: str, rate_hz: int, lams, duration_s: float = 5.0,
     after = int(round(rate_hz * 1.0))
     if axis == "z":
         command = log.data["thrust_cmd"]
-        limited = ((command[:, after:] <= 0.0) | (command[:, after:] >= 4 * log.vehicle.thrust_max_n)
-                   ).any(axis=1)
+        late = command[:, after:]
+        limited = ((late <= 0.0) | (late >= 4 * log.vehicle.thrust_max_n)).any(axis=1)
     else:
         command = log.data["attitude_cmd"][:, :, 1]  # pitch: the x step
         tilt = np.hypot(log.data["attitude_cmd"][:, after:, 0],
