@@ -570,6 +570,28 @@ def tune(
         raise typer.Exit(1)
 
 
+@app.command()
+def report(
+    folder: Annotated[Path, typer.Argument(help="The folder to write the report into.")] = Path(
+        "report"),
+    quick: Annotated[bool, typer.Option(
+        "--quick", help="Shorter flights, fewer seeds, a small tuning budget (under a minute): "
+                        "checks the machinery, not the science.")] = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Fly everything and write a self-contained HTML report (and its Markdown twin)."""
+    from quadmfc import report as report_mod
+
+    if folder.exists() and not folder.is_dir():
+        _fail(f"{folder}: is not a folder")
+    show = not quiet and sys.stderr.isatty()
+    page, md, seconds = report_mod.build(
+        folder, quick, progress=(lambda what: typer.echo(f"quadmfc: {what}", err=True))
+        if show else (lambda what: None))
+    if not quiet:
+        _out(f"wrote {page} and {md} in {seconds:.0f} s")
+
+
 def _write_text(path: Path, text: str) -> None:
     from quadmfc.outfile import replacing
 

@@ -10,7 +10,8 @@ from the numbers (never written by hand):
    has gusts): the median and the 5-95 % band of each controller's RMSE against the swept key,
    the failure rates, and the best controller at the hardest point with a 95 % bootstrap
    interval;
-3. the iPD's stability map, when ``scripts/stability_map.py``'s module is there;
+3. the iPD's stability map (:mod:`quadmfc.stabilitymap`): predicted, and flown in the full
+   report;
 4. the tuning histories.
 
 Each figure says what was flown; the versions, seeds and the command that reproduces each
@@ -52,12 +53,15 @@ class Plan:
     seeds: int  # sweep seeds per point
     points: int  # sweep points per axis
     sweep_duration_s: float
+    popsize: int | None  # CMA-ES's; None: its default for the number of parameters
 
     @classmethod
     def of(cls, quick: bool) -> "Plan":
         if quick:
-            return cls(duration_s=6.0, budget=12, seeds=1, points=3, sweep_duration_s=6.0)
-        return cls(duration_s=None, budget=600, seeds=10, points=7, sweep_duration_s=20.0)
+            return cls(duration_s=4.0, budget=16, seeds=1, points=3, sweep_duration_s=4.0,
+                       popsize=4)
+        return cls(duration_s=None, budget=600, seeds=10, points=7, sweep_duration_s=20.0,
+                   popsize=None)
 
 
 @dataclasses.dataclass
@@ -136,6 +140,9 @@ def _overrides(plan: Plan) -> list[str]:
     return [] if plan.duration_s is None else [f"duration_s={plan.duration_s}"]
 
 
+NUMERICAL_ZERO = 1e-9  # below this a metric is round-off, and equal values tie
+
+
 def _winners(names: Sequence[str], values: Sequence[float | None], what: str) -> str:
     """A sentence on who wins a row and by how much (lower |value| wins)."""
     known = [(abs(v), n) for n, v in zip(names, values, strict=True) if v is not None]
@@ -144,13 +151,19 @@ def _winners(names: Sequence[str], values: Sequence[float | None], what: str) ->
         return ""
     known.sort()
     (best, who), (second, runner) = known[0], known[1]
-    ratio = "an equal value" if best == second else (
-        f"{second / best:.3g} times lower than {runner}'s" if best > 0 else "zero")
-    out = f"{what}: {who} is best ({_fmt(best)}), {ratio}; worst {known[-1][1]} " \
-          f"({_fmt(known[-1][0])})."
+    if known[-1][0] < NUMERICAL_ZERO:
+        out = f"{what}: all at round-off (below {NUMERICAL_ZERO:g}), a tie."
+    elif second < NUMERICAL_ZERO or best == second:
+        tied = [n for v, n in known if v <= max(second, NUMERICAL_ZERO)]
+        out = (f"{what}: {', '.join(tied)} tie for best ({_fmt(second)}); worst "
+               f"{known[-1][1]} ({_fmt(known[-1][0])}).")
+    else:
+        ratio = f"{second / best:.3g} times lower than {runner}'s" if best > 0 else "zero"
+        out = (f"{what}: {who} is best ({_fmt(best)}), {ratio}; worst {known[-1][1]} "
+               f"({_fmt(known[-1][0])}).")
     if failed:
-        out += " No value (the flight ended early or the metric is undefined) for " \
-               + ", ".join(failed) + "."
+        out += (" No value (the flight ended early or the metric is undefined) for "
+                + ", ".join(failed) + ".")
     return out
 
 
@@ -206,7 +219,8 @@ def _tuning(page: Page, plan: Plan, progress: Callable[[str], None]) -> dict[str
     out, rows = {}, [["controller", "cost at stated gains", "cost tuned", "flights"]]
     for name in scenarios[0].controllers:
         progress(f"tuning {name}")
-        result = tune.tune(scenarios, name, plan.budget, cost=cost, seed=1)
+        result = tune.tune(scenarios, name, plan.budget, cost=cost, popsize=plan.popsize,
+                           seed=1)
         out[f"{name}_tuned"] = result
         rows.append([name, _fmt(result.start_cost), _fmt(result.cost), str(result.flights)])
         if result.history:
@@ -296,18 +310,52 @@ def _ci(v: np.ndarray, resamples: int = 1000) -> tuple[float, float]:
     return float(np.quantile(means, 0.025)), float(np.quantile(means, 0.975))
 
 
-def _stability(page: Page) -> None:
-    try:
-        from quadmfc import stability
-    except ImportError:
-        return
-    figure = getattr(stability, "report_figure", None)
-    if figure is None:
-        return
+def _stability(page: Page, quick: bool, progress: Callable[[str], None]) -> None:
+    from quadmfc import stabilitymap
+
     page.heading("The iPD's stability map")
-    path, caption, sentence = figure(page.folder)
-    page.figure(Path(path).relative_to(page.folder), caption)
-    page.text(sentence)
+    rates = np.array([50, 100, 250])
+    rows = [["axis", "rate, Hz", "notes: a/lambda < 2", "lag-free (Jury)",
+             "with lag and 1 ms steps", "flown"]]
+    flown = {}
+    if not quick:
+        progress("stability map")
+        flown = {axis: stabilitymap.measure(axis, rates) for axis in stabilitymap.AXES}
+        fig = Path("stability-map.png")
+        stabilitymap.figure(flown, page.folder / fig)
+        page.figure(fig, "the smallest stable lambda of the iPD (Table II gains) against the "
+                    "position-loop rate: predicted by the discrete-time analysis "
+                    "(quadmfc/stability.py) and flown, one batch of lambdas per rate, 5 s from "
+                    "hover with a 5 cm step. Reproduce: python scripts/stability_map.py")
+    ratios = []
+    for axis in stabilitymap.AXES:
+        p = stabilitymap.predictions(axis, rates)
+        for i, rate in enumerate(rates):
+            m = flown.get(axis, {}).get(int(rate), {}).get("measured")
+            if m is not None:
+                ratios.append(m / p["lag, 1 ms steps"][i])
+            rows.append([axis, str(rate), _fmt(p["notes (a/2)"][i]),
+                         _fmt(p["lag-free (Jury)"][i]), _fmt(p["lag, 1 ms steps"][i]),
+                         _fmt(m)])
+    page.table(rows)
+    if ratios:
+        page.text(f"The flown boundaries lie within {100 * max(abs(r - 1) for r in ratios):.2g} "
+                  "% of the prediction with the motor lag and MuJoCo's 1 ms step, at every rate "
+                  "and on both axes; the lag-free prediction misses them by up to "
+                  f"{100 * _lag_free_miss(flown, rates):.2g} %.")
+    else:
+        page.text("Quick report: the predictions only; the full report flies the boundaries.")
+
+
+def _lag_free_miss(flown: dict, rates: np.ndarray) -> float:
+    from quadmfc import stabilitymap
+
+    worst = 0.0
+    for axis, measured in flown.items():
+        p = stabilitymap.predictions(axis, rates)["lag-free (Jury)"]
+        for i, rate in enumerate(rates):
+            worst = max(worst, abs(measured[int(rate)]["measured"] / p[i] - 1))
+    return worst
 
 
 def versions() -> dict[str, str]:
@@ -341,7 +389,7 @@ def build(folder: Path, quick: bool = False,
         progress(f"scenario {name}")
         _scenario_section(page, name, plan, tuned)
     _robustness(page, plan, progress)
-    _stability(page)
+    _stability(page, quick, progress)
     seconds = time.perf_counter() - start
     page.text(f"This report took {seconds:.0f} s to make.")
     title = "quadmfc report" + (" (quick)" if quick else "")

@@ -109,14 +109,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-G = 9.81
-MASS_KG = 0.716
-TAU_UP_S, TAU_DOWN_S = 0.0125, 0.025
-TAU_MEAN_S = 0.5 * (TAU_UP_S + TAU_DOWN_S)
+from quadmfc.controllers.ipd import IPDParams
+from quadmfc.vehicle import G, default
 
-# Table II: (k_p, k_d, lambda) per axis
-GAINS_Z = (8.3, 4.6, 5.0)
-GAINS_XY = (6.7, 11.5, 10.0)
+# the vehicle's own constants (read from the model) and Table II's gains (the iPD's defaults)
+MASS_KG = default().mass_kg
+TAU_UP_S, TAU_DOWN_S = default().tau_up_s, default().tau_down_s
+TAU_MEAN_S = 0.5 * (TAU_UP_S + TAU_DOWN_S)
+_TABLE_II = IPDParams()
+# (k_p, k_d, lambda) per axis
+GAINS_Z = (_TABLE_II.kp[2], _TABLE_II.kd[2], _TABLE_II.lam[2])
+GAINS_XY = (_TABLE_II.kp[0], _TABLE_II.kd[0], _TABLE_II.lam[0])
 
 
 def expm(m: np.ndarray) -> np.ndarray:
