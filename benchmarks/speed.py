@@ -169,7 +169,8 @@ def sweep_figures(flights: int) -> None:
         axes=(sweep.parse_grid(f"payload.mass_kg=0:0.2:{max(1, flights // seeds)}"),))
     out = Path(tempfile.mkdtemp()) / "bench.parquet"
     with tempfile.TemporaryDirectory() as folder:
-        all_chunks = sweep.chunks(d, sweep._Loader(d, Path(folder)), sweep.DEFAULT_MEMORY_BYTES)
+        all_chunks = sweep.chunks(d, sweep._Loader(d, Path(folder)),
+                                  sweep.flight_budget(sweep.DEFAULT_MEMORY_BYTES))
     sweep.prepare(d, out, all_chunks)
     n = sum(len(c.flights) for c in all_chunks)
     total, stepping = inside_step(lambda: sweep.run_local(d, out, all_chunks, None))

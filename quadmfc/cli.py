@@ -484,7 +484,8 @@ def sweep(
         "--metric", metavar="NAME.AXIS", help="A metric to summarise (default rmse.3d).")] = None,
     out: Annotated[Path | None, typer.Option(
         help="The result file (.parquet); default runs/<scenario>-sweep.parquet.")] = None,
-    memory_gb: Annotated[float, typer.Option(help="Memory budget of a batch, GB.")] = 1.0,
+    memory_gb: Annotated[float, typer.Option(
+        help="Memory budget of the whole process, GB: batches are cut to fit.")] = 1.0,
     chunk_flights: Annotated[int | None, typer.Option(
         help="At most this many flights per batch.")] = None,
     backend: Annotated[str, typer.Option(help="local or ray.")] = "local",

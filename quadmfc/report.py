@@ -262,7 +262,8 @@ def _robustness(page: Page, plan: Plan, progress: Callable[[str], None]) -> None
                              seeds=plan.seeds, metrics=("rmse.3d",))
         out = page.folder / "data" / f"sweep-{key}.parquet"
         with tempfile.TemporaryDirectory() as folder:
-            chunks = sweep.chunks(d, sweep._Loader(d, Path(folder)), sweep.DEFAULT_MEMORY_BYTES)
+            chunks = sweep.chunks(d, sweep._Loader(d, Path(folder)),
+                                  sweep.flight_budget(sweep.DEFAULT_MEMORY_BYTES))
         sweep.prepare(d, out, chunks)
         sweep.run_local(d, out, sweep.pending(d, out, chunks), None)
         table = sweep.finish(d, out, chunks)

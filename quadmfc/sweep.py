@@ -286,8 +286,24 @@ class Chunk:
     flights: tuple[Flight, ...]
 
 
+def resident_bytes() -> int:
+    """This process's resident memory now, bytes (0 if unknown)."""
+    try:
+        with open("/proc/self/statm", encoding="ascii") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return 0
+
+
+def flight_budget(total_bytes: int) -> int:
+    """The bytes the flights of a batch may take when the whole process may take
+    ``total_bytes``: what it holds already (the libraries, about 0.3 GB) is taken off."""
+    return max(total_bytes - resident_bytes(), 64 << 20)
+
+
 def chunks(d: Definition, loader: Callable, memory_bytes: int) -> list[Chunk]:
-    """The plan as chunks: grouped by controller and structure, each within the budget."""
+    """The plan as chunks: grouped by controller and structure, each batch's flights within
+    ``memory_bytes`` (see :func:`flight_budget`)."""
     base = loader(())
     groups: dict[tuple[str, str], list[Flight]] = {}
     for f in plan(d, base):
@@ -313,10 +329,10 @@ def rechunk(all_chunks: Sequence[Chunk], most: int) -> list[Chunk]:
 
 
 def flight_bytes(s: scenario.Scenario) -> int:
-    """A flight's memory while its chunk flies: its log (about 100 floats a tick, 8 B each),
+    """A flight's memory while its chunk flies: its log (about 130 floats a tick, 8 B each),
     its MuJoCo data (about 0.2 MB) and the metrics' copies (half the log again)."""
     ticks = int(round(s.duration_s * s.rates.position_hz))
-    return int(ticks * 100 * 8 * 1.5) + 200_000
+    return int(ticks * 130 * 8 * 1.5) + 200_000
 
 
 # --- flying -------------------------------------------------------------------------------------

@@ -121,7 +121,7 @@ def run(o: Options) -> int:
 
         with tempfile.TemporaryDirectory(prefix="quadmfc-sweep-") as folder:
             loader = sweep._Loader(d, Path(folder))
-            budget = int(o.memory_gb * 2**30)
+            budget = sweep.flight_budget(int(o.memory_gb * 2**30))
             all_chunks = sweep.chunks(d, loader, budget)
         if o.chunk_flights:
             all_chunks = sweep.rechunk(all_chunks, o.chunk_flights)

@@ -29,6 +29,11 @@ ROWS = [
     ("square", "rmse", "3d", "RMSE along the 2 m square, m", "9, 12"),
     ("square", "max_abs_error", "3d", "largest error along the square, m", "9, 12"),
     ("square", "control_effort", "3d", "control effort, m^2/s^3", "10"),
+    ("wind", "rmse", "3d", "RMSE along the square in a 3 m/s wind with turbulence, m", "-"),
+    ("gust", "max_abs_error", "3d", "peak deviation in the 5 m/s 1-cos gust, m", "-"),
+    ("sensors", "rmse", "3d", "RMSE along the square, odometry noise and 20 ms delay, m", "-"),
+    ("motor-fault", "steady_state_error", "3d",
+     "steady-state error after rotor 0 loses 30 %, m", "-"),
 ]
 
 
