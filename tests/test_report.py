@@ -1,5 +1,6 @@
 """quadmfc report --quick: the page is whole, self-contained, and says what was flown."""
 
+import html
 import re
 import subprocess
 import sys
@@ -20,7 +21,7 @@ def test_quick_report_is_whole_and_self_contained(tmp_path):
     assert "http" not in page.replace("http-equiv", "")
     for words in ("Tuning: every controller", "The bundled scenarios", "Robustness",
                   "The iPD's stability map", "Versions: quadmfc", "[controller.pd_tuned]"):
-        assert words in page and words in md
+        assert words in html.unescape(page) and words in md
     # every figure says what was flown and how to fly it again
     captions = re.findall(r"<figcaption>(.*?)</figcaption>", page, re.S)
     assert len(captions) == len(sources) and all("Reproduce" in c for c in captions)
