@@ -15,11 +15,13 @@ Entities (``<c>`` is the controller name, e.g. ``pd``, ``ipd``; a repeated name 
 
 - 3D: ``world/floor``, ``world/reference`` (the reference path and, as points, where it rests),
   ``world/<c>/quad`` (Transform3D: translation = pos, quaternion) with the static geometry
-  ``world/<c>/quad/{hub,arms,rotors}`` read from the model; ``world/<c>/trail`` (one segment per
-  sample: the 3D view shows everything up to the time cursor, so the trail grows as time plays);
+  ``world/<c>/quad/{hub,arms,rotors}`` read from the model; ``world/<c>/trail`` (the path flown up
+  to the time cursor, redrawn ``TRAIL_UPDATES`` times over the flight: the 3D view shows the
+  latest value of everything, so arrows appear only while their force or wind acts);
   ``world/<c>/force`` (Arrows3D pointing at the vehicle, 0.005 m per N, at the samples where the
-  external force ``ext_force`` is non-zero, so only while it acts); ``world/<c>/wind`` (the
-  same for the wind velocity ``wind``, 0.1 m per m/s, only while there is wind).
+  external force ``ext_force`` exceeds ``FORCE_SHOWN_N``, so only while it acts);
+  ``world/<c>/wind`` (the same for the wind velocity ``wind``, 0.1 m per m/s, only while there
+  is wind).
 - Plots (Scalars), made from the signals' declarations (:mod:`quadmfc.signals`): every signal
   with a ``view`` is logged under ``plots/<signal>/<component>/<c>`` (``plots/<signal>/<c>`` for
   a scalar one), in its unit, and its ``reference`` signal under
@@ -62,6 +64,9 @@ APP_ID = "quadmfc"
 TIMELINE = "sim_time"
 AXES = ("x", "y", "z")
 ARROW_M_PER_N = 0.005
+FORCE_SHOWN_N = 0.01  # a smaller external force (the rotor drag at hover) draws no arrow
+TRAIL_UPDATES = 200  # the trail is redrawn this many times over a flight
+TRAIL_POINTS = 400  # of at most this many points each
 ARROW_M_PER_MPS = 0.1
 
 _REFERENCE_COLOR: Color = (170, 170, 170)
@@ -253,27 +258,35 @@ def _flight_3d(rec: rr.RecordingStream, log: FlightLog, name: str, color: Color)
         rec.send_columns(base, indexes=[_time(t[ok])], columns=rr.Transform3D.columns(
             translation=pos[ok], quaternion=quat[ok][:, [1, 2, 3, 0]],
         ))
-    # The trail: sample k carries the segment from sample k-1 to k.
-    seg = ok[1:] & ok[:-1]
-    if seg.any():
-        rec.log(f"world/{name}/trail", rr.LineStrips3D.from_fields(
-            colors=[color], radii=[0.006]), static=True)
-        strips = np.stack([pos[:-1][seg], pos[1:][seg]], axis=1)
-        rec.send_columns(f"world/{name}/trail", indexes=[_time(t[1:][seg])],
-                         columns=rr.LineStrips3D.columns(strips=strips))
+    _trail(rec, f"world/{name}/trail", t[ok], pos[ok], color)
     _arrows(rec, f"world/{name}/force", t, pos, log.ext_force[0], ok, ARROW_M_PER_N, "N",
-            (240, 40, 40))
+            (240, 40, 40), FORCE_SHOWN_N)
     if log.has("wind"):
         _arrows(rec, f"world/{name}/wind", t, pos, log.wind[0], ok, ARROW_M_PER_MPS, "m/s",
                 (60, 170, 230))
 
 
+def _trail(rec: rr.RecordingStream, entity: str, t: np.ndarray, pos: np.ndarray,
+           color: Color) -> None:
+    """The path flown so far, as one line strip updated TRAIL_UPDATES times over the flight
+    (the 3D view shows the latest), each of at most TRAIL_POINTS points up to that time."""
+    if len(t) < 2:
+        return
+    rec.log(entity, rr.LineStrips3D.from_fields(colors=[color], radii=[0.006]), static=True)
+    ends = np.unique(np.linspace(1, len(t) - 1, min(TRAIL_UPDATES, len(t) - 1)).astype(int))
+    strips = [pos[np.unique(np.linspace(0, k, min(TRAIL_POINTS, k + 1)).astype(int))]
+              for k in ends]
+    rec.send_columns(entity, indexes=[_time(t[ends])],
+                     columns=rr.LineStrips3D.columns(strips=strips))
+
+
 def _arrows(rec: rr.RecordingStream, entity: str, t: np.ndarray, pos: np.ndarray,
-            values: np.ndarray, ok: np.ndarray, scale: float, unit: str, color: Color) -> None:
+            values: np.ndarray, ok: np.ndarray, scale: float, unit: str, color: Color,
+            least: float = 0.0) -> None:
     """Arrows pointing at the vehicle, ``scale`` m per ``unit``, at the samples where
-    ``values`` (K, 3) is non-zero, and an empty one after each such run, so the 3D view (which
-    shows the latest value) shows them only while non-zero."""
-    hit = ok & np.any(values != 0, axis=1)
+    |``values``| (K, 3) is above ``least``, and an empty one after each such run, so the 3D
+    view (which shows the latest value) shows them only while they act."""
+    hit = ok & (np.linalg.norm(values, axis=1) > least)
     if not hit.any():
         return
     after = np.flatnonzero(np.diff(hit.astype(int)) == -1) + 1
@@ -431,10 +444,6 @@ def _blueprint(flights: Sequence[FlightLog], series: Sequence[_Series]) -> rrb.B
     """Like the paper's figures: the 3D scene and the events on the left, the plots in tabs."""
     scene = rrb.Spatial3DView(
         origin="world", name="3D (world ENU, z up)", eye_controls=_eye(flights),
-        time_ranges=rrb.VisibleTimeRange(
-            TIMELINE, start=rrb.TimeRangeBoundary.infinite(),
-            end=rrb.TimeRangeBoundary.cursor_relative(seconds=0.0),
-        ),
     )
     tabs = _tabs(flights, series)
     return rrb.Blueprint(

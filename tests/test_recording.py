@@ -286,3 +286,17 @@ def test_measured_position_beside_the_truth(tmp_path, logs):
     clean = Recording(recording.write([sim.fly(scenario.load("hover", ["duration_s=0.5"]), "pd")],
                                       tmp_path / "clean.rrd", title="clean"))
     assert not [e for e in clean.chunks if e.endswith("_measured")]
+
+
+@pytest.mark.parametrize("ctrl", ["pd", "ipd"])
+def test_the_trail_is_the_path_flown_so_far(rec, logs, ctrl):
+    """One strip per update, each the path from the start to its time (the 3D view shows the
+    latest), at most TRAIL_UPDATES of them."""
+    log = logs[ctrl]
+    t, strips = rec.rows(f"world/{ctrl}/trail", "LineStrips3D:strips")
+    assert 1 < len(t) <= recording.TRAIL_UPDATES
+    last = np.array(strips[-1][0])
+    np.testing.assert_allclose(last[0], log.pos[0, 0], atol=1e-6)
+    np.testing.assert_allclose(last[-1], log.pos[0, -1], atol=1e-6)
+    k = int(np.searchsorted(ns(log.t), t[len(t) // 2]))
+    np.testing.assert_allclose(np.array(strips[len(t) // 2][0])[-1], log.pos[0, k], atol=1e-6)
