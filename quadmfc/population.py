@@ -63,6 +63,16 @@ def structure(s: Any) -> str:
     return json.dumps(table, sort_keys=True)
 
 
+def same_structure(a: Any, b: Any) -> bool:
+    """True if scenarios ``a`` and ``b`` may fly in one batch. Quick when ``b`` was made from
+    ``a`` by ``dataclasses.replace`` of per-flight keys only (they share every other part)."""
+    shared = all(getattr(a, f.name) is getattr(b, f.name) for f in dataclasses.fields(a)
+                 if f.name not in ("seed", "payload"))
+    if shared and a.payload.offset_m == b.payload.offset_m:
+        return True
+    return structure(a) == structure(b)
+
+
 def per_flight(flights: Sequence[Any], get: Callable[[Any], Any]) -> Any:
     """``get(flight)`` for every flight: the one value if all agree, else a (n, ...) array."""
     values = [get(f) for f in flights]

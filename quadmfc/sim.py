@@ -33,7 +33,7 @@ from quadmfc.flightlog import Event, FlightLog
 from quadmfc.mixer import Mixer
 from quadmfc.monitor import Monitor
 from quadmfc.plant import Plant
-from quadmfc.population import per_flight, stack_params, structure
+from quadmfc.population import per_flight, same_structure, stack_params
 from quadmfc.reference import sample
 from quadmfc.scenario import Scenario
 from quadmfc.schema import ConfigError
@@ -154,8 +154,7 @@ def fly_flights(
     if controller not in s.controller:
         raise KeyError(f"scenario {s.name!r} has no controller {controller!r}; it has "
                        + ", ".join(s.controller))
-    shape = structure(s)
-    if any(structure(f) != shape for f in flights[1:]):
+    if not all(same_structure(s, f) for f in flights[1:]):
         raise ValueError("the flights of one batch may differ only in per-flight keys "
                          "(quadmfc.population.PER_FLIGHT); group the others into batches")
     entry = s.controller[controller]
