@@ -241,9 +241,12 @@ def _tuning(page: Page, plan: Plan, progress: Callable[[str], None]) -> dict[str
 
 # (title, scenario, overrides, grid axis): the robustness sweeps
 SWEEPS = (
-    ("nominal-mass error", "hover", ("start.on_floor=false", "start.position_m=[0, 0, 1]"),
+    ("nominal-mass error", "hover", ("start.on_floor=false", "start.position_m=[0, 0, 1]",
+                                     "sensors.position.std_m=0.002",
+                                     "sensors.velocity.std_mps=0.01"),
      "limits.nominal_mass_kg", (0.5, 0.9)),
-    ("sensor delay", "square", ("sensors.position.std_m=0.002",),
+    ("sensor delay", "square", ("sensors.position.std_m=0.002",
+                                "sensors.velocity.std_mps=0.01"),
      "sensors.position.delay_s", (0.0, 0.04)),
 )
 
@@ -342,8 +345,8 @@ def _stability(page: Page, quick: bool, progress: Callable[[str], None]) -> None
     if ratios:
         page.text(f"The flown boundaries lie within {100 * max(abs(r - 1) for r in ratios):.2g} "
                   "% of the prediction with the motor lag and MuJoCo's 1 ms step, at every rate "
-                  "and on both axes; the lag-free prediction misses them by up to "
-                  f"{100 * _lag_free_miss(flown, rates):.2g} %.")
+                  "and on both axes; the lag-free prediction (ideal inner loop on x/y) is off by "
+                  f"up to a factor {1 + _lag_free_miss(flown, rates):.3g}.")
     else:
         page.text("Quick report: the predictions only; the full report flies the boundaries.")
 
