@@ -204,3 +204,20 @@ def test_the_ray_backend_gives_the_local_rows(tmp_path):
     assert ray.returncode == 0, ray.stderr
     assert (pq.read_table(tmp_path / "ray.parquet").to_pylist()
             == pq.read_table(tmp_path / "local.parquet").to_pylist())
+
+
+def test_record_worst_flies_the_worst_again(tmp_path):
+    """--record-worst 1: per controller the flight with the largest RMSE, flown again into one
+    recording, named by its row."""
+    from rerun.chunk import RrdReader
+
+    proc = cli("sweep", "hover", *HOVER, "--set", "duration_s=1", "--grid",
+               "payload.mass_kg=[0.0, 0.2]", "--ctrl", "pd", "--record-worst", "1", "-q",
+               cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    rows = pq.read_table(tmp_path / "runs" / "hover-sweep.parquet").to_pylist()
+    worst = max(rows, key=lambda r: r["rmse_3d"])["flight"]
+    entities = {c.entity_path.lstrip("/") for c in
+                RrdReader(tmp_path / "runs" / "hover-sweep-worst.rrd").stream()}
+    assert f"world/pd_flight{worst}/quad" in entities
+    assert not any(e.startswith(f"world/pd_flight{1 - worst}/") for e in entities)
