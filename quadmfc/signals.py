@@ -133,6 +133,3 @@ DERIVED: tuple[Signal, ...] = (
            requires=("acc", "f_hat", "f_input")),
 )
 
-
-def by_name(signals: tuple[Signal, ...]) -> dict[str, Signal]:
-    return {s.name: s for s in signals}

@@ -26,7 +26,6 @@ schema metadata.
 """
 
 import dataclasses
-import hashlib
 import json
 import math
 import os
@@ -59,7 +58,7 @@ class Axis:
 
 @dataclasses.dataclass(frozen=True)
 class Definition:
-    """Everything that decides a sweep's rows (its hash names its partial results)."""
+    """Everything that decides a sweep's rows (its JSON stamps its partial results)."""
 
     scenario: str  # a bundled name or a path
     scenario_text: str  # the file's text, so a worker elsewhere flies the same
@@ -75,9 +74,6 @@ class Definition:
 
     def to_json(self) -> str:
         return json.dumps(dataclasses.asdict(self), sort_keys=True)
-
-    def digest(self) -> str:
-        return hashlib.sha256(self.to_json().encode()).hexdigest()[:16]
 
 
 # --- parsing ------------------------------------------------------------------------------------
