@@ -132,4 +132,3 @@ DERIVED: tuple[Signal, ...] = (
            "(paper Fig. 11)", XYZ, view=ESTIMATOR, derive=_e_est,
            requires=("acc", "f_hat", "f_input")),
 )
-
