@@ -232,6 +232,7 @@ def _run(loop: _Loop, log: Log, mon: Monitor, traj, t: np.ndarray, s: Scenario,
     r = s.rates
     plant, ctrl, att, mixer = loop.plant, loop.ctrl, loop.attitude, loop.mixer
     qpos, qvel = plant.qpos, plant.qvel
+    body_quat, body_rates = qpos[:, 3:7], qvel[:, 3:6]  # live views of the batch's state
     d = log.data
     pos_log, vel_log, quat_log, euler_log = d["pos"], d["vel"], d["quat"], d["euler"]
     omega_log = d["omega"]
@@ -288,10 +289,8 @@ def _run(loop: _Loop, log: Log, mon: Monitor, traj, t: np.ndarray, s: Scenario,
         sat_now[:] = False
         att.set_target(cmd)
         for j in range(A):
-            if not att_effects:
-                quat, rates = qpos[:, 3:7], qvel[:, 3:6]
-            elif j:
-                quat, rates = qpos[:, 3:7], qvel[:, 3:6]
+            if j or not att_effects:  # tick 0's measured sample was taken above
+                quat, rates = body_quat, body_rates
                 for effect in att_effects:
                     quat, rates = effect.apply(k * A + j, quat, rates)
             thrusts = mixer.mix(cmd.thrust, att.update(quat, rates))
