@@ -216,8 +216,9 @@ def main() -> None:
     p.add_argument("--quick", action="store_true", help="shorter flights")
     p.add_argument("--repeat", type=int, default=3, help="best of this many runs")
     p.add_argument("--flights", type=int, default=1000, help="batch size")
-    p.add_argument("--sweep-flights", type=int, default=10000,
-                   help="flights per controller in the sweep figure (0: none)")
+    p.add_argument("--sweep-flights", type=int, default=None,
+                   help="flights per controller in the sweep figure (0: none; default 10000, "
+                        "100 with --quick)")
     p.add_argument("--scaling", action="store_true", help="the batch-size scaling table")
     p.add_argument("--readme", action="store_true", help="write the figures into README.md")
     a = p.parse_args()
@@ -226,8 +227,10 @@ def main() -> None:
         print(f"quadmfc benchmark, mujoco {mujoco.__version__}, {os.cpu_count()} CPUs")
         single(a.quick, a.repeat)
         batch(a.quick, a.repeat if a.quick else 1, a.flights)
-        if a.sweep_flights:
-            sweep_figures(a.sweep_flights)
+        flights = a.sweep_flights if a.sweep_flights is not None else (
+            100 if a.quick else 10000)
+        if flights:
+            sweep_figures(flights)
         if a.scaling:
             scaling()
     print(out.getvalue(), end="")

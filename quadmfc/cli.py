@@ -26,6 +26,7 @@ from typing import Annotated, Any
 import typer
 
 from quadmfc import __version__
+from quadmfc.versions import versions
 
 app = typer.Typer(
     add_completion=False, no_args_is_help=True, rich_markup_mode=None,
@@ -35,9 +36,6 @@ app = typer.Typer(
 
 
 ANNOUNCE = "QUADMFC_ANNOUNCE"
-PACKAGES = ("mujoco", "numpy", "rerun-sdk", "matplotlib", "pyarrow", "typer")
-
-
 class BadInput(Exception):
     """A one-line message for the user; exit code 2."""
 
@@ -65,22 +63,9 @@ def _out(text: str, nl: bool = True) -> None:
         raise WriteFailed(f"stdout: cannot write: {err.strerror or err}") from None
 
 
-def _versions() -> dict[str, str]:
-    """Versions of quadmfc, the packages it runs on (read from their metadata, so nothing is
-    imported) and Python."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    out = {"quadmfc": __version__}
-    for name in PACKAGES:
-        with contextlib.suppress(PackageNotFoundError):
-            out[name] = version(name)
-    out["python"] = sys.version.split()[0]
-    return out
-
-
 def _version(value: bool) -> None:
     if value:
-        others = ", ".join(f"{k} {v}" for k, v in _versions().items() if k != "quadmfc")
+        others = ", ".join(f"{k} {v}" for k, v in versions().items() if k != "quadmfc")
         _out(f"quadmfc {__version__} ({others})")
         raise typer.Exit()
 
@@ -178,7 +163,7 @@ def _result(log, metrics: dict) -> dict[str, Any]:
         "end_time_s": st.t_s,
         "seed": log.seeds[0],
         "resolved_scenario": to_table(log.scenario),
-        "versions": _versions(),
+        "versions": versions(),
         "metrics": metrics,
     }
 
@@ -559,7 +544,7 @@ def tune(
             "cost": result.cost, "start_cost": result.start_cost, "flights": result.flights,
             "history": [{"best": b, "median": m} for b, m in result.history],
             "effort_weight": effort_weight, "penalty": penalty, "rng_seed": rng_seed,
-            "fragment": fragment, "versions": _versions()})))
+            "fragment": fragment, "versions": versions()})))
     if plot is not None:
         outputs.append(("--plot", plot, lambda: tune_mod.figure(result, plot, what)))
     written, failed = _write_all(outputs)

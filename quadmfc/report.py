@@ -23,7 +23,6 @@ import base64
 import dataclasses
 import html
 import json
-import platform
 import tempfile
 import time
 from collections.abc import Callable, Sequence
@@ -32,8 +31,9 @@ from typing import Any
 
 import numpy as np
 
-from quadmfc import __version__, controllers, metrics, scenario, sim, sweep, tune
+from quadmfc import controllers, metrics, scenario, sim, sweep, tune
 from quadmfc.schema import Variant
+from quadmfc.versions import versions
 
 # (metric, axis, what it says): the rows of each scenario's table; lower |value| is better.
 ROWS = (("rmse", "3d", "RMSE, m"), ("max_abs_error", "3d", "largest error after arrival, m"),
@@ -297,21 +297,15 @@ def _hardest(table: Any, key: str, value: Any) -> str:
         ok = np.array([r["rmse_3d"] for r in mine if r["status"] == "ok"], dtype=float)
         failed = len(mine) - ok.size
         if ok.size:
-            lo, hi = _ci(ok)
-            parts.append((float(np.median(ok)), c, f"{c} median {_fmt(float(np.median(ok)))} m "
-                          f"(mean 95 % CI [{_fmt(lo)}, {_fmt(hi)}]), {failed} of {len(mine)} "
-                          "failed"))
+            st = sweep.stats(ok)
+            parts.append((st["median"], c, f"{c} median {_fmt(st['median'])} m (mean 95 % CI "
+                          f"[{_fmt(st['ci_low'])}, {_fmt(st['ci_high'])}]), {failed} of "
+                          f"{len(mine)} failed"))
         else:
             parts.append((np.inf, c, f"{c}: all {len(mine)} flights failed"))
     parts.sort()
     return (f"At {key} = {value}, the hardest point: {parts[0][1]} has the lowest median RMSE. "
             + "; ".join(p[2] for p in parts) + ".")
-
-
-def _ci(v: np.ndarray, resamples: int = 1000) -> tuple[float, float]:
-    rng = np.random.default_rng(0)
-    means = v[rng.integers(0, v.size, (resamples, v.size))].mean(axis=1)
-    return float(np.quantile(means, 0.025)), float(np.quantile(means, 0.975))
 
 
 def _stability(page: Page, quick: bool, progress: Callable[[str], None]) -> None:
@@ -360,13 +354,6 @@ def _lag_free_miss(flown: dict, rates: np.ndarray) -> float:
         for i, rate in enumerate(rates):
             worst = max(worst, abs(measured[int(rate)]["measured"] / p[i] - 1))
     return worst
-
-
-def versions() -> dict[str, str]:
-    import mujoco
-
-    return {"quadmfc": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__,
-            "python": platform.python_version()}
 
 
 def build(folder: Path, quick: bool = False,

@@ -37,8 +37,9 @@ from typing import Any
 
 import numpy as np
 
-from quadmfc import __version__, metrics, population, scenario
+from quadmfc import metrics, population, scenario
 from quadmfc.schema import ConfigError, value_text
+from quadmfc.versions import versions
 
 DISTRIBUTIONS = ("uniform", "normal", "loguniform", "choice")
 DEFAULT_MEMORY_BYTES = 1 << 30
@@ -394,12 +395,6 @@ def _schema(d: Definition, rows: list[dict[str, Any]]):
                                        "quadmfc.versions": json.dumps(versions())})
 
 
-def versions() -> dict[str, str]:
-    import mujoco
-
-    return {"quadmfc": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__}
-
-
 def _write_part(path: Path, d: Definition, rows: list[dict[str, Any]]) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -517,12 +512,14 @@ def summary(table, metric_names: Sequence[str], resamples: int = 1000,
             for m in metric_names:
                 col = m.replace(".", "_")
                 v = np.array([r[col] for r in ok if r.get(col) is not None], dtype=float)
-                entry[m] = _stats(v, resamples, rng_seed)
+                entry[m] = stats(v, resamples, rng_seed)
             out.append(entry)
     return out
 
 
-def _stats(v: np.ndarray, resamples: int, rng_seed: int) -> dict[str, float | None]:
+def stats(v: np.ndarray, resamples: int = 1000, rng_seed: int = 0) -> dict[str, float | None]:
+    """Mean with its 95 % bootstrap interval (``resamples`` resamples), median, p95 and worst
+    (the value of largest magnitude) of ``v``; all None for no values."""
     if v.size == 0:
         return {k: None for k in ("mean", "ci_low", "ci_high", "median", "p95", "worst")}
     rng = np.random.default_rng(rng_seed)

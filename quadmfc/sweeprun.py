@@ -18,6 +18,7 @@ from quadmfc import scenario as scenario_mod
 from quadmfc import sweep
 from quadmfc.metrics import AXES, UNITS
 from quadmfc.schema import ConfigError
+from quadmfc.versions import versions
 
 
 @dataclass(frozen=True)
@@ -161,7 +162,7 @@ def run(o: Options) -> int:
         typer.echo(f"wrote {out} ({table.num_rows} flights)")
     if o.json_path is not None:
         _write_json(o.json_path, {"definition": json.loads(d.to_json()), "summary": stats,
-                                  "file": str(out), "versions": sweep.versions()})
+                                  "file": str(out), "versions": versions()})
     if o.plot is not None:
         from quadmfc import sweepplot
 

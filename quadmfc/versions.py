@@ -1,0 +1,24 @@
+"""The versions a result was made with: quadmfc, the packages it runs on, Python.
+
+Read from the packages' metadata, so nothing is imported (``quadmfc --version`` stays fast).
+The CLI's JSON, the sweep's Parquet metadata and the report all carry :func:`versions`.
+"""
+
+import contextlib
+import sys
+
+from quadmfc import __version__
+
+PACKAGES = ("mujoco", "numpy", "rerun-sdk", "matplotlib", "pyarrow", "typer", "cma")
+
+
+def versions() -> dict[str, str]:
+    """Package name -> version, quadmfc first and Python last; a missing package is left out."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"quadmfc": __version__}
+    for name in PACKAGES:
+        with contextlib.suppress(PackageNotFoundError):
+            out[name] = version(name)
+    out["python"] = sys.version.split()[0]
+    return out
