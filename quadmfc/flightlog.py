@@ -18,12 +18,19 @@ from quadmfc.vehicle import Vehicle
 
 OK = "ok"
 INTERRUPTED = "interrupted"
+OSCILLATING = "oscillating"  # flew the whole scenario, but in a sustained oscillation
+NO_TAKEOFF = "no_takeoff"  # never left the floor
+CONTROLLER_ERROR = "controller_error"  # the controller raised or returned a bad command
+FLAGGED = frozenset({OSCILLATING})
+"""Codes of flights that flew the whole scenario (metrics kept) but must not be called ok."""
 
 
 @dataclass(frozen=True)
 class Status:
-    """How a flight ended: ``ok`` (it flew the whole scenario), or ``diverged``, ``flipped``,
-    ``crashed``, ``interrupted``, with the time ``t_s`` and a human-readable ``message``."""
+    """How a flight ended: ``ok`` (it flew the whole scenario), ``oscillating`` (it flew the
+    whole scenario in a sustained oscillation: flagged, metrics kept), or ``diverged``,
+    ``flipped``, ``crashed``, ``no_takeoff``, ``controller_error``, ``interrupted``, with the
+    time ``t_s`` and a human-readable ``message``."""
 
     code: str
     t_s: float
@@ -31,7 +38,18 @@ class Status:
 
     @property
     def ok(self) -> bool:
+        """Flew the whole scenario, and nothing was flagged."""
         return self.code == OK
+
+    @property
+    def flagged(self) -> bool:
+        """Flew the whole scenario, but something is wrong with how (an oscillation)."""
+        return self.code in FLAGGED
+
+    @property
+    def completed(self) -> bool:
+        """Flew the whole scenario (ok or flagged): its metrics are kept."""
+        return self.ok or self.flagged
 
 
 @dataclass(frozen=True)

@@ -86,7 +86,7 @@ def compute(log: FlightLog, flight: int = 0) -> Metrics:
     s = log.flights[flight]
     if s.disturbance:
         names += ("disturbance_peak_m", "recovery_time_s")
-    if not log.status[flight].ok:
+    if not log.status[flight].completed:
         return {name: _row([None] * 3) for name in names}
 
     t, dt = log.t, s.rates.pos_dt
