@@ -565,17 +565,33 @@ def report(
                         "checks the machinery, not the science.")] = False,
     quiet: QuietOpt = False,
 ) -> None:
-    """Fly everything and write a self-contained HTML report (and its Markdown twin)."""
+    """Fly everything and write a self-contained HTML report (and its Markdown twin).
+
+    Each finished section is kept in FOLDER/data; the same command rerun after an interruption
+    (Ctrl-C, SIGTERM, kill -9, a full disk) resumes from there."""
     from quadmfc import report as report_mod
 
     if folder.exists() and not folder.is_dir():
         _fail(f"{folder}: is not a folder")
     show = not quiet and sys.stderr.isatty()
-    page, md, seconds = report_mod.build(
-        folder, quick, progress=(lambda what: typer.echo(f"quadmfc: {what}", err=True))
-        if show else (lambda what: None))
+    kept = f"{folder / report_mod.DATA}: rerun the same command to resume"
+    try:
+        made = report_mod.build(
+            folder, quick, progress=(lambda what: typer.echo(f"quadmfc: {what}", err=True))
+            if show else (lambda what: None))
+    except report_mod.BadFolder as err:
+        _fail(str(err))
+    except report_mod.WriteError as err:
+        _error(f"{err}; the page was not written; the finished sections are kept in {kept}")
+        raise typer.Exit(1) from None
+    except report_mod.Interrupted as stop:
+        typer.echo(f"quadmfc: interrupted; {len(stop.kept)} finished section(s) kept in "
+                   f"{kept}", err=True)
+        raise typer.Exit(130) from None
     if not quiet:
-        _out(f"wrote {page} and {md} in {seconds:.0f} s")
+        again = (f" ({len(made.resumed)} section(s) kept from an earlier run)"
+                 if made.resumed else "")
+        _out(f"wrote {made.html} and {made.markdown} in {made.seconds:.0f} s{again}")
 
 
 def _write_text(path: Path, text: str) -> None:

@@ -17,22 +17,39 @@ from the numbers (never written by hand):
 Each figure says what was flown; the versions, seeds and the command that reproduces each
 number are on the page. ``quick`` flies shorter scenarios, fewer seeds and a small tuning
 budget, to check the machinery in under a minute.
+
+What is kept: the report is made section by section (:func:`sections`). Each finished section
+is written at once, atomically, to ``data/section-<key>.json`` (its blocks of the page, what
+later sections need, and a stamp: the plan, quick or not, the versions, the bundled scenarios'
+digest); its figures are written before it. The identical command rerun after a Ctrl-C, a
+SIGTERM, a ``kill -9`` or a full disk takes the finished sections from there and flies the rest
+(a sweep also resumes its finished chunks); a section whose stamp differs is flown again. The
+page is consistent with its figures: the old ``index.html`` and ``report.md`` are removed before
+anything is flown, and the new ones are written last, so a page on disk is always the one the
+figures beside it were drawn for. Everything that can be checked before flying is
+(:func:`check`): a bad folder is a :class:`BadFolder`, a failed write a :class:`WriteError`.
 """
 
 import base64
+import contextlib
 import dataclasses
+import hashlib
 import html
 import json
+import os
+import re
+import shutil
 import tempfile
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from quadmfc import controllers, metrics, scenario, sim, sweep, tune
-from quadmfc.schema import Variant
+from quadmfc.outfile import replacing
+from quadmfc.schema import ConfigError, Variant, from_table, to_table
 from quadmfc.versions import versions
 
 # (metric, axis, what it says): the rows of each scenario's table; lower |value| is better.
@@ -83,7 +100,11 @@ class Page:
     def table(self, rows: list[list[str]]) -> None:
         self.blocks.append(("table", rows))
 
-    def figure(self, path: Path, caption: str) -> None:
+    def figure(self, path: Path, caption: str, draw: Callable[[Path], Any]) -> None:
+        """Draw a figure into ``self.folder / path`` with ``draw`` (a failed write is a
+        WriteError naming it), and place it here."""
+        with _writing(self.folder / path):
+            draw(self.folder / path)
         self.blocks.append(("img", (path, caption)))
 
     def html(self, title: str) -> str:
@@ -96,20 +117,20 @@ class Page:
                f"<h1>{html.escape(title)}</h1>"]
         for kind, c in self.blocks:
             if kind == "h":
-                out.append(f"<h{c[0]}>{html.escape(c[1])}</h{c[0]}>")
+                out.append(f"<h{c[0]}>{_inline(c[1])}</h{c[0]}>")
             elif kind == "p":
-                out.append(f"<p>{html.escape(c)}</p>")
+                out.append(f"<p>{_inline(c)}</p>")
             elif kind == "code":
                 out.append(f"<pre>{html.escape(c)}</pre>")
             elif kind == "table":
-                head = "".join(f"<th>{html.escape(x)}</th>" for x in c[0])
-                body = "".join("<tr>" + "".join(f"<td>{html.escape(x)}</td>" for x in r)
+                head = "".join(f"<th>{_inline(x)}</th>" for x in c[0])
+                body = "".join("<tr>" + "".join(f"<td>{_inline(x)}</td>" for x in r)
                                + "</tr>" for r in c[1:])
                 out.append(f"<table><tr>{head}</tr>{body}</table>")
             else:  # a figure, inlined so that the page is one self-contained file
                 data = base64.b64encode((self.folder / c[0]).read_bytes()).decode()
                 out.append(f"<figure><img src='data:image/png;base64,{data}' alt=''>"
-                           f"<figcaption>{html.escape(c[1])}</figcaption></figure>")
+                           f"<figcaption>{_inline(c[1])}</figcaption></figure>")
         out.append("</body></html>")
         return "\n".join(out)
 
@@ -130,6 +151,11 @@ class Page:
             else:
                 out += [f"![{c[1]}]({c[0]})", "", f"*{c[1]}*", ""]
         return "\n".join(out)
+
+
+def _inline(text: str) -> str:
+    """Markdown's inline code as HTML: the text escaped, each `span` as <code>span</code>."""
+    return re.sub(r"`([^`]+)`", r"<code>\1</code>", html.escape(text))
 
 
 def _fmt(v: float | None) -> str:
@@ -167,6 +193,49 @@ def _winners(names: Sequence[str], values: Sequence[float | None], what: str) ->
     return out
 
 
+class BadFolder(ValueError):
+    """The report cannot be written where it was asked (found before flying): one line."""
+
+
+class WriteError(Exception):
+    """An output of the report could not be written (after some flying): ``path`` and the OS
+    error's ``reason``; the sections finished before it are kept."""
+
+    def __init__(self, path: Path, reason: str):
+        super().__init__(f"{path}: cannot write: {reason}")
+        self.path, self.reason = Path(path), reason
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C or SIGTERM while the report was made; ``kept`` names the finished sections."""
+
+    def __init__(self, kept: Sequence[str]):
+        super().__init__()
+        self.kept = tuple(kept)
+
+
+@contextlib.contextmanager
+def _writing(path: Path) -> Iterator[None]:
+    """Any OSError inside is a :class:`WriteError` naming ``path``."""
+    try:
+        yield
+    except OSError as err:
+        raise WriteError(path, err.strerror or str(err)) from None
+
+
+@dataclasses.dataclass(frozen=True)
+class Section:
+    """A part of the report flown and kept as one: ``make(page, results)`` appends its blocks
+    to the page (writing its figures first) and returns what later sections need, as JSON
+    (``results`` maps each earlier section's key to its own). ``heading`` goes before it on the
+    page; ``outputs`` are the files it writes, relative to the report's folder."""
+
+    key: str
+    make: Callable[["Page", dict[str, Any]], Any]
+    outputs: tuple[str, ...] = ()
+    heading: str | None = None
+
+
 def _scenario_section(page: Page, name: str, plan: Plan, tuned: dict[str, Any]) -> None:
     from quadmfc import plots
 
@@ -191,12 +260,11 @@ def _scenario_section(page: Page, name: str, plan: Plan, tuned: dict[str, Any]) 
     rows.append(["status", *(log.status[0].code for log in logs)])
     page.table(rows)
     page.text(" ".join(sentences))
-    figure = Path(f"{name}.png")
-    plots.figure(logs, page.folder / figure, ", ".join(_overrides(plan)))
-    page.figure(figure, f"{name} flown with " + ", ".join(names)
+    page.figure(Path(f"{name}.png"), f"{name} flown with " + ", ".join(names)
                 + (f" ({', '.join(_overrides(plan))})" if _overrides(plan) else "")
                 + "; *_tuned: the gains tuned below. Reproduce: quadmfc compare " + name
-                + "".join(f" --set {o}" for o in _overrides(plan)))
+                + "".join(f" --set {o}" for o in _overrides(plan)),
+                lambda path: plots.figure(logs, path, ", ".join(_overrides(plan))))
 
 
 def _with_tuned(s: scenario.Scenario, tuned: dict[str, Any]) -> scenario.Scenario:
@@ -208,8 +276,26 @@ def _with_tuned(s: scenario.Scenario, tuned: dict[str, Any]) -> scenario.Scenari
     return dataclasses.replace(s, controller=MappingProxyType(table))
 
 
+def _tuned_json(result: tune.Result) -> dict[str, Any]:
+    return {"controller": result.controller, "kind": result.kind,
+            "params": to_table(result.params), "cost": result.cost,
+            "start_cost": result.start_cost, "history": [list(h) for h in result.history],
+            "flights": result.flights}
+
+
+def _tuned(results: dict[str, Any]) -> dict[str, tune.Result]:
+    """The tuning section's results (name_tuned -> JSON) as tune.Results again; floats read
+    back from JSON are the same doubles, so a resumed report flies the same gains."""
+    out = {}
+    for name, r in results.get("tuning", {}).items():
+        params = from_table(controllers.resolve(r["kind"]).Params, r["params"],
+                            "the report's tuning data")
+        out[name] = tune.Result(r["controller"], r["kind"], params, r["cost"], r["start_cost"],
+                                tuple(tuple(h) for h in r["history"]), r["flights"])
+    return out
+
+
 def _tuning(page: Page, plan: Plan, progress: Callable[[str], None]) -> dict[str, Any]:
-    page.heading("Tuning: every controller, the same cost and budget")
     cost = tune.Cost(effort_weight=0.01)
     scenarios = [scenario.load(n, _overrides(plan)) for n in TUNING_SET]
     page.text(f"Each controller's numeric parameters were tuned by CMA-ES on the mean over "
@@ -224,19 +310,18 @@ def _tuning(page: Page, plan: Plan, progress: Callable[[str], None]) -> dict[str
         out[f"{name}_tuned"] = result
         rows.append([name, _fmt(result.start_cost), _fmt(result.cost), str(result.flights)])
         if result.history:
-            fig = Path(f"tune-{name}.png")
-            tune.figure(result, page.folder / fig, " + ".join(TUNING_SET))
-            page.figure(fig, f"tuning {name} on {' + '.join(TUNING_SET)}: best and median "
-                        f"cost per generation. Reproduce: quadmfc tune {' '.join(TUNING_SET)} "
-                        f"--ctrl {name} --budget {plan.budget} --effort-weight "
-                        f"{cost.effort_weight}")
+            page.figure(Path(f"tune-{name}.png"), f"tuning {name} on {' + '.join(TUNING_SET)}: "
+                        f"best and median cost per generation. Reproduce: quadmfc tune "
+                        f"{' '.join(TUNING_SET)} --ctrl {name} --budget {plan.budget} "
+                        f"--effort-weight {cost.effort_weight}",
+                        lambda path, r=result: tune.figure(r, path, " + ".join(TUNING_SET)))
     page.table(rows)
     best = min(out.values(), key=lambda r: r.cost)
     page.text(f"After tuning, {best.controller} has the lowest cost ({_fmt(best.cost)}); "
               + "; ".join(f"{r.controller} {_fmt(r.cost)} (from {_fmt(r.start_cost)})"
                           for r in out.values()) + ".")
     page.code("\n".join(r.fragment().rstrip() for r in out.values()))
-    return out
+    return {name: _tuned_json(r) for name, r in out.items()}
 
 
 # (title, scenario, overrides, grid axis): the robustness sweeps
@@ -251,34 +336,51 @@ SWEEPS = (
 )
 
 
-def _robustness(page: Page, plan: Plan, progress: Callable[[str], None]) -> None:
+def _sweep_data(key: str) -> str:
+    return f"data/sweep-{key}.parquet"
+
+
+def _fresh_parts(out: Path) -> None:
+    """Remove a sweep's partial results under ``out`` that are not this sweep's (an earlier
+    report with another plan, or chunks cut to another memory budget): the report's own data,
+    flown again rather than an error after the flying before it."""
+    parts = out.with_name(out.name + sweep.PARTS_SUFFIX)
+    if parts.is_dir():
+        shutil.rmtree(parts)
+    else:
+        parts.unlink(missing_ok=True)
+
+
+def _robustness(page: Page, plan: Plan, progress: Callable[[str], None], title: str, name: str,
+                sets: tuple[str, ...], key: str, lo: float, hi: float) -> None:
     from quadmfc import sweepplot
 
-    page.heading("Robustness")
-    for title, name, sets, key, (lo, hi) in SWEEPS:
-        progress(f"sweep: {title}")
-        text = scenario.resolve_path(name).read_text(encoding="utf-8")
-        sets = (*sets, f"duration_s={plan.sweep_duration_s}")
-        grid = sweep.parse_grid(f"{key}=[{', '.join(repr(v) for v in _points(key, lo, hi, plan))}]")
-        d = sweep.Definition(scenario=name, scenario_text=text, sets=sets,
-                             controllers=tuple(controllers.BUILTIN), axes=(grid,),
-                             seeds=plan.seeds, metrics=("rmse.3d",))
-        out = page.folder / "data" / f"sweep-{key}.parquet"
-        with tempfile.TemporaryDirectory() as folder:
-            chunks = sweep.chunks(d, sweep._Loader(d, Path(folder)),
-                                  sweep.flight_budget(sweep.DEFAULT_MEMORY_BYTES))
-        sweep.prepare(d, out, chunks)
+    progress(f"sweep: {title}")
+    text = scenario.resolve_path(name).read_text(encoding="utf-8")
+    sets = (*sets, f"duration_s={plan.sweep_duration_s}")
+    grid = sweep.parse_grid(f"{key}=[{', '.join(repr(v) for v in _points(key, lo, hi, plan))}]")
+    d = sweep.Definition(scenario=name, scenario_text=text, sets=sets,
+                         controllers=tuple(controllers.BUILTIN), axes=(grid,),
+                         seeds=plan.seeds, metrics=("rmse.3d",))
+    out = page.folder / _sweep_data(key)
+    with tempfile.TemporaryDirectory() as folder:
+        chunks = sweep.chunks(d, sweep._Loader(d, Path(folder)),
+                              sweep.flight_budget(sweep.DEFAULT_MEMORY_BYTES))
+    with _writing(out):
+        try:
+            sweep.prepare(d, out, chunks)
+        except ConfigError:
+            _fresh_parts(out)
+            sweep.prepare(d, out, chunks)
         sweep.run_local(d, out, sweep.pending(d, out, chunks), None)
         table = sweep.finish(d, out, chunks)
-        fig = Path(f"sweep-{key}.png")
-        sweepplot.figure(table, d, page.folder / fig)
-        page.heading(title, 3)
-        page.figure(fig, f"{name} with {', '.join(sets)}, {key} over {grid.values}, "
-                    f"{plan.seeds} seed(s) per point, every controller. Reproduce: quadmfc "
-                    f"sweep {name} " + " ".join(f"--set '{x}'" for x in sets)
-                    + f" --grid '{key}=[{', '.join(map(repr, grid.values))}]' --seeds "
-                    f"{plan.seeds}")
-        page.text(_hardest(table, key, grid.values[-1]))
+    page.heading(title, 3)
+    page.figure(Path(f"sweep-{key}.png"), f"{name} with {', '.join(sets)}, {key} over "
+                f"{grid.values}, {plan.seeds} seed(s) per point, every controller. Reproduce: "
+                f"quadmfc sweep {name} " + " ".join(f"--set '{x}'" for x in sets)
+                + f" --grid '{key}=[{', '.join(map(repr, grid.values))}]' --seeds "
+                f"{plan.seeds}", lambda path: sweepplot.figure(table, d, path))
+    page.text(_hardest(table, key, grid.values[-1]))
 
 
 def _points(key: str, lo: float, hi: float, plan: Plan) -> list[float]:
@@ -311,7 +413,6 @@ def _hardest(table: Any, key: str, value: Any) -> str:
 def _stability(page: Page, quick: bool, progress: Callable[[str], None]) -> None:
     from quadmfc import stabilitymap
 
-    page.heading("The iPD's stability map")
     rates = np.array([50, 100, 250])
     rows = [["axis", "rate, Hz", "notes: a/lambda < 2", "lag-free (Jury)",
              "with lag and 1 ms steps", "flown"]]
@@ -319,12 +420,11 @@ def _stability(page: Page, quick: bool, progress: Callable[[str], None]) -> None
     if not quick:
         progress("stability map")
         flown = {axis: stabilitymap.measure(axis, rates) for axis in stabilitymap.AXES}
-        fig = Path("stability-map.png")
-        stabilitymap.figure(flown, page.folder / fig)
-        page.figure(fig, "the smallest stable lambda of the iPD (Table II gains) against the "
-                    "position-loop rate: predicted by the discrete-time analysis "
-                    "(quadmfc/stability.py) and flown, one batch of lambdas per rate, 5 s from "
-                    "hover with a 5 cm step. Reproduce: python scripts/stability_map.py")
+        page.figure(Path("stability-map.png"), "the smallest stable lambda of the iPD (Table "
+                    "II gains) against the position-loop rate: predicted by the discrete-time "
+                    "analysis (quadmfc/stability.py) and flown, one batch of lambdas per rate, "
+                    "5 s from hover with a 5 cm step. Reproduce: python scripts/stability_map.py",
+                    lambda path: stabilitymap.figure(flown, path))
     ratios = []
     for axis in stabilitymap.AXES:
         p = stabilitymap.predictions(axis, rates)
@@ -356,16 +456,135 @@ def _lag_free_miss(flown: dict, rates: np.ndarray) -> float:
     return worst
 
 
-def build(folder: Path, quick: bool = False,
-          progress: Callable[[str], None] = lambda what: None) -> tuple[Path, Path, float]:
-    """Fly everything and write ``index.html`` and ``report.md`` into ``folder``; returns their
-    paths and the seconds it took."""
-    from quadmfc.outfile import replacing
+def sections(plan: Plan, quick: bool, progress: Callable[[str], None]) -> list[Section]:
+    """The report's sections, in page order."""
+    tuning = scenario.load(TUNING_SET[0], _overrides(plan)).controllers
+    out = [Section("tuning", lambda page, _: _tuning(page, plan, progress),
+                   tuple(f"tune-{c}.png" for c in tuning),
+                   "Tuning: every controller, the same cost and budget")]
+    for i, name in enumerate(scenario.bundled()):
+        def make(page: Page, results: dict[str, Any], name: str = name) -> None:
+            progress(f"scenario {name}")
+            _scenario_section(page, name, plan, _tuned(results))
 
+        out.append(Section(f"scenario-{name}", make, (f"{name}.png",), None if i else
+                           "The bundled scenarios, at stated and tuned gains"))
+    for i, (title, name, sets, key, (lo, hi)) in enumerate(SWEEPS):
+        out.append(Section(
+            f"sweep-{key}", lambda page, _, a=(title, name, sets, key, lo, hi):
+            _robustness(page, plan, progress, *a), (f"sweep-{key}.png", _sweep_data(key)),
+            None if i else "Robustness"))
+    out.append(Section("stability", lambda page, _: _stability(page, quick, progress),
+                       () if quick else ("stability-map.png",), "The iPD's stability map"))
+    return out
+
+
+PAGES = ("index.html", "report.md")
+DATA = "data"
+
+
+def _checkpoint(folder: Path, key: str) -> Path:
+    return folder / DATA / f"section-{key}.json"
+
+
+def _files(folder: Path, todo: Sequence[Section]) -> list[Path]:
+    """Every file the report writes into ``folder``."""
+    names = [*PAGES, f"{DATA}/versions.json"]
+    for s in todo:
+        names += [*s.outputs, f"{DATA}/section-{s.key}.json"]
+    return [folder / n for n in names]
+
+
+def _probe(folder: Path) -> None:
+    """Create and remove a file in ``folder``, the nearest existing one; BadFolder if not."""
+    while not folder.exists():
+        folder = folder.parent
+    try:
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".quadmfc-probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as err:
+        raise BadFolder(f"{folder}: cannot write there ({err.strerror or err})") from None
+
+
+def check(folder: Path, todo: Sequence[Section]) -> None:
+    """What can be checked before flying: ``folder`` and its ``data`` are folders (or absent)
+    that take a file, and no file the report writes is a folder; else BadFolder, one line."""
+    folder = Path(folder)
+    for f in (folder, folder / DATA):
+        if f.exists() and not f.is_dir():
+            raise BadFolder(f"{f}: is not a folder (the report writes "
+                            + ("its flown data there)" if f != folder else "into a folder)"))
+    for f in _files(folder, todo):
+        if f.is_dir():
+            raise BadFolder(f"{f}: is a folder, where the report writes a file")
+    _probe(folder.resolve())
+    if (folder / DATA).exists():
+        _probe((folder / DATA).resolve())
+
+
+def _inputs_digest() -> str:
+    """A digest of the bundled scenario files: a resumed section was flown from the same."""
+    h = hashlib.sha256()
+    for name, path in scenario.bundled().items():
+        h.update(name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()[:16]
+
+
+def _stamp(key: str, plan: Plan, quick: bool) -> dict[str, Any]:
+    return {"format": 1, "section": key, "quick": quick, "plan": dataclasses.asdict(plan),
+            "versions": versions(), "scenarios": _inputs_digest()}
+
+
+def _resumed(folder: Path, key: str, stamp: dict[str, Any]) -> dict[str, Any] | None:
+    """The kept section ``key`` if it was made with ``stamp`` and its figures are all there;
+    else None (a file that cannot be read back is flown again, never trusted)."""
+    path = _checkpoint(folder, key)
+    try:
+        kept = json.loads(path.read_text(encoding="utf-8"))
+        if not isinstance(kept, dict) or kept.get("stamp") != stamp:
+            return None
+        blocks = [(k, c) for k, c in kept["blocks"]]
+        if not all((folder / c[0]).is_file() for k, c in blocks if k == "img"):
+            return None
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return {"blocks": blocks, "result": kept.get("result")}
+
+
+def _keep(folder: Path, key: str, stamp: dict[str, Any], blocks: list, result: Any) -> None:
+    path = _checkpoint(folder, key)
+    data = json.dumps({"stamp": stamp, "blocks": [(k, [str(c[0]), c[1]] if k == "img" else c)
+                                                  for k, c in blocks], "result": result},
+                      allow_nan=False)
+    with _writing(path), replacing(path) as tmp:
+        tmp.write_text(data, encoding="utf-8")
+
+
+@dataclasses.dataclass(frozen=True)
+class Made:
+    """What :func:`build` wrote: the page, its Markdown twin, the seconds it took, and the
+    keys of the sections taken from an earlier run."""
+
+    html: Path
+    markdown: Path
+    seconds: float
+    resumed: tuple[str, ...]
+
+
+def build(folder: Path, quick: bool = False,
+          progress: Callable[[str], None] = lambda what: None) -> Made:
+    """Fly everything (or resume it) and write ``index.html`` and ``report.md`` into
+    ``folder``. BadFolder before any flying; WriteError or Interrupted (Ctrl-C, SIGTERM) after
+    some, the finished sections kept (see the module's doc)."""
     start = time.perf_counter()
     folder = Path(folder)
-    (folder / "data").mkdir(parents=True, exist_ok=True)
     plan = Plan.of(quick)
+    todo = sections(plan, quick, progress)
+    check(folder, todo)
+    for name in PAGES:  # no page beside figures it was not drawn with
+        (folder / name).unlink(missing_ok=True)
+    (folder / DATA).mkdir(parents=True, exist_ok=True)
     page = Page(folder)
     page.text("Made by `quadmfc report" + (" --quick" if quick else "") + "`: every number "
               "below was flown when this page was made, and every sentence about the data is "
@@ -374,20 +593,35 @@ def build(folder: Path, quick: bool = False,
               f"(0 unless it says), sweeps {plan.seeds} per point from 0."
               + (" Quick: shorter flights, fewer seeds and a small tuning budget; the numbers "
                  "check the machinery, not the science." if quick else ""))
-    tuned = _tuning(page, plan, progress)
-    page.heading("The bundled scenarios, at stated and tuned gains")
-    for name in scenario.bundled():
-        progress(f"scenario {name}")
-        _scenario_section(page, name, plan, tuned)
-    _robustness(page, plan, progress)
-    _stability(page, quick, progress)
-    seconds = time.perf_counter() - start
-    page.text(f"This report took {seconds:.0f} s to make.")
-    title = "quadmfc report" + (" (quick)" if quick else "")
-    out_html, out_md = folder / "index.html", folder / "report.md"
-    with replacing(out_html) as tmp:
-        tmp.write_text(page.html(title), encoding="utf-8")
-    with replacing(out_md) as tmp:
-        tmp.write_text(page.markdown(title), encoding="utf-8")
-    (folder / "data" / "versions.json").write_text(json.dumps(versions()), encoding="utf-8")
-    return out_html, out_md, seconds
+    results: dict[str, Any] = {}
+    resumed, done = [], []
+    try:
+        for s in todo:
+            if s.heading:
+                page.heading(s.heading)
+            stamp = _stamp(s.key, plan, quick)
+            kept = _resumed(folder, s.key, stamp)
+            if kept is not None:
+                progress(f"{s.key}: kept from an earlier run")
+                page.blocks += kept["blocks"]
+                results[s.key] = kept["result"]
+                resumed.append(s.key)
+            else:
+                part = Page(folder)
+                results[s.key] = s.make(part, results)
+                _keep(folder, s.key, stamp, part.blocks, results[s.key])
+                page.blocks += part.blocks
+            done.append(s.key)
+        seconds = time.perf_counter() - start
+        page.text(f"This report took {seconds:.0f} s to make"
+                  + (f" ({len(resumed)} of {len(todo)} sections kept from an earlier run of "
+                     "the same command)." if resumed else "."))
+        title = "quadmfc report" + (" (quick)" if quick else "")
+        out_html, out_md = folder / PAGES[0], folder / PAGES[1]
+        for path, text in ((folder / DATA / "versions.json", json.dumps(versions())),
+                           (out_md, page.markdown(title)), (out_html, page.html(title))):
+            with _writing(path), replacing(path) as tmp:
+                tmp.write_text(text, encoding="utf-8")
+    except KeyboardInterrupt:
+        raise Interrupted(done) from None
+    return Made(out_html, out_md, seconds, tuple(resumed))
