@@ -26,7 +26,7 @@ from typing import Annotated, Any
 import typer
 
 from quadmfc import __version__
-from quadmfc.versions import versions
+from quadmfc.versions import FORMAT, versions
 
 app = typer.Typer(
     add_completion=False, no_args_is_help=True, rich_markup_mode=None,
@@ -155,6 +155,7 @@ def _result(log, metrics: dict) -> dict[str, Any]:
 
     st = log.status[0]
     return {
+        "format": FORMAT,
         "scenario": log.scenario.name,
         "controller": log.controller,
         "kind": log.kind,
@@ -299,7 +300,7 @@ def _fly_and_report(name, controllers, sets, seed, out, no_record, json_path, ex
     metrics = [metrics_mod.compute(log) for log in logs]
     interrupted = any(log.status[0].code == "interrupted" for log in logs)
     outputs = _outputs(logs, metrics, record_path, json_path, export, plot,
-                       many=len(controllers) > 1, note=note)
+                       many=len(controllers) > 1, note=note, overrides=sets or [])
     written, failed = _write_all(outputs)
     if not quiet:
         _out(_table(logs, metrics))
@@ -316,14 +317,14 @@ def _fly_and_report(name, controllers, sets, seed, out, no_record, json_path, ex
 
 
 def _outputs(logs, metrics, record_path, json_path, export, plot, many: bool,
-             note: str) -> list[tuple[str, Path, Callable[[], Any]]]:
+             note: str, overrides: list[str]) -> list[tuple[str, Path, Callable[[], Any]]]:
     """(option, path, write) of each output asked for, in the order they are written; ``note``
-    says what was flown differently from the scenario's file."""
+    says what was flown differently from the scenario's file, ``overrides`` the --set given."""
     def record() -> None:
         from quadmfc import recording
 
         title = f"{logs[0].scenario.name}: " + " vs ".join(log.controller for log in logs)
-        recording.write(logs, record_path, title=f"{title} ({note})" if note else title)
+        recording.write(logs, record_path, title=title, note=note)
 
     def results() -> None:
         out = [_result(log, m) for log, m in zip(logs, metrics, strict=True)]
@@ -332,7 +333,7 @@ def _outputs(logs, metrics, record_path, json_path, export, plot, many: bool,
     def table() -> None:
         from quadmfc.export import export as export_logs
 
-        export_logs(logs, export)
+        export_logs(logs, export, overrides)
 
     def figure() -> None:
         from quadmfc.plots import figure
@@ -544,7 +545,7 @@ def tune(
             "cost": result.cost, "start_cost": result.start_cost, "flights": result.flights,
             "history": [{"best": b, "median": m} for b, m in result.history],
             "effort_weight": effort_weight, "penalty": penalty, "rng_seed": rng_seed,
-            "fragment": fragment, "versions": versions()})))
+            "fragment": fragment, "versions": versions(), "format": FORMAT})))
     if plot is not None:
         outputs.append(("--plot", plot, lambda: tune_mod.figure(result, plot, what)))
     written, failed = _write_all(outputs)

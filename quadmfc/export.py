@@ -10,6 +10,15 @@ lists every one with its unit and meaning; a Parquet file also carries them as f
 (``unit``, ``doc``). CSV: floats are written
 with the shortest text that reads back to the same double, NaN as ``nan``, booleans as
 ``true``/``false``. pyarrow writes both formats and is imported only when :func:`export` runs.
+
+Provenance (:func:`provenance`): a Parquet file's schema metadata holds ``quadmfc.format``
+(:data:`quadmfc.versions.FORMAT`), ``quadmfc.scenario`` (the resolved scenario of the first
+flight, as TOML that ``quadmfc run`` accepts; the flights of a log differ from it only in the
+per-flight columns, seed and payload), ``quadmfc.overrides`` (JSON: the ``--set`` strings the
+scenario was loaded with) and ``quadmfc.versions`` (JSON: :func:`quadmfc.versions.versions`).
+A CSV file has the same keys in a sidecar ``<file>.csv.json`` (a comment line would break
+plain CSV readers), with the columns' units and meanings, written before the CSV itself and
+removed if the CSV then fails.
 """
 
 from collections.abc import Sequence
@@ -22,6 +31,7 @@ import numpy as np
 from quadmfc.flightlog import FlightLog
 from quadmfc.outfile import format_of, replacing
 from quadmfc.signals import DERIVED, LOGGED, Signal
+from quadmfc.versions import FORMAT, versions
 
 FORMATS = {".parquet": "parquet", ".csv": "csv"}
 
@@ -39,7 +49,9 @@ HEAD: tuple[Column, ...] = (
     Column("flight", "", "index of the flight within its log (0 .. n-1)"),
 )
 TAIL: tuple[Column, ...] = (
-    Column("status", "", "how the flight ended: ok, diverged, flipped, crashed, interrupted"),
+    Column("status", "", "how the flight ended: ok, oscillating (flew to the end in a sustained "
+           "oscillation), no_takeoff, controller_error, diverged, flipped, crashed, "
+           "interrupted"),
     Column("seed", "", "seed of the flight's measurement noise"),
     Column("payload_mass_kg", "kg", "extra payload of the flight"),
     Column("scenario", "", "name of the scenario flown"),
@@ -77,8 +89,20 @@ def _pyarrow() -> Any:
     return pyarrow
 
 
-def to_arrow(logs: Sequence[FlightLog]) -> Any:
-    """The logs as one ``pyarrow.Table`` of :func:`columns`, unit metadata on each field."""
+def provenance(logs: Sequence[FlightLog], overrides: Sequence[str] = ()) -> dict[str, str]:
+    """What the table was made from, as the file's metadata (see the module's doc)."""
+    import json
+
+    from quadmfc.scenario import dump
+
+    return {"quadmfc.format": str(FORMAT), "quadmfc.scenario": dump(logs[0].scenario),
+            "quadmfc.overrides": json.dumps(list(overrides)),
+            "quadmfc.versions": json.dumps(versions())}
+
+
+def to_arrow(logs: Sequence[FlightLog], overrides: Sequence[str] = ()) -> Any:
+    """The logs as one ``pyarrow.Table`` of :func:`columns`, unit metadata on each field and
+    :func:`provenance` on the schema."""
     if not logs:
         raise ValueError("no flight logs to export")
     pa = _pyarrow()
@@ -89,7 +113,7 @@ def to_arrow(logs: Sequence[FlightLog]) -> Any:
     types.update({c: pa.int64() for c in ("flight", "seed")})
     types.update({name: pa.bool_() for sig in sigs if sig.kind == "bool" for name in sig.columns})
     schema = pa.schema([pa.field(c.name, types[c.name], metadata={"unit": c.unit, "doc": c.doc})
-                        for c in cols])
+                        for c in cols], metadata=provenance(logs, overrides))
     tables = []
     for log in logs:
         n, k = log.n, len(log.t)
@@ -119,20 +143,39 @@ def to_arrow(logs: Sequence[FlightLog]) -> Any:
     return pa.concat_tables(tables)
 
 
-def export(logs: Sequence[FlightLog], path: Path) -> Path:
+def sidecar(path: Path) -> Path:
+    """The CSV export's metadata file: ``x.csv.json`` beside ``x.csv``."""
+    path = Path(path)
+    return path.with_name(path.name + ".json")
+
+
+def export(logs: Sequence[FlightLog], path: Path, overrides: Sequence[str] = ()) -> Path:
     """Write every flight of ``logs`` as one long table to ``path``: Parquet (``.parquet``) or
-    CSV (``.csv``), else ValueError. Written to a temporary file beside ``path`` and moved into
-    place, so a reader never sees half a file. Returns ``path``."""
+    CSV (``.csv``, and its :func:`sidecar`), else ValueError; ``overrides``: the ``--set``
+    strings the scenario was loaded with. Written to a temporary file beside ``path`` and moved
+    into place, so a reader never sees half a file. Returns ``path``."""
     path = Path(path)
     fmt = format_of(path, FORMATS, "export to")
-    table = to_arrow(logs)
-    with replacing(path) as tmp:
-        if fmt == "parquet":
-            import pyarrow.parquet as pq
+    table = to_arrow(logs, overrides)
+    if fmt == "csv":  # the sidecar first: a CSV on disk always has the metadata it was made with
+        import json
 
-            pq.write_table(table, str(tmp))
-        else:
-            import pyarrow.csv as pcsv
+        meta = {k: table.schema.metadata[k.encode()].decode() for k in provenance(logs)}
+        meta["columns"] = [vars(c) for c in described(logs)]
+        with replacing(sidecar(path)) as tmp:
+            tmp.write_text(json.dumps(meta, indent=1) + "\n", encoding="utf-8")
+    try:
+        with replacing(path) as tmp:
+            if fmt == "parquet":
+                import pyarrow.parquet as pq
 
-            pcsv.write_csv(table, str(tmp))
+                pq.write_table(table, str(tmp))
+            else:
+                import pyarrow.csv as pcsv
+
+                pcsv.write_csv(table, str(tmp))
+    except BaseException:
+        if fmt == "csv":  # the CSV left (an older one, or none) is not the sidecar's
+            sidecar(path).unlink(missing_ok=True)
+        raise
     return path

@@ -15,9 +15,11 @@ Panels (:func:`panels` gives the keys, in the order of ``Figure.axes``; each axe
 
 So a step reference gives 3 axes (4 with an impulse), a waypoints reference 10, or 13 with the
 e_est panels (one more with an impulse). A flight that ended early is marked in its legend label
-(``pd (diverged at t = 3.20 s)``) and with a cross where its samples stop. Angles are in rad,
-as in the log, the export and the recording; each controller line holds the log's own samples
-(NaN after an early end).
+(``pd (diverged at t = 3.20 s)``) and with a cross where its samples stop. Flown with overrides
+(``note``), every legend entry but the reference's carries a dagger, and the legend's title says
+what was flown differently. A tuned variant (``pd_tuned``) is dashed in its controller's colour.
+Angles are in rad, as in the log, the export and the recording; each controller line holds the
+log's own samples (NaN after an early end).
 
 matplotlib is imported by the functions, never at module import, and only its Agg canvas is
 used (no pyplot, no global backend change).
@@ -120,7 +122,7 @@ def build(logs: Sequence[FlightLog], note: str = "") -> "Figure":
     FigureCanvasAgg(fig)
     ncols = int(np.lcm.reduce([len(r) for r in layout]))
     grid = fig.add_gridspec(len(layout), ncols)
-    colors = [tuple(c / 255 for c in rgb) for rgb in style.colors([g.controller for g in logs])]
+    colors = line_styles([g.controller for g in logs])
     impulse = _impulse(logs)
     for r, row in enumerate(layout):
         span = ncols // len(row)
@@ -137,9 +139,19 @@ def build(logs: Sequence[FlightLog], note: str = "") -> "Figure":
         title += f"\nflown with {note}"
     fig.suptitle(title, fontsize=12)
     handles, labels = fig.axes[0].get_legend_handles_labels()
+    if note:  # the entries say it too: a legend cropped from the figure keeps its provenance
+        labels = [f"{x} {style.CHANGED}" if x != "reference" else x for x in labels]
     fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 6),
-               frameon=False)
+               frameon=False, title=f"{style.CHANGED} flown with {note}" if note else None,
+               title_fontsize=9)
     return fig
+
+
+def line_styles(names: Sequence[str]) -> list[dict[str, Any]]:
+    """matplotlib keyword arguments (colour, line style) of each controller's line: its
+    family's colour (:mod:`quadmfc.style`), a tuned variant dashed."""
+    return [{"color": tuple(c / 255 for c in rgb), "linestyle": ls}
+            for rgb, ls in zip(style.colors(names), style.linestyles(names), strict=True)]
 
 
 _YLABEL = {
@@ -200,12 +212,12 @@ def _draw(ax: Any, key: str, logs: Sequence[FlightLog], ref: FlightLog, colors: 
         ax.plot(ref.t, r, label="reference", **REFERENCE_STYLE)
     elif key.startswith("err_") or key.startswith("e_est_"):
         ax.axhline(0.0, color="black", linewidth=0.6)
-    for log, color in zip(logs, colors, strict=True):
+    for log, st in zip(logs, colors, strict=True):
         y = series(log, key)
         if y is None:
             continue
-        ax.plot(log.t, y, color=color, linewidth=1.3, label=label(log))
-        _mark_end(ax, log, log.t, y, color)
+        ax.plot(log.t, y, linewidth=1.3, label=label(log), **st)
+        _mark_end(ax, log, log.t, y, st["color"])
     if impulse is not None:
         ax.axvline(impulse[0], color="grey", linestyle=":", linewidth=1.0)
     title = _TITLE[key]
@@ -267,10 +279,10 @@ def _draw_path(ax: Any, logs: Sequence[FlightLog], ref: FlightLog, colors: list)
     wp = np.array(ref.scenario.reference.waypoints_m, dtype=float).reshape(-1, 3)
     ax.plot(wp[:, 0], wp[:, 1], linestyle=":", linewidth=0.8, marker="o", markersize=5,
             color="grey", label="_waypoints")
-    for log, color in zip(logs, colors, strict=True):
+    for log, st in zip(logs, colors, strict=True):
         x, y = log.pos[0, :, 0], log.pos[0, :, 1]
-        ax.plot(x, y, color=color, linewidth=1.3, label=label(log))
-        _mark_end(ax, log, x, y, color)
+        ax.plot(x, y, linewidth=1.3, label=label(log), **st)
+        _mark_end(ax, log, x, y, st["color"])
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title("path from above (xy)", fontsize=10)
@@ -298,11 +310,11 @@ def _draw_impulse(ax: Any, logs: Sequence[FlightLog], ref: FlightLog, colors: li
 
     w = window(ref.t)
     ax.plot(ref.t[w], ref.ref_pos[w, axis], label="reference", **REFERENCE_STYLE)
-    for log, color in zip(logs, colors, strict=True):
+    for log, st in zip(logs, colors, strict=True):
         w = window(log.t)
         x, y = log.t[w], log.pos[0, w, axis]
-        ax.plot(x, y, color=color, linewidth=1.3, label=label(log))
-        _mark_end(ax, log, x, y, color)
+        ax.plot(x, y, linewidth=1.3, label=label(log), **st)
+        _mark_end(ax, log, x, y, st["color"])
     force = ref.scenario.disturbance
     d = next(d for d in force if float(d.start_s) == t0)
     impulse_ns = float(np.linalg.norm(d.force_n)) * d.duration_s

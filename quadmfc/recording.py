@@ -80,8 +80,14 @@ _LEVELS = {
 _MIN_SPAN = {"m": 0.02, "m/s": 0.02, "m/s^2": 0.005, "rad": 0.005, "N": 0.2, "rad/s": 5.0}
 
 
-def write(logs: Sequence[FlightLog], path: Path, *, title: str) -> Path:
+def write(logs: Sequence[FlightLog], path: Path, *, title: str, note: str = "") -> Path:
     """Write one recording of flight 0 of each log to ``path`` (.rrd) and return ``path``.
+
+    ``note`` says what was flown differently from the scenario's file (``key=value, ...``):
+    when given, every controller's name in the plots' legends and the 3D labels carries a
+    dagger (``pd †``), the title ends with ``(† flown with <note>)``, and the ``scenario``
+    property has it as ``overrides``. Colours: :func:`quadmfc.style.recording_colors` (a
+    tuned variant in a darker shade of its controller's).
 
     The recording is encoded in memory, then written to a temporary file in the same folder
     and moved into place: the file appears whole or not at all, and a full disk is an ordinary
@@ -93,16 +99,19 @@ def write(logs: Sequence[FlightLog], path: Path, *, title: str) -> Path:
     path = Path(path)
     flights = [log if log.n == 1 else log.flight(0) for log in logs]
     names = _names([f.controller for f in flights])
-    colors = style.colors(names)
+    colors = style.recording_colors([f.controller for f in flights])
+    shown = {n: f"{n} {style.CHANGED}" if note else n for n in names}
+    if note:
+        title = f"{title} ({style.CHANGED} flown with {note})"
     series = _reference_series(flights[0])
     for log, name, color in zip(flights, names, colors, strict=True):
-        series += _flight_series(log, name, color)
+        series += _flight_series(log, name, color, shown[name])
 
     rec = rr.RecordingStream(APP_ID)
     if not rr.is_enabled(rec):
         raise RuntimeError("rerun logging is disabled (environment variable RERUN=off?)")
     memory = rec.memory_recording()
-    _write(rec, flights, names, colors, series, title)
+    _write(rec, flights, names, colors, series, title, note, shown)
     data = memory.drain_as_bytes()  # the whole .rrd, footer included
     with replacing(path) as tmp:
         tmp.write_bytes(data)
@@ -110,14 +119,15 @@ def write(logs: Sequence[FlightLog], path: Path, *, title: str) -> Path:
 
 
 def _write(rec: rr.RecordingStream, flights: Sequence[FlightLog], names: Sequence[str],
-           colors: Sequence[Color], series: "list[_Series]", title: str) -> None:
+           colors: Sequence[Color], series: "list[_Series]", title: str, note: str,
+           shown: dict[str, str]) -> None:
     # the default layout, as rec.save(default_blueprint=...) would store it
     rec.send_blueprint(_blueprint(flights, series), make_active=False, make_default=True)
     rec.send_recording_name(title)
-    _properties(rec, flights, names, title)
+    _properties(rec, flights, names, title, note)
     _world(rec, flights)
     for log, name, color in zip(flights, names, colors, strict=True):
-        _flight_3d(rec, log, name, color)
+        _flight_3d(rec, log, name, color, shown[name])
         _events(rec, log, name)
     for s in series:
         _send_series(rec, s)
@@ -168,12 +178,12 @@ def _plain(value: Any) -> Any:
 
 
 def _properties(rec: rr.RecordingStream, flights: Sequence[FlightLog], names: Sequence[str],
-                title: str) -> None:
+                title: str, note: str) -> None:
     s = flights[0].scenario
     rec.send_property("scenario", rr.AnyValues(
         title=title, name=s.name, description=s.description, seed=int(s.seed),
         duration_s=float(s.duration_s), toml=scenario_mod.dump(s),
-        controllers=", ".join(names),
+        controllers=", ".join(names), overrides=note,
     ))
     rec.send_property("versions", rr.AnyValues(
         quadmfc=quadmfc.__version__, mujoco=mujoco.__version__, rerun=rr.__version__,
@@ -223,7 +233,7 @@ def _world(rec: rr.RecordingStream, flights: Sequence[FlightLog]) -> None:
 
 def _vehicle(rec: rr.RecordingStream, base: str, log: FlightLog, name: str,
              color: Color) -> None:
-    """The body geometry, static, in the body frame, as the model has it."""
+    """The body geometry, static, in the body frame, as the model has it, labelled ``name``."""
     v = log.vehicle.visual
     rec.log(f"{base}/hub", rr.Boxes3D(
         half_sizes=[v.hub_half_size_m], colors=[color], fill_mode="solid", labels=[name],
@@ -247,13 +257,14 @@ def _vehicle(rec: rr.RecordingStream, base: str, log: FlightLog, name: str,
     ), static=True)
 
 
-def _flight_3d(rec: rr.RecordingStream, log: FlightLog, name: str, color: Color) -> None:
+def _flight_3d(rec: rr.RecordingStream, log: FlightLog, name: str, color: Color,
+               shown: str) -> None:
     t = log.t
     pos, quat = log.pos[0], log.quat[0]
     ok = np.isfinite(pos).all(axis=1) & np.isfinite(quat).all(axis=1)
 
     base = f"world/{name}/quad"
-    _vehicle(rec, base, log, name, color)
+    _vehicle(rec, base, log, shown, color)
     if ok.any():
         rec.send_columns(base, indexes=[_time(t[ok])], columns=rr.Transform3D.columns(
             translation=pos[ok], quaternion=quat[ok][:, [1, 2, 3, 0]],
@@ -336,17 +347,18 @@ def _reference_series(log: FlightLog) -> list[_Series]:
     return out
 
 
-def _flight_series(log: FlightLog, name: str, color: Color) -> list[_Series]:
+def _flight_series(log: FlightLog, name: str, color: Color, shown: str) -> list[_Series]:
+    """The time series of flight 0 under entity name ``name``, labelled ``shown``."""
     out = []
     signals = {s.name: s for s in log.all_signals}
     for sig in _plotted(log):
         values = getattr(log, sig.name)[0]
         if sig.beside is None:
-            out += [_Series(_entity(sig, j, name), log.t, v, name, color)
+            out += [_Series(_entity(sig, j, name), log.t, v, shown, color)
                     for j, v in enumerate(_columns(values))]
         elif not np.array_equal(values, getattr(log, sig.beside)[0], equal_nan=True):
             truth, who = signals[sig.beside], f"{name}_measured"
-            out += [_Series(_entity(truth, j, who), log.t, v, f"{name} measured",
+            out += [_Series(_entity(truth, j, who), log.t, v, f"{shown} measured",
                             _shade(color, 0.45), 1.0)
                     for j, v in enumerate(_columns(values))]
     return out

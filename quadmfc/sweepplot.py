@@ -4,7 +4,8 @@ A panel per (metric, swept numeric key): the median over the flights at each val
 (grid values; random draws in ten bins of equal count), a band from the 5th to the 95th
 percentile, and a cross at the top of the panel for every value where flights failed (their
 count beside it). A sweep over seeds alone gets the empirical distribution (ECDF) of each
-metric per controller instead. Colours are the controllers' own, as in recordings. Only
+metric per controller instead. Colours are the controllers' own, as in recordings; a tuned
+variant (``pd_tuned``) is dashed in its controller's colour. Only
 matplotlib's Agg canvas is used.
 """
 
@@ -14,9 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from quadmfc import style
 from quadmfc.metrics import UNITS
-from quadmfc.plots import save
+from quadmfc.plots import line_styles, save
 
 BINS = 10
 
@@ -47,7 +47,7 @@ def build(table: Any, d) -> Any:
     rows = table.to_pylist()
     keys = _numeric_keys(d, rows)
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
-    colors = [tuple(c / 255 for c in rgb) for rgb in style.colors(controllers)]
+    colors = line_styles(controllers)
     ncols = max(1, len(keys))
     fig = Figure(figsize=(4.8 * ncols + 1, 3.4 * len(d.metrics) + 1.2), layout="constrained")
     FigureCanvasAgg(fig)
@@ -84,7 +84,7 @@ def build(table: Any, d) -> Any:
     return fig
 
 
-def _against(ax: Any, rows: list, key: str, col: str, name: str, color: tuple) -> None:
+def _against(ax: Any, rows: list, key: str, col: str, name: str, st: dict) -> None:
     x = np.array([r[key] for r in rows], dtype=float)
     y = np.array([np.nan if r[col] is None else r[col] for r in rows], dtype=float)
     ok = np.array([r["status"] == "ok" for r in rows])
@@ -96,7 +96,8 @@ def _against(ax: Any, rows: list, key: str, col: str, name: str, color: tuple) -
         lo.append(np.quantile(good, 0.05) if good.size else np.nan)
         hi.append(np.quantile(good, 0.95) if good.size else np.nan)
         failed.append(int((~ok[b]).sum()))
-    ax.plot(centers, med, color=color, marker="o", markersize=3, linewidth=1.4, label=name)
+    color = st["color"]
+    ax.plot(centers, med, marker="o", markersize=3, linewidth=1.4, label=name, **st)
     ax.fill_between(centers, lo, hi, color=color, alpha=0.2, linewidth=0)
     top = ax.get_xaxis_transform()
     for cx, nf in zip(centers, failed, strict=True):
@@ -107,11 +108,11 @@ def _against(ax: Any, rows: list, key: str, col: str, name: str, color: tuple) -
                         textcoords="offset points", fontsize=7, color=color)
 
 
-def _ecdf(ax: Any, rows: list, col: str, name: str, color: tuple) -> None:
+def _ecdf(ax: Any, rows: list, col: str, name: str, st: dict) -> None:
     y = np.sort([r[col] for r in rows if r["status"] == "ok" and r[col] is not None])
     failed = sum(r["status"] != "ok" for r in rows)
     if y.size:
-        ax.step(y, np.arange(1, y.size + 1) / len(rows), where="post", color=color,
+        ax.step(y, np.arange(1, y.size + 1) / len(rows), where="post", **st,
                 label=f"{name} ({failed} failed)" if failed else name)
 
 

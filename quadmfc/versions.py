@@ -9,6 +9,10 @@ import sys
 
 from quadmfc import __version__
 
+FORMAT = 1
+"""The version of the result files' layout (the JSON's ``format``, the Parquet and CSV metadata's
+``quadmfc.format``): raised when a field changes meaning or goes; CHANGELOG.md says what."""
+
 PACKAGES = ("mujoco", "numpy", "rerun-sdk", "matplotlib", "pyarrow", "typer", "cma")
 
 

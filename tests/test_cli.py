@@ -266,13 +266,14 @@ def test_ctrl_c_while_starting_up_is_quiet(entry):
 
 
 def test_a_full_disk_fails_one_output_and_the_others_are_written(tmp_path):
+    # Parquet: a CSV export's sidecar (log.csv.json) would fail with the .json suffix too
     proc = faulty_cli(ENOSPC, ".json", "run", "hover", "--set", "duration_s=0.5", "--json",
-                      "r.json", "--export", "log.csv", cwd=tmp_path)
+                      "r.json", "--export", "log.parquet", cwd=tmp_path)
     assert proc.returncode == 1, proc.stderr
     assert proc.stderr == "quadmfc: error: --json r.json: cannot write: No space left on device\n"
-    assert "rmse" in proc.stdout and "wrote log.csv" in proc.stdout  # the table is printed
+    assert "rmse" in proc.stdout and "wrote log.parquet" in proc.stdout  # the table is printed
     assert sorted(p.name for p in tmp_path.rglob("*") if p.is_file()) == ["hover-ipd.rrd",
-                                                                            "log.csv"]
+                                                                            "log.parquet"]
 
 
 def test_a_file_size_limit_fails_the_big_outputs_and_the_run_goes_on(tmp_path):

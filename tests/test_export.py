@@ -138,7 +138,8 @@ def test_csv_round_trip(tmp_path, logs):
         else:
             got = np.array([float(v) for v in raw])
         np.testing.assert_array_equal(got, want[name], err_msg=name)
-    assert [p.name for p in path.parent.iterdir()] == ["flights.csv"]
+    # and its metadata beside it (tests/test_outputs_provenance.py reads it)
+    assert sorted(p.name for p in path.parent.iterdir()) == ["flights.csv", "flights.csv.json"]
 
 
 def test_overwrites_in_place(tmp_path, logs):
@@ -146,7 +147,7 @@ def test_overwrites_in_place(tmp_path, logs):
     path.write_text("old")
     export.export(logs[1:], path)
     assert path.read_text().startswith('"controller"')
-    assert [p.name for p in tmp_path.iterdir()] == ["f.csv"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.csv", "f.csv.json"]
 
 
 def test_bad_extension(tmp_path, logs):

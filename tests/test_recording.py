@@ -12,7 +12,7 @@ import pyarrow as pa
 import pytest
 from rerun.chunk import RrdReader
 
-from quadmfc import recording, scenario, sim
+from quadmfc import recording, scenario, sim, style
 from quadmfc.flightlog import Event, Status
 
 # rotor drag off: the force arrow is then the impulse's alone (tests/test_aero.py records wind)
@@ -300,3 +300,28 @@ def test_the_trail_is_the_path_flown_so_far(rec, logs, ctrl):
     np.testing.assert_allclose(last[-1], log.pos[0, -1], atol=1e-6)
     k = int(np.searchsorted(ns(log.t), t[len(t) // 2]))
     np.testing.assert_allclose(np.array(strips[len(t) // 2][0])[-1], log.pos[0, k], atol=1e-6)
+
+
+def test_overrides_and_a_tuned_variant_are_said(tmp_path):
+    """Flown with overrides: the plots' legend names, the 3D labels and the title carry the
+    dagger and the note; pd_tuned is drawn in a darker shade of pd's colour."""
+    s = scenario.load("hover", ["duration_s=0.3", 'controller.pd_tuned={kind="pd"}'])
+    logs = [sim.fly(s, c) for c in ("pd", "pd_tuned")]
+    note = "duration_s=0.3"
+    r = Recording(recording.write(logs, tmp_path / "n.rrd", title="hover: pd vs pd_tuned",
+                                  note=note))
+    assert r.prop("scenario", "title") == [f"hover: pd vs pd_tuned (\u2020 flown with {note})"]
+    assert r.prop("scenario", "overrides") == [note]
+    assert r.static("plots/pos/x/pd", "SeriesLines:names") == ["pd \u2020"]
+    assert r.static("world/pd_tuned/quad/hub", "Boxes3D:labels") == ["pd_tuned \u2020"]
+
+    def rgb(entity):
+        packed = r.static(entity, "SeriesLines:colors")[0]
+        return tuple((packed >> s) & 255 for s in (24, 16, 8))
+
+    pd, tuned = rgb("plots/pos/x/pd"), rgb("plots/pos/x/pd_tuned")
+    assert pd == style.COLORS["pd"]
+    assert tuned == tuple(round(c * (1 - style.VARIANT_DARKER)) for c in pd)
+    plain = Recording(recording.write(logs, tmp_path / "p.rrd", title="t"))
+    assert plain.static("plots/pos/x/pd", "SeriesLines:names") == ["pd"]
+    assert plain.prop("scenario", "title") == ["t"]
