@@ -495,8 +495,10 @@ def _files(folder: Path, todo: Sequence[Section]) -> list[Path]:
     return [folder / n for n in names]
 
 
-def _probe(folder: Path) -> None:
-    """Create and remove a file in ``folder``, the nearest existing one; BadFolder if not."""
+def _probe(asked: Path) -> None:
+    """Create and remove a file in folder ``asked``, or the nearest existing one above it (the
+    report creates the rest); BadFolder naming ``asked`` if that fails."""
+    folder = asked.resolve()
     while not folder.exists():
         folder = folder.parent
     try:
@@ -504,7 +506,8 @@ def _probe(folder: Path) -> None:
         os.close(fd)
         os.unlink(probe)
     except OSError as err:
-        raise BadFolder(f"{folder}: cannot write there ({err.strerror or err})") from None
+        where = "" if folder == asked.resolve() else f" (in {folder})"
+        raise BadFolder(f"{asked}: cannot write there{where}: {err.strerror or err}") from None
 
 
 def check(folder: Path, todo: Sequence[Section]) -> None:
@@ -518,9 +521,9 @@ def check(folder: Path, todo: Sequence[Section]) -> None:
     for f in _files(folder, todo):
         if f.is_dir():
             raise BadFolder(f"{f}: is a folder, where the report writes a file")
-    _probe(folder.resolve())
+    _probe(folder)
     if (folder / DATA).exists():
-        _probe((folder / DATA).resolve())
+        _probe(folder / DATA)
 
 
 def _inputs_digest() -> str:

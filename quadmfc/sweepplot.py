@@ -5,7 +5,8 @@ A panel per (metric, swept numeric key): the median over the flights at each val
 percentile, and a cross at the top of the panel for every value where flights failed (their
 count beside it). A sweep over seeds alone gets the empirical distribution (ECDF) of each
 metric per controller instead. Colours are the controllers' own, as in recordings; a tuned
-variant (``pd_tuned``) is dashed in its controller's colour. Only
+variant (``pd_tuned``) is dashed in its controller's colour. A sweep with ``--set`` overrides
+marks every legend entry with a dagger, explained in the legend's title. Only
 matplotlib's Agg canvas is used.
 """
 
@@ -15,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from quadmfc import style
 from quadmfc.metrics import UNITS
 from quadmfc.plots import line_styles, save
 
@@ -72,8 +74,13 @@ def build(table: Any, d) -> Any:
                 ax.set_ylabel("fraction of flights")
             ax.grid(True, alpha=0.3)
     handles, labels = fig.axes[0].get_legend_handles_labels()
+    changed = None
+    if d.sets:  # the entries say it too: a legend cropped from the figure keeps its provenance
+        labels = [f"{x} {style.CHANGED}" for x in labels]
+        changed = textwrap.fill(f"{style.CHANGED} flown with " + ", ".join(d.sets),
+                                width=int(13 * (4.8 * ncols + 1)))
     fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 6),
-               frameon=False)
+               frameon=False, title=changed, title_fontsize=8)
     n = len(rows)
     what = f"Sweep of {d.scenario!r}: {n} flights"
     if d.sets:

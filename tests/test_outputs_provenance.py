@@ -137,3 +137,8 @@ def test_sweep_figure_dashes_the_variant():
     lines = {ln.get_label(): ln for ln in fig.axes[0].get_lines()}
     assert lines["pd"].get_color() == lines["pd_tuned"].get_color()
     assert (lines["pd"].get_linestyle(), lines["pd_tuned"].get_linestyle()) == ("-", "--")
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["pd", "pd_tuned"]
+    D.sets = ("duration_s=2.0",)
+    legend = sweepplot.build(pa.Table.from_pylist(rows), D()).legends[0]
+    assert [t.get_text() for t in legend.get_texts()] == ["pd \u2020", "pd_tuned \u2020"]
+    assert legend.get_title().get_text() == "\u2020 flown with duration_s=2.0"
