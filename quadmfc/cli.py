@@ -583,7 +583,8 @@ def report(
     except report_mod.BadFolder as err:
         _fail(str(err))
     except report_mod.WriteError as err:
-        _error(f"{err}; the page was not written; the finished sections are kept in {kept}")
+        _error(f"{err}; the page was not written; {len(err.kept)} finished section(s) kept in "
+               f"{kept}")
         raise typer.Exit(1) from None
     except report_mod.Interrupted as stop:
         typer.echo(f"quadmfc: interrupted; {len(stop.kept)} finished section(s) kept in "

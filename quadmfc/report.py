@@ -199,11 +199,12 @@ class BadFolder(ValueError):
 
 class WriteError(Exception):
     """An output of the report could not be written (after some flying): ``path`` and the OS
-    error's ``reason``; the sections finished before it are kept."""
+    error's ``reason``; ``kept`` names the sections finished before it, which are kept."""
 
     def __init__(self, path: Path, reason: str):
         super().__init__(f"{path}: cannot write: {reason}")
         self.path, self.reason = Path(path), reason
+        self.kept: tuple[str, ...] = ()
 
 
 class Interrupted(KeyboardInterrupt):
@@ -625,6 +626,9 @@ def build(folder: Path, quick: bool = False,
                            (out_md, page.markdown(title)), (out_html, page.html(title))):
             with _writing(path), replacing(path) as tmp:
                 tmp.write_text(text, encoding="utf-8")
+    except WriteError as err:
+        err.kept = tuple(done)
+        raise
     except KeyboardInterrupt:
         raise Interrupted(done) from None
     return Made(out_html, out_md, seconds, tuple(resumed))

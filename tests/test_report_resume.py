@@ -165,7 +165,7 @@ def test_a_full_disk_is_one_line_and_keeps_the_finished_sections(tmp_path, cheap
     for module in (report, plots):
         monkeypatch.setattr(module, "replacing", full)
     one_line(invoke(folder), 1, name, "No space left on device", "the page was not written",
-             "rerun the same command")
+             f"{kept} finished section(s) kept in {folder / 'data'}", "rerun the same command")
     assert not (folder / "index.html").exists()  # the old page is gone with its figures
     assert len(list((folder / "data").glob("section-*.json"))) == kept
     monkeypatch.undo()
