@@ -20,19 +20,21 @@ budget, to check the machinery in under a minute.
 
 What is kept: the report is made section by section (:func:`sections`). Each finished section
 is written at once, atomically, to ``data/section-<key>.json`` (its blocks of the page, what
-later sections need, and a stamp: the plan, quick or not, the versions, the bundled scenarios'
-digest); its figures are written before it. The identical command rerun after a Ctrl-C, a
-SIGTERM, a ``kill -9`` or a full disk takes the finished sections from there and flies the rest
-(a sweep also resumes its finished chunks); a section whose stamp differs is flown again. The
-page is consistent with its figures: the old ``index.html`` and ``report.md`` are removed before
-anything is flown, and the new ones are written last, so a page on disk is always the one the
-figures beside it were drawn for. Everything that can be checked before flying is
-(:func:`check`): a bad folder is a :class:`BadFolder`, a failed write a :class:`WriteError`.
+later sections need, and a stamp: the plan, quick or not, the versions, a digest of the bundled
+scenarios and of quadmfc's source); its figures are written before it. The identical command
+rerun after a Ctrl-C, a SIGTERM, a ``kill -9`` or a full disk takes the finished sections from
+there and flies the rest (a sweep also resumes its finished chunks); a section whose stamp
+differs, or whose file cannot be read back, is flown again. The page is consistent with its
+figures: the old ``index.html`` and ``report.md`` are removed before anything is flown, and the
+new ones are written last, so a page on disk is always the one the figures beside it were
+drawn for. Everything that can be checked before flying is (:func:`check`): a bad folder is a
+:class:`BadFolder`, a failed write a :class:`WriteError`.
 """
 
 import base64
 import contextlib
 import dataclasses
+import functools
 import hashlib
 import html
 import json
@@ -48,6 +50,7 @@ from typing import Any
 import numpy as np
 
 from quadmfc import controllers, metrics, scenario, sim, sweep, tune
+from quadmfc.flightlog import FLAGGED, OK
 from quadmfc.outfile import replacing
 from quadmfc.schema import ConfigError, Variant, from_table, to_table
 from quadmfc.versions import versions
@@ -381,7 +384,7 @@ def _robustness(page: Page, plan: Plan, progress: Callable[[str], None], title: 
                 f"quadmfc sweep {name} " + " ".join(f"--set '{x}'" for x in sets)
                 + f" --grid '{key}=[{', '.join(map(repr, grid.values))}]' --seeds "
                 f"{plan.seeds}", lambda path: sweepplot.figure(table, d, path))
-    page.text(_hardest(table, key, grid.values[-1]))
+    page.text(hardest(table, key, grid.values[-1]))
 
 
 def _points(key: str, lo: float, hi: float, plan: Plan) -> list[float]:
@@ -391,21 +394,27 @@ def _points(key: str, lo: float, hi: float, plan: Plan) -> list[float]:
     return [float(f"{v:.6g}") for v in dict.fromkeys(values)]
 
 
-def _hardest(table: Any, key: str, value: Any) -> str:
-    """The sentence on the hardest point of a sweep: failures and the best median RMSE."""
+def hardest(table: Any, key: str, value: Any) -> str:
+    """The sentence on the hardest point of a sweep: failures and the best median RMSE over the
+    flights that were ok (an oscillating flight is flagged, named, and not pooled with them; one
+    flight has no interval)."""
     rows = [r for r in table.to_pylist() if r[key] == value]
     parts = []
     for c in dict.fromkeys(r["controller"] for r in rows):
         mine = [r for r in rows if r["controller"] == c]
-        ok = np.array([r["rmse_3d"] for r in mine if r["status"] == "ok"], dtype=float)
-        failed = len(mine) - ok.size
+        ok = np.array([r["rmse_3d"] for r in mine if r["status"] == OK], dtype=float)
+        flagged = sum(r["status"] in FLAGGED for r in mine)
+        failed = len(mine) - ok.size - flagged
+        said = f"{failed} of {len(mine)} failed" + (
+            f", {flagged} flagged oscillating (not in the median)" if flagged else "")
         if ok.size:
             st = sweep.stats(ok)
-            parts.append((st["median"], c, f"{c} median {_fmt(st['median'])} m (mean 95 % CI "
-                          f"[{_fmt(st['ci_low'])}, {_fmt(st['ci_high'])}]), {failed} of "
-                          f"{len(mine)} failed"))
+            spread = (f"mean 95 % CI [{_fmt(st['ci_low'])}, {_fmt(st['ci_high'])}]"
+                      if ok.size > 1 else "one flight: no interval")
+            parts.append((st["median"], c, f"{c} median {_fmt(st['median'])} m ({spread}), "
+                          + said))
         else:
-            parts.append((np.inf, c, f"{c}: all {len(mine)} flights failed"))
+            parts.append((np.inf, c, f"{c}: no flight ok of {len(mine)} ({said})"))
     parts.sort()
     return (f"At {key} = {value}, the hardest point: {parts[0][1]} has the lowest median RMSE. "
             + "; ".join(p[2] for p in parts) + ".")
@@ -527,17 +536,22 @@ def check(folder: Path, todo: Sequence[Section]) -> None:
         _probe(folder / DATA)
 
 
+@functools.cache
 def _inputs_digest() -> str:
-    """A digest of the bundled scenario files: a resumed section was flown from the same."""
+    """A digest of the bundled scenario files and of quadmfc's own source: a section is taken
+    from an earlier run only if it was flown from the same (a checkout's edits do not change
+    the version)."""
     h = hashlib.sha256()
-    for name, path in scenario.bundled().items():
-        h.update(name.encode() + b"\0" + path.read_bytes() + b"\0")
+    package = Path(__file__).parent
+    files = [*scenario.bundled().values(), *sorted(package.rglob("*.py"))]
+    for path in files:
+        h.update(str(path.name).encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()[:16]
 
 
 def _stamp(key: str, plan: Plan, quick: bool) -> dict[str, Any]:
     return {"format": 1, "section": key, "quick": quick, "plan": dataclasses.asdict(plan),
-            "versions": versions(), "scenarios": _inputs_digest()}
+            "versions": versions(), "inputs": _inputs_digest()}
 
 
 def _resumed(folder: Path, key: str, stamp: dict[str, Any]) -> dict[str, Any] | None:
