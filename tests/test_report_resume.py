@@ -37,11 +37,21 @@ def _flight(key: str, controller: str) -> report.Section:
         log = sim.fly(s, controller)
         rmse = metrics.compute(log)["rmse"]["3d"]
         page.text(f"{key}: {controller} RMSE {rmse!r} m, `exactly`; before: {results}")
-        page.figure(Path(f"{key}.png"), f"{key} flown",
-                    lambda path: plots.figure([log], path, "duration_s=0.4"))
+        page.figure(Path(f"{key}.png"), f"{key} flown", lambda path: _draw(log, path))
         return {"rmse": rmse}
 
     return report.Section(key, make, (f"{key}.png",), f"Section {key}")
+
+
+def _draw(log, path: Path) -> None:
+    """A small figure of the flight's height, saved as the report saves its figures."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(2, 1.5))
+    FigureCanvasAgg(fig)
+    fig.add_subplot().plot(log.t, log.pos[0, :, 2])
+    plots.save(fig, path, dpi=40)
 
 
 def cheap_sections(plan, quick, progress) -> list[report.Section]:
