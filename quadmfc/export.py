@@ -17,8 +17,9 @@ flight, as TOML that ``quadmfc run`` accepts; the flights of a log differ from i
 per-flight columns, seed and payload), ``quadmfc.overrides`` (JSON: the ``--set`` strings the
 scenario was loaded with) and ``quadmfc.versions`` (JSON: :func:`quadmfc.versions.versions`).
 A CSV file has the same keys in a sidecar ``<file>.csv.json`` (a comment line would break
-plain CSV readers), with the columns' units and meanings, written before the CSV itself and
-removed if the CSV then fails.
+plain CSV readers), their values as JSON (``"quadmfc.format": 1``), with ``columns``: each
+column's name, unit and meaning, written before the CSV itself and removed if the CSV then
+fails.
 """
 
 from collections.abc import Sequence
@@ -160,7 +161,9 @@ def export(logs: Sequence[FlightLog], path: Path, overrides: Sequence[str] = ())
     if fmt == "csv":  # the sidecar first: a CSV on disk always has the metadata it was made with
         import json
 
-        meta = {k: table.schema.metadata[k.encode()].decode() for k in provenance(logs)}
+        # the same keys, their JSON values as JSON (the format a number, not text)
+        meta: dict[str, Any] = {k: v if k == "quadmfc.scenario" else json.loads(v)
+                                for k, v in provenance(logs, overrides).items()}
         meta["columns"] = [vars(c) for c in described(logs)]
         with replacing(sidecar(path)) as tmp:
             tmp.write_text(json.dumps(meta, indent=1) + "\n", encoding="utf-8")

@@ -29,10 +29,15 @@ def tuned():
     return [sim.fly(s, "pd"), sim.fly(s, "pd_tuned"), sim.fly(s, "ipd")], note
 
 
-def _meta(table_meta: dict, logs) -> None:
-    assert table_meta["quadmfc.format"] == str(FORMAT) == "1"
-    assert json.loads(table_meta["quadmfc.overrides"]) == SETS
-    assert json.loads(table_meta["quadmfc.versions"]) == versions()
+def _meta(table_meta: dict, logs, parsed: bool = False) -> None:
+    """The provenance keys: text in Parquet's metadata, JSON values in the CSV's sidecar."""
+    def value(key):
+        v = table_meta[key]
+        return v if parsed else json.loads(v)
+
+    assert value("quadmfc.format") == FORMAT == 1
+    assert value("quadmfc.overrides") == SETS
+    assert value("quadmfc.versions") == versions()
     # the resolved scenario as TOML that loads back to the scenario flown
     again = Path(os.environ.get("TMPDIR", "/tmp")) / f"quadmfc-meta-{os.getpid()}.toml"
     again.write_text(table_meta["quadmfc.scenario"], encoding="utf-8")
@@ -56,7 +61,7 @@ def test_csv_has_a_sidecar_with_the_same_and_the_columns(tmp_path, tuned):
     logs, _ = tuned
     path = export.export(logs, tmp_path / "x.csv", SETS)
     side = json.loads(export.sidecar(path).read_text())
-    _meta(side, logs)
+    _meta(side, logs, parsed=True)
     assert [c["name"] for c in side["columns"]] == pcsv.read_csv(path).column_names
     assert {c["name"]: c["unit"] for c in side["columns"]}["ref_pos_x_m"] == "m"
 
