@@ -232,12 +232,16 @@ class Section:
     """A part of the report flown and kept as one: ``make(page, results)`` appends its blocks
     to the page (writing its figures first) and returns what later sections need, as JSON
     (``results`` maps each earlier section's key to its own). ``heading`` goes before it on the
-    page; ``outputs`` are the files it writes, relative to the report's folder."""
+    page; ``outputs`` are the files it writes, relative to the report's folder. ``read``
+    checks a kept result read back (raising ValueError, KeyError, TypeError or ConfigError if
+    it is not one ``make`` could have returned), so that a damaged file is flown again rather
+    than failing a later section."""
 
     key: str
     make: Callable[["Page", dict[str, Any]], Any]
     outputs: tuple[str, ...] = ()
     heading: str | None = None
+    read: Callable[[Any], None] = lambda result: None
 
 
 def _scenario_section(page: Page, name: str, plan: Plan, tuned: dict[str, Any]) -> None:
@@ -292,6 +296,8 @@ def _tuned(results: dict[str, Any]) -> dict[str, tune.Result]:
     back from JSON are the same doubles, so a resumed report flies the same gains."""
     out = {}
     for name, r in results.get("tuning", {}).items():
+        if r["kind"] not in controllers.BUILTIN:  # the report tunes these: import nothing else
+            raise ValueError(f"{name}: not a built-in controller kind: {r['kind']!r}")
         params = from_table(controllers.resolve(r["kind"]).Params, r["params"],
                             "the report's tuning data")
         out[name] = tune.Result(r["controller"], r["kind"], params, r["cost"], r["start_cost"],
@@ -471,7 +477,8 @@ def sections(plan: Plan, quick: bool, progress: Callable[[str], None]) -> list[S
     tuning = scenario.load(TUNING_SET[0], _overrides(plan)).controllers
     out = [Section("tuning", lambda page, _: _tuning(page, plan, progress),
                    tuple(f"tune-{c}.png" for c in tuning),
-                   "Tuning: every controller, the same cost and budget")]
+                   "Tuning: every controller, the same cost and budget",
+                   lambda result: _tuned({"tuning": result}))]
     for i, name in enumerate(scenario.bundled()):
         def make(page: Page, results: dict[str, Any], name: str = name) -> None:
             progress(f"scenario {name}")
@@ -554,20 +561,41 @@ def _stamp(key: str, plan: Plan, quick: bool) -> dict[str, Any]:
             "versions": versions(), "inputs": _inputs_digest()}
 
 
-def _resumed(folder: Path, key: str, stamp: dict[str, Any]) -> dict[str, Any] | None:
-    """The kept section ``key`` if it was made with ``stamp`` and its figures are all there;
-    else None (a file that cannot be read back is flown again, never trusted)."""
-    path = _checkpoint(folder, key)
+def _block(kind: Any, content: Any) -> tuple[str, Any]:
+    """A block of the page read back, as :class:`Page` makes them; else ValueError (a figure is
+    a PNG's plain name in the report's folder: a damaged file must not inline another)."""
+    def text(x: Any) -> bool:
+        return isinstance(x, str)
+
+    def pair(x: Any) -> bool:
+        return isinstance(x, list) and len(x) == 2
+
+    ok = {"h": lambda c: pair(c) and isinstance(c[0], int) and text(c[1]),
+          "p": text, "code": text,
+          "table": lambda c: isinstance(c, list) and all(
+              isinstance(r, list) and all(map(text, r)) for r in c),
+          "img": lambda c: pair(c) and text(c[0]) and text(c[1]) and Path(c[0]).name == c[0]
+          and c[0].endswith(".png")}
+    if kind not in ok or not ok[kind](content):
+        raise ValueError(f"not a block of the page: {kind!r}")
+    return kind, content
+
+
+def _resumed(folder: Path, s: Section, stamp: dict[str, Any]) -> dict[str, Any] | None:
+    """The kept section ``s`` if it was made with ``stamp``, reads back whole and its figures
+    are all there; else None (a file that cannot be read back is flown again, never trusted)."""
+    path = _checkpoint(folder, s.key)
     try:
         kept = json.loads(path.read_text(encoding="utf-8"))
         if not isinstance(kept, dict) or kept.get("stamp") != stamp:
             return None
-        blocks = [(k, c) for k, c in kept["blocks"]]
+        blocks = [_block(*b) for b in kept["blocks"]]
         if not all((folder / c[0]).is_file() for k, c in blocks if k == "img"):
             return None
-    except (OSError, ValueError, KeyError, TypeError):
+        s.read(kept["result"])
+    except (OSError, ValueError, KeyError, TypeError, ConfigError):
         return None
-    return {"blocks": blocks, "result": kept.get("result")}
+    return {"blocks": blocks, "result": kept["result"]}
 
 
 def _keep(folder: Path, key: str, stamp: dict[str, Any], blocks: list, result: Any) -> None:
@@ -618,7 +646,7 @@ def build(folder: Path, quick: bool = False,
             if s.heading:
                 page.heading(s.heading)
             stamp = _stamp(s.key, plan, quick)
-            kept = _resumed(folder, s.key, stamp)
+            kept = _resumed(folder, s, stamp)
             if kept is not None:
                 progress(f"{s.key}: kept from an earlier run")
                 page.blocks += kept["blocks"]

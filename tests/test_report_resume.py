@@ -5,7 +5,9 @@ The report's sections are replaced by two cheap ones (a short real flight each, 
 measured), in-process through the CLI, or in a subprocess for the signals; the stale sweep
 parts are tested on the report's own sweep section, cut to two short points."""
 
+import dataclasses
 import errno
+import json
 import os
 import signal
 import subprocess
@@ -16,6 +18,7 @@ import pytest
 from typer.testing import CliRunner
 
 from quadmfc import cli, metrics, outfile, plots, report, scenario, sim
+from quadmfc.schema import ConfigError
 
 FLOWN: list[str] = []  # the keys of the sections flown, in order
 STOP = {"at": "", "how": ""}  # section key -> what happens when it starts (see _stop)
@@ -234,3 +237,45 @@ def test_a_stale_sweep_parts_folder_is_flown_again(tmp_path, monkeypatch):
     assert r.exit_code == 0, (r.stderr, r.exception)
     assert not parts.exists() and (tmp_path / "data" / f"sweep-{key}.parquet").is_file()
     assert "the hardest point" in (tmp_path / "report.md").read_text()
+
+
+@pytest.mark.parametrize("damage", [
+    lambda kept: kept["blocks"].append(["img", ["../../etc/passwd", "not ours"]]),
+    lambda kept: kept["blocks"].append(["script", "<script>"]),
+    lambda kept: kept["blocks"].__setitem__(0, ["p", 3]),
+    lambda kept: kept.__setitem__("result", {"rmse": "not a number"}),
+    lambda kept: kept.pop("result"),
+])
+def test_a_damaged_kept_section_is_flown_again_not_trusted(tmp_path, cheap, monkeypatch, damage):
+    """The stamp matches, but what was kept is not what the section makes: flown again."""
+    def read(result):
+        if not isinstance(result["rmse"], float):
+            raise TypeError("rmse")
+
+    def checked(plan, quick, progress):
+        return [dataclasses.replace(s, read=read) for s in cheap_sections(plan, quick, progress)]
+
+    monkeypatch.setattr(report, "sections", checked)
+    assert invoke(tmp_path).exit_code == 0
+    path = tmp_path / "data" / "section-one.json"
+    kept = json.loads(path.read_text())
+    damage(kept)
+    path.write_text(json.dumps(kept))
+    r = invoke(tmp_path)
+    assert r.exit_code == 0, r.stderr
+    assert cheap == ["one", "two", "one"]
+    assert "passwd" not in (tmp_path / "report.md").read_text()
+
+
+def test_kept_tuning_with_a_kind_not_built_in_is_flown_again():
+    """The tuning section's read-back check: no import path from a data file is resolved."""
+    check = next(s.read for s in report.sections(report.Plan.of(True), True, print)
+                 if s.key == "tuning")
+    good = {"pd_tuned": {"controller": "pd", "kind": "pd", "params": {"kp": [1.0, 1.0, 2.0],
+            "kd": [1.0, 1.0, 1.0]}, "cost": 1.0, "start_cost": 2.0, "history": [[1.0, 1.5]],
+            "flights": 4}}
+    check(good)
+    with pytest.raises(ValueError, match="not a built-in"):
+        check({"x_tuned": {**good["pd_tuned"], "kind": "os:system"}})
+    with pytest.raises(ConfigError):
+        check({"pd_tuned": {**good["pd_tuned"], "params": {"kp": "fast"}}})
