@@ -19,6 +19,7 @@ import json
 import os
 import sys
 import tempfile
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
@@ -45,7 +46,10 @@ class WriteFailed(Exception):
 
 
 def _error(message: str) -> None:
-    typer.echo(f"quadmfc: error: {message}", err=True)
+    from quadmfc.schema import printable
+
+    # escaped, not stripped (click strips ANSI codes off a non-terminal): it names the real file
+    typer.echo(f"quadmfc: error: {printable(message)}", err=True)
 
 
 def _fail(message: str) -> None:
@@ -54,13 +58,64 @@ def _fail(message: str) -> None:
 
 
 def _out(text: str, nl: bool = True) -> None:
-    """Print on stdout; a full device or a closed pipe raises WriteFailed."""
-    try:
-        typer.echo(text, nl=nl)
-    except OSError as err:
-        # what is still buffered cannot be written either: let it go, not fail again at exit
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        raise WriteFailed(f"stdout: cannot write: {err.strerror or err}") from None
+    """Print on stdout (a full device, a closed pipe or no stdout at all: WriteFailed, see
+    :class:`_Stdout`)."""
+    typer.echo(text, nl=nl)
+
+
+class _Stdout:
+    """The command's ``sys.stdout``: every write to it (the commands', click's help) that fails,
+    on a full device, a closed pipe or a stdout closed at the start (``>&-``), raises
+    WriteFailed, which :func:`main` says in one line with exit 1."""
+
+    def __init__(self, real):
+        self._real = real
+        self.encoding = getattr(real, "encoding", "utf-8")
+        self.errors = getattr(real, "errors", "strict")
+
+    def isatty(self) -> bool:
+        return self._real is not None and self._real.isatty()
+
+    def fileno(self) -> int:
+        if self._real is None:
+            raise OSError("stdout is closed")
+        return self._real.fileno()
+
+    def write(self, text: str) -> int:
+        # click probes with write(b"") and write(""), swallowing what they raise: a probe must
+        # not be the write that fails (and is then silenced)
+        if not isinstance(text, str):
+            raise TypeError(f"write() argument must be str, not {type(text).__name__}")
+        return self._call("write", text) if text else 0
+
+    def flush(self) -> None:
+        if self._real is not None:
+            self._call("flush")
+
+    def _call(self, name: str, *args):
+        if self._real is None:
+            raise WriteFailed("stdout: cannot write: it is closed")
+        try:
+            return getattr(self._real, name)(*args)
+        except OSError as err:
+            # what is still buffered cannot be written either: let it go, not fail again at exit
+            os.dup2(os.open(os.devnull, os.O_WRONLY), self._real.fileno())
+            raise WriteFailed(f"stdout: cannot write: {err.strerror or err}") from None
+
+
+def _warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A Python warning (say, a flight whose metrics cannot be computed) as one line on stderr."""
+    from quadmfc.schema import printable
+
+    typer.echo(f"quadmfc: warning: {printable(str(message))}", err=True)
+
+
+def _path(path: Path) -> str:
+    """A path as printed: control, format and separator characters escaped (``\\x1b``), so
+    the line stays one line and names the real file, never a stripped or recoloured one."""
+    from quadmfc.schema import printable
+
+    return printable(str(path))
 
 
 def _version(value: bool) -> None:
@@ -217,29 +272,54 @@ def _fmt(v: float | None) -> str:
 
 
 AXES = ("x", "y", "z", "3d")
+# A value is starred only if it beats every other by more than round-off: this share of the
+# larger magnitude, or, for values near 0, this much in the metric's own unit.
+STAR_REL, STAR_ABS = 1e-9, 1e-12
 
 
-def _table(logs, metrics: list[dict]) -> str:
+def _better(vals: list[float]) -> int | None:
+    """The index of the value of lowest magnitude if it beats every other beyond round-off."""
+    mags = [abs(v) for v in vals]
+    best = min(range(len(mags)), key=mags.__getitem__)
+    beaten = all(m - mags[best] > max(STAR_REL * m, STAR_ABS)
+                 for i, m in enumerate(mags) if i != best)
+    return best if beaten else None
+
+
+def _table(logs, metrics: list[dict], only: list[str] | None = None) -> str:
     """One flight: a metric a row, its axes across. Several: a metric and axis a row, the
-    controllers across, the better (lower |value|) starred."""
+    controllers across, the better (lower |value|, beyond round-off) starred, among flights
+    that flew to the end. ``only`` (``NAME.AXIS``, default all) picks the rows. A flight that
+    ended early has only its ``max_abs_error``, said with the time it ended."""
     from quadmfc.metrics import UNITS
 
+    def cell(log, name: str, v: float | None) -> str:
+        st = log.status[0]
+        if v is not None and not st.completed:
+            return f"{_fmt(v)} until t = {st.t_s:.4g} s"
+        return _fmt(v)
+
+    def wanted(name: str, axis: str) -> bool:
+        return only is None or f"{name}.{axis}" in only
+
     if len(logs) == 1:
-        rows = [["metric", "unit", *AXES]]
-        rows += [[name, UNITS[name], *(_fmt(row[a]) for a in AXES)]
-                 for name, row in metrics[0].items()]
+        axes = [a for a in AXES if any(wanted(n, a) for n in metrics[0])]
+        rows = [["metric", "unit", *axes]]
+        rows += [[name, UNITS[name], *(cell(logs[0], name, row[a]) for a in axes)]
+                 for name, row in metrics[0].items() if any(wanted(name, a) for a in axes)]
     else:
         rows = [["metric", "unit", "axis"] + [log.controller for log in logs]]
         for name in metrics[0]:
             for axis in AXES:
                 vals = [m[name][axis] for m in metrics]
-                if all(v is None for v in vals):
+                if all(v is None for v in vals) or not wanted(name, axis):
                     continue
-                cells = [_fmt(v) for v in vals]
-                known = [abs(v) for v in vals if v is not None]
-                if len(known) == len(vals) and len(set(known)) > 1:
-                    cells = [c + (" *" if abs(v) == min(known) else "") for c, v in
-                             zip(cells, vals, strict=True)]
+                cells = [cell(log, name, v) for log, v in zip(logs, vals, strict=True)]
+                comparable = all(v is not None and log.status[0].completed
+                                 for log, v in zip(logs, vals, strict=True))
+                best = _better(vals) if comparable else None
+                if best is not None:
+                    cells[best] += " *"
                 rows.append([name, UNITS[name], axis, *cells])
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
 
@@ -251,26 +331,31 @@ def _table(logs, metrics: list[dict]) -> str:
     out.append("")
     out += [f"{log.controller}: {log.status[0].message}" for log in logs]
     if len(logs) > 1:
-        out.append("* the better value (lower magnitude)")
+        out.append(f"* the better value (lower magnitude) beyond round-off ({STAR_REL:g} "
+                   f"relative, {STAR_ABS:g} absolute), among flights that flew to the end")
     return "\n".join(out)
 
 
-def _mujoco_log(quiet: bool) -> None:
-    """MuJoCo's warnings (say, an unstable simulation) go to stderr, or nowhere with --quiet;
-    never to a MUJOCO_LOG.TXT in the working directory."""
-    import mujoco
+def _metric_names(option: list[str] | None) -> list[str] | None:
+    """``--metric NAME.AXIS`` values, checked against the metrics' names and axes."""
+    from quadmfc.metrics import UNITS
 
-    config = mujoco.MjLogConfig.get()
-    config.logto_file = False
-    config.logto_console = not quiet
-    config.set()
+    if not option:
+        return None
+    for text in option:
+        name, _, axis = text.rpartition(".")
+        if name not in UNITS or axis not in AXES:
+            raise BadInput(f"--metric {text}: expected NAME.AXIS, NAME one of "
+                           + ", ".join(UNITS) + "; AXIS one of " + ", ".join(AXES))
+    return list(option)
 
 
 def _fly_and_report(name, controllers, sets, seed, out, no_record, json_path, export, plot,
-                    quiet, default_out: str) -> None:
+                    quiet, default_out: str, metric: list[str] | None = None) -> None:
     from quadmfc import scenario as scenario_mod
 
     try:
+        only = _metric_names(metric)
         if no_record and out is not None:
             raise BadInput(f"--out {out}: contradicts --no-record; give one or the other")
         scenario = _load(name, sets, seed)
@@ -289,9 +374,10 @@ def _fly_and_report(name, controllers, sets, seed, out, no_record, json_path, ex
         _fail(str(err))
 
     from quadmfc import metrics as metrics_mod
+    from quadmfc import vehicle
     from quadmfc.schema import ConfigError
 
-    _mujoco_log(quiet)
+    vehicle.mujoco_log(console=not quiet)
     try:
         logs = _fly_all(scenario, controllers, quiet)
     except ConfigError as err:  # what the flights would need, found before flying
@@ -302,11 +388,11 @@ def _fly_and_report(name, controllers, sets, seed, out, no_record, json_path, ex
                        many=len(controllers) > 1, note=note)
     written, failed = _write_all(outputs)
     if not quiet:
-        _out(_table(logs, metrics))
+        _out(_table(logs, metrics, only))
         for path in written:
-            _out(f"wrote {path}")
+            _out(f"wrote {_path(path)}")
         if record_path in written:
-            _out(f"open the recording with: rerun {record_path}")
+            _out(f"open the recording with: rerun {_path(record_path)}")
     if interrupted:
         typer.echo("quadmfc: interrupted; the flight so far is in the files above", err=True)
     if failed:
@@ -392,6 +478,10 @@ def compare(
     sets: SetOpt = None, seed: SeedOpt = None, out: OutOpt = None,
     no_record: NoRecordOpt = False, json_path: JsonOpt = None, export: ExportOpt = None,
     plot: PlotOpt = None, quiet: QuietOpt = False,
+    metric: Annotated[list[str] | None, typer.Option(
+        "--metric", metavar="NAME.AXIS",
+        help="Show only this metric's row in the table, e.g. rmse.3d (repeatable; default all; "
+             "--json has all).")] = None,
 ) -> None:
     """Fly one scenario with several controllers: one overlaid recording, a side-by-side table."""
     controllers = ctrl
@@ -401,19 +491,20 @@ def compare(
         except BadInput as err:
             _fail(str(err))
     _fly_and_report(scenario, controllers, sets, seed, out, no_record, json_path, export, plot,
-                    quiet, "{scenario}-compare.rrd")
+                    quiet, "{scenario}-compare.rrd", metric)
 
 
 @app.command()
 def scenarios() -> None:
     """List the bundled scenarios."""
     from quadmfc import scenario as scenario_mod
+    from quadmfc.schema import printable
 
     files = scenario_mod.bundled()
     width = max(len(n) for n in files)
     for name in files:
         s = scenario_mod.load(name)
-        _out(f"{name.ljust(width)}  {s.description}")
+        _out(f"{name.ljust(width)}  {printable(s.description)}")
 
 
 @app.command("controllers")
@@ -429,7 +520,7 @@ def controllers_cmd() -> None:
         except ctrl.UnknownKind as err:
             line = f"(cannot be loaded: {err})"
         where = "" if kind in ctrl.BUILTIN else f"  [{path}]"
-        typer.echo(f"{kind.ljust(width)}  {line}{where}")
+        _out(f"{kind.ljust(width)}  {line}{where}")
 
 
 @app.command()
@@ -482,8 +573,9 @@ def sweep(
     quiet: QuietOpt = False,
 ) -> None:
     """Fly a population of flights over scenario keys: one Parquet row per flight, a summary."""
-    from quadmfc import sweeprun
+    from quadmfc import sweeprun, vehicle
 
+    vehicle.mujoco_log(console=not quiet)
     if backend not in ("local", "ray"):
         _fail(f"--backend: got {backend!r}, expected local or ray")
     code = sweeprun.run(sweeprun.Options(
@@ -516,8 +608,10 @@ def tune(
 ) -> None:
     """Tune a controller's parameters by CMA-ES on the mean cost over scenarios."""
     from quadmfc import tune as tune_mod
+    from quadmfc import vehicle
     from quadmfc.schema import ConfigError
 
+    vehicle.mujoco_log(console=not quiet)
     try:
         loaded = [_load(name, sets, None) for name in scenarios]
         for option, path, suffixes in (("--out", out, (".toml",)), ("--json", json_path, ()),
@@ -551,7 +645,7 @@ def tune(
     if not quiet:
         _out(fragment.rstrip())
         for path in written:
-            _out(f"wrote {path}")
+            _out(f"wrote {_path(path)}")
     if failed:
         raise typer.Exit(1)
 
@@ -567,7 +661,9 @@ def report(
 ) -> None:
     """Fly everything and write a self-contained HTML report (and its Markdown twin)."""
     from quadmfc import report as report_mod
+    from quadmfc import vehicle
 
+    vehicle.mujoco_log(console=not quiet)
     if folder.exists() and not folder.is_dir():
         _fail(f"{folder}: is not a folder")
     show = not quiet and sys.stderr.isatty()
@@ -575,7 +671,7 @@ def report(
         folder, quick, progress=(lambda what: typer.echo(f"quadmfc: {what}", err=True))
         if show else (lambda what: None))
     if not quiet:
-        _out(f"wrote {page} and {md} in {seconds:.0f} s")
+        _out(f"wrote {_path(page)} and {_path(md)} in {seconds:.0f} s")
 
 
 def _write_text(path: Path, text: str) -> None:
@@ -586,7 +682,11 @@ def _write_text(path: Path, text: str) -> None:
 
 
 def main() -> None:
-    """Run the command; a failed write to stdout is one line on stderr and exit 1."""
+    """Run the command; a failed write to stdout is one line on stderr and exit 1, a warning
+    one line on stderr."""
+    if not isinstance(sys.stdout, _Stdout):
+        sys.stdout = _Stdout(sys.stdout)
+    warnings.showwarning = _warning
     try:
         app()
     except WriteFailed as err:

@@ -10,7 +10,8 @@ Each metric has a window, set by the reference, not by the controller:
   whole flight (the reference starts where the vehicle is).
 - Step responses (``reference.kind = "step"``), measured from the start position x_0 towards
   the target, progress p = (x - x_0) / (x_d - x_0) (3D: projected on the step direction), over
-  the samples before the first external force starts (an impulse is not part of the step):
+  the samples before the first external force starts (an impulse is not part of the step;
+  with one at t = 0 no sample precedes it, and these three are None):
   ``overshoot_pct`` 100 max(p - 1, 0); ``rise_time_s`` from p = 0.1 to p = 0.9;
   ``settling_time_s`` the time after which |e| stays within 2 % of |x_d - x_0|. An axis that does
   not move (|x_d - x_0| < 1 cm) or a waypoint reference gives None for these.
@@ -27,11 +28,18 @@ Each metric has a window, set by the reference, not by the controller:
 - With disturbances: ``disturbance_peak_m`` the largest |e| from the disturbance's start to the
   next one (or the end), and ``recovery_time_s`` the time from its start until |e| is back within
   ``RECOVERY_BAND_M`` and stays (None if it never is).
-A flight that ended early (status not ok) gets None everywhere: its numbers would describe a
-different flight from the one asked for.
+A flight that did not fly to the end (status neither ok nor flagged) gets None everywhere but
+``max_abs_error``, its worst error over what it flew (from its arrival; if it never arrived, over
+all it flew, so at least its distance to the target at the start): the other numbers would
+describe a different flight from the one asked for, but how far it strayed before it failed is
+what ranks the worst controllers.
+
+Computing the metrics never raises: if a flight's numbers cannot be computed, they are all None
+and a :class:`MetricsWarning` says why (once per reason, Python's default warning filter).
 """
 
 import math
+import warnings
 
 import numpy as np
 
@@ -48,6 +56,10 @@ UNITS = {
     "saturation_fraction": "", "disturbance_peak_m": "m", "recovery_time_s": "s",
 }
 Metrics = dict[str, dict[str, float | None]]
+
+
+class MetricsWarning(UserWarning):
+    """A flight's metrics could not be computed: they are None."""
 
 
 def _clean(v: float) -> float | None:
@@ -70,6 +82,8 @@ def _settling(t: np.ndarray, err: np.ndarray, band: float) -> float:
 
 
 def _step(t: np.ndarray, progress: np.ndarray, err: np.ndarray, size: float) -> tuple:
+    if len(t) == 0:  # a disturbance from t = 0: no step response to measure
+        return math.nan, math.nan, math.nan
     over = 100.0 * max(float(progress.max()) - 1.0, 0.0)
     i10 = np.flatnonzero(progress >= 0.1)
     i90 = np.flatnonzero(progress >= 0.9)
@@ -79,16 +93,56 @@ def _step(t: np.ndarray, progress: np.ndarray, err: np.ndarray, size: float) -> 
 
 
 def compute(log: FlightLog, flight: int = 0) -> Metrics:
-    """The metrics of one flight of ``log``."""
+    """The metrics of one flight of ``log``; all None, with a :class:`MetricsWarning`, if they
+    cannot be computed."""
     names = ("rmse", "max_abs_error", "overshoot_pct", "rise_time_s", "settling_time_s",
              "steady_state_error", "iae", "ise", "itae", "control_effort", "rotor_energy_j",
              "saturation_fraction")
     s = log.flights[flight]
     if s.disturbance:
         names += ("disturbance_peak_m", "recovery_time_s")
-    if not log.status[flight].completed:
+    try:
+        if not log.status[flight].completed:
+            out = {name: _row([None] * 3) for name in names}
+            out["max_abs_error"] = _max_abs_error(log, flight)
+            return out
+        return _compute(log, flight)
+    except Exception as err:  # noqa: BLE001 -- a flight's numbers must not lose the flights
+        warnings.warn(MetricsWarning(
+            f"the metrics of a flight of {log.controller!r} in {s.name!r} cannot be computed "
+            f"({type(err).__name__}: {err}); they are None"), stacklevel=2)
         return {name: _row([None] * 3) for name in names}
 
+
+def _arrival(log: FlightLog, flight: int) -> np.ndarray | None:
+    """For a step, the samples from the first at which the 3D progress reaches 0.9 (none if it
+    never does); None for a waypoint reference or a step of less than 1 cm (every sample)."""
+    s = log.flights[flight]
+    if s.reference.kind != "step":
+        return None
+    x0 = log.pos[flight, 0]
+    delta = np.asarray(s.reference.target_m) - x0
+    size = float(np.linalg.norm(delta))
+    if size < 0.01:
+        return None
+    progress = (log.pos[flight] - x0) @ (delta / size) / size
+    reached = np.flatnonzero(progress >= 0.9)
+    return log.t >= (log.t[reached[0]] if len(reached) else math.inf)
+
+
+def _max_abs_error(log: FlightLog, flight: int) -> dict[str, float | None]:
+    """A flight that ended early: max |e| over what it flew, from its arrival if it arrived."""
+    e = log.error[flight]
+    flown = np.all(np.isfinite(e), axis=1)
+    arrived = _arrival(log, flight)
+    window = flown if arrived is None or not (arrived & flown).any() else arrived & flown
+    if not window.any():
+        return _row([None] * 3)
+    return _row(np.abs(e[window]).max(axis=0), np.linalg.norm(e[window], axis=1).max())
+
+
+def _compute(log: FlightLog, flight: int) -> Metrics:
+    s = log.flights[flight]
     t, dt = log.t, s.rates.pos_dt
     e = log.error[flight]
     norm = np.linalg.norm(e, axis=1)
@@ -98,7 +152,8 @@ def compute(log: FlightLog, flight: int = 0) -> Metrics:
 
     starts = [d.start_s for d in s.disturbance if d.start_s <= t[-1]]
     before = t < min(starts) if starts else np.ones(len(t), dtype=bool)
-    arrived = np.ones(len(t), dtype=bool)
+    arrived = _arrival(log, flight)
+    arrived = np.ones(len(t), dtype=bool) if arrived is None else arrived
     step = [None] * 4, [None] * 4, [None] * 4
     if s.reference.kind == "step":
         x0 = log.pos[flight, 0]
@@ -116,8 +171,6 @@ def compute(log: FlightLog, flight: int = 0) -> Metrics:
         if size >= 0.01:
             progress = (log.pos[flight] - x0) @ (delta / size) / size
             vals = _step(t[before], progress[before], norm[before], size)
-            reached = np.flatnonzero(progress >= 0.9)
-            arrived = t >= (t[reached[0]] if len(reached) else math.inf)
         else:
             vals = (None, None, None)
         for r, v in zip(rows, vals, strict=True):

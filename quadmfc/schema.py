@@ -286,7 +286,7 @@ def _write_table(
         if key in subtables or key in arrays:
             continue
         doc = docs.get(dotted(key), "")
-        comment = f"  # {doc}" if doc else ""
+        comment = f"  # {printable(doc)}" if doc else ""  # a plug-in's doc is any text
         lines.append(f"{key} = {_value(value)}{comment}")
     for key, value in subtables.items():
         if not value or not all(isinstance(v, dict) for v in value.values()):
@@ -306,11 +306,19 @@ def value_text(v: Any) -> str:
     return _value(v)
 
 
-# TOML basic-string escapes: quote, backslash and every control character, so a value prints on
-# one line and reads back the same.
-_ESCAPES = {c: f"\\u{ord(c):04x}" for c in map(chr, [*range(0x20), 0x7F])}
-_ESCAPES.update({'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f",
-                 "\r": "\\r"})
+# TOML basic-string escapes: quote, backslash, and every character that is not printable
+# (controls, C1 controls, line and paragraph separators, bidi overrides, other format
+# characters), so that a value prints on one line, as it is, and reads back the same.
+_ESCAPES = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f",
+            "\r": "\\r"}
+
+
+def _escape(c: str) -> str:
+    if c in _ESCAPES:
+        return _ESCAPES[c]
+    if c.isprintable():
+        return c
+    return f"\\u{ord(c):04x}" if ord(c) < 0x10000 else f"\\U{ord(c):08x}"
 
 
 def _value(v: Any) -> str:
@@ -319,7 +327,7 @@ def _value(v: Any) -> str:
     if isinstance(v, (int, float)):
         return repr(v)
     if isinstance(v, str):
-        return '"' + "".join(_ESCAPES.get(c, c) for c in v) + '"'
+        return '"' + "".join(map(_escape, v)) + '"'
     if isinstance(v, list):
         return "[" + ", ".join(_value(x) for x in v) + "]"
     if isinstance(v, dict):  # an inline table

@@ -18,6 +18,19 @@ from quadmfc.resources import model_path
 G = 9.81  # m/s^2, the model's |gravity| (checked against the model in tests/test_vehicle.py)
 BODY = "quad"
 PAYLOAD = "payload"
+_LOG_SET = False  # MuJoCo's log has been pointed away from the working folder
+
+
+def mujoco_log(console: bool = True) -> None:
+    """Where MuJoCo's own warnings (say, an unstable simulation) go: stderr, or nowhere when
+    ``console`` is false (``--quiet``); never a ``MUJOCO_LOG.TXT`` in the working folder.
+    :func:`build_model` sets stderr the first time, unless this was called before."""
+    global _LOG_SET
+    config = mujoco.MjLogConfig.get()
+    config.logto_file = False
+    config.logto_console = console
+    config.set()
+    _LOG_SET = True
 
 
 def build_model(
@@ -31,6 +44,8 @@ def build_model(
     flight its own payload mass with ``Batch.expand('body_mass')`` and ``set_const``. Its inertia
     is that of a point mass, which MuJoCo adds at the offset (parallel-axis term included).
     """
+    if not _LOG_SET:  # every model is built here: the API, sweeps, tuning and Ray workers too
+        mujoco_log()
     spec = mujoco.MjSpec.from_file(str(model_path()))
     spec.option.timestep = sim_dt
     body = spec.body(BODY).add_body(name=PAYLOAD, pos=list(payload_offset_m))

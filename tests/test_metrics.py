@@ -86,10 +86,12 @@ def test_constant_offset_is_steady_state_error(template):
     assert m["settling_time_s"]["z"] is None  # it never settles
 
 
-def test_a_failed_flight_has_no_numbers(template):
+def test_a_failed_flight_has_no_numbers_but_its_worst_error(template):
     failed = dataclasses.replace(template, status=(Status("crashed", 3.0, "crashed"),))
     m = metrics.compute(failed)
-    assert all(v is None for row in m.values() for v in row.values())
+    assert all(v is None for name, row in m.items() if name != "max_abs_error"
+               for v in row.values())
+    assert m["max_abs_error"]["3d"] is not None  # test_edges_metrics.py checks its value
 
 
 def test_rotor_energy_is_drag_torque_times_speed(template):
