@@ -328,9 +328,12 @@ def check(s: Scenario, source: str) -> None:
             raise ConfigError(source, "controllers", f"got {name!r}, expected names of "
                               "[controller.NAME] tables: " + ", ".join(s.controller))
     for name, entry in s.controller.items():
-        # a controller whose parameters depend on the loop rate checks them itself
+        # a controller whose parameters depend on the loop rate or the flight's duration checks
+        # them itself
         params = entry.params
         problem = params.check_rates(r) if hasattr(params, "check_rates") else None
+        if problem is None and hasattr(params, "check_duration"):
+            problem = params.check_duration(s.duration_s, r)
         if problem is not None:
             key, message = problem
             raise ConfigError(source, f"controller.{name}.{key}", message)

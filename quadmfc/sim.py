@@ -67,14 +67,18 @@ class Log:
     """The flight log's arrays while they fill: (n, K, ...) per flight, (K, ...) shared; NaN
     (False) until written."""
 
-    def __init__(self, signals: Sequence[Signal], n: int, n_ticks: int, source: str):
+    def __init__(self, signals: Sequence[Signal], n: int, n_ticks: int, source: str,
+                 others: int = 0):
+        """``others``: bytes the flights will hold besides the log (the controller's state),
+        counted against the same share of the memory."""
         self.signals = tuple(signals)
-        need = sum((1 if s.shared else n) * n_ticks * math.prod(s.shape)
-                   * (1 if s.kind == "bool" else 8) for s in self.signals)
+        need = others + sum((1 if s.shared else n) * n_ticks * math.prod(s.shape)
+                            * (1 if s.kind == "bool" else 8) for s in self.signals)
         allowed = int(_available_memory() * MEMORY_SHARE)
         if need > allowed:
             raise ConfigError(source, "duration_s", f"{n} flight(s) of {n_ticks} position ticks "
-                              f"need {need / 2**30:.3g} GiB of flight log, more than the "
+                              f"need {need / 2**30:.3g} GiB of flight log and controller "
+                              "state, more than the "
                               f"{allowed / 2**30:.3g} GiB this machine can give")
         self.data: dict[str, np.ndarray] = {}
         for s in self.signals:
@@ -162,7 +166,8 @@ def fly_flights(
     masses = np.array([f.payload.mass_kg for f in flights])
     cls = controllers.resolve(entry.kind)
     n_ticks = int(round(s.duration_s * r.position_hz))
-    log = Log(LOGGED + tuple(getattr(cls, "DIAGNOSTICS", ())), n, n_ticks, s.name)
+    held = cls.memory_bytes(entry.params, n, r.pos_dt) if hasattr(cls, "memory_bytes") else 0
+    log = Log(LOGGED + tuple(getattr(cls, "DIAGNOSTICS", ())), n, n_ticks, s.name, held)
 
     models = [*forces.from_scenario(s, n, seeds), *force_models]
     plant = Plant(s, masses, bool(np.any(masses != s.payload.mass_kg)), nthread, models, rotors)

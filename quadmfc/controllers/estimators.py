@@ -54,6 +54,19 @@ class FiniteDifference:
         return acc - self.lam * u_prev
 
 
+def algebraic_samples(window_s: float, dt: float) -> int:
+    """Samples in the algebraic window of ``window_s`` at the period ``dt`` (both s)."""
+    return int(round(window_s / dt)) + 1
+
+
+def memory_bytes(name: str, n: int, dt: float, window_s: float) -> int:
+    """Bytes the estimator ``name`` holds for ``n`` flights: the algebraic one, its position and
+    input histories and a product's temporary, three (samples, 3 n) arrays of floats."""
+    if name != "algebraic":
+        return 0
+    return 3 * algebraic_samples(window_s, dt) * 3 * n * 8
+
+
 def algebraic_weights(samples: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Weights (w_y over ``samples`` positions, oldest first; w_u over the samples - 1 intervals)
     with F_hat = sum_j w_y[j] y_j + lambda sum_j w_u[j] u_j."""
@@ -91,13 +104,14 @@ def algebraic_weights(samples: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
 class Algebraic:
     def __init__(self, lam: np.ndarray, dt: float, n: int, window_s: float):
         self.lam = lam
-        self.samples = int(round(window_s / dt)) + 1
+        self.samples = algebraic_samples(window_s, dt)
         w_y, w_u = algebraic_weights(self.samples, dt)
         m = self.samples
-        # Ring buffers: slot k % m holds sample k. Row r of the weight tables is the weights
-        # rotated so that the newest sample written at slot r sits last.
-        self._wy = np.stack([np.roll(w_y, r + 1) for r in range(m)])  # (m, m)
-        self._wu = np.stack([np.roll(np.append(w_u, 0.0), r + 1) for r in range(m)])
+        # Ring buffers: slot k % m holds sample k. The weights rotated so that the newest sample,
+        # written at slot r, sits last are the view [m - 1 - r : 2 m - 1 - r] of the weights
+        # written twice: memory in m, not m^2 (a table of every rotation).
+        self._wy = np.concatenate([w_y, w_y])
+        self._wu = np.tile(np.append(w_u, 0.0), 2)
         self._y = np.zeros((m, n * 3))
         self._u = np.zeros((m, n * 3))
         self._k = 0
@@ -117,8 +131,9 @@ class Algebraic:
         # previous slot; this slot's u is unknown yet and weighted 0 until the next tick.
         self._u[(r - 1) % m] = u_prev.reshape(-1)
         self._k += 1
-        y_part = (self._wy[r][:, None] * self._y).sum(axis=0).reshape(self._n, 3)
-        u_part = (self._wu[r][:, None] * self._u).sum(axis=0).reshape(self._n, 3)
+        j = m - 1 - r
+        y_part = (self._wy[j : j + m, None] * self._y).sum(axis=0).reshape(self._n, 3)
+        u_part = (self._wu[j : j + m, None] * self._u).sum(axis=0).reshape(self._n, 3)
         return y_part + self.lam * u_part
 
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from quadmfc.controllers import Command, Measurement, Reference, Setup
 from quadmfc.controllers.common import command, errors, tilt_factor, tilt_from_acceleration
-from quadmfc.controllers.estimators import NAMES, make
+from quadmfc.controllers.estimators import NAMES, make, memory_bytes
 from quadmfc.schema import Vec3, all_non_negative, all_positive, param, positive
 from quadmfc.signals import XYZ, Signal
 
@@ -44,6 +44,16 @@ class IPDParams:
                                 f"position periods ({rates.pos_dt} s)")
         return None
 
+    def check_duration(self, duration_s: float, rates: Any) -> tuple[str, str] | None:
+        """The algebraic window is at most the flight: a longer one would estimate F from a
+        rest before the start that never was (and cost memory and time for nothing)."""
+        if self.estimator != "algebraic" or self.window_s <= duration_s:
+            return None
+        periods = int(round(duration_s * rates.position_hz))
+        return "window_s", (f"got {self.window_s}, expected at most the flight's duration_s = "
+                            f"{duration_s:g} s ({periods} position periods at "
+                            f"{rates.position_hz} Hz)")
+
 
 class IPD:
     """The paper's intelligent PD (model-free control, ultra-local model x'' = F + lambda u)."""
@@ -55,6 +65,11 @@ class IPD:
         Signal("f_input", "m/s^2", "lambda u_{k-1}, the input term F_hat was estimated with",
                XYZ),
     )
+
+    @staticmethod
+    def memory_bytes(params: IPDParams, n: int, dt: float) -> int:
+        """Bytes held for ``n`` flights at the period ``dt`` (s): the estimator's."""
+        return memory_bytes(params.estimator, n, dt, params.window_s)
 
     def __init__(self, params: IPDParams, setup: Setup):
         self.kp = np.array(params.kp)
