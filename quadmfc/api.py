@@ -25,8 +25,8 @@ from typing import Any
 
 from quadmfc import controllers
 from quadmfc.flightlog import FlightLog
-from quadmfc.scenario import Scenario, check, load
-from quadmfc.schema import ConfigError, Variant, from_table
+from quadmfc.scenario import Scenario, check, load, validate
+from quadmfc.schema import ENTRY_NAME, ConfigError, Variant, from_table
 from quadmfc.sim import FlightInterrupted, fly
 
 __all__ = ["ConfigError", "FlightInterrupted", "FlightLog", "Scenario", "compare", "evaluate",
@@ -37,6 +37,12 @@ def with_controller(scenario: Scenario, name: str, kind: str | None = None,
                     **params: Any) -> Scenario:
     """``scenario`` with ``[controller.NAME]`` set: its ``kind`` (default NAME, or the existing
     entry's kind) and parameters (validated as in a file; lists for vectors)."""
+    validate(scenario, "with_controller: scenario")
+    if not isinstance(name, str) or not ENTRY_NAME.fullmatch(name):
+        raise ConfigError("with_controller", "name", f"got {name!r}, expected a name of "
+                          "letters, digits, _ and -, not starting with a digit or -")
+    if kind is not None and not isinstance(kind, str):
+        raise ConfigError("with_controller", "kind", f"got {kind!r}, expected a string")
     old = scenario.controller.get(name)
     kind = kind or (old.kind if old is not None else name)
     try:
@@ -55,6 +61,15 @@ def with_controller(scenario: Scenario, name: str, kind: str | None = None,
 def compare(scenario: Scenario, names: Sequence[str] | None = None, **kwargs: Any
             ) -> list[FlightLog]:
     """Fly each named controller (default: the scenario's ``controllers``) in turn."""
+    validate(scenario, "compare: scenario")
+    if names is not None and (isinstance(names, str | bytes) or not isinstance(names, Sequence)
+                              or not all(isinstance(n, str) for n in names)):
+        raise ConfigError("compare", "names", f"got {names!r}, expected a list of controller "
+                          "names, e.g. [\"pd\", \"ipd\"]")
+    for name in names or ():
+        if name not in scenario.controller:
+            raise ConfigError("compare", "names", f"got {name!r}, expected names of the "
+                              "scenario's [controller.NAME]: " + ", ".join(scenario.controller))
     return [fly(scenario, name, **kwargs) for name in (names or scenario.controllers)]
 
 

@@ -7,9 +7,11 @@ folder separator. A file may start with a UTF-8 byte order mark. ``--set key=val
 apply dotted keys to the table before validation, values parsed as TOML.
 """
 
+import math
 import os
 import re
 import tomllib
+import warnings
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +33,7 @@ from quadmfc.schema import (
     non_negative,
     param,
     positive,
+    to_table,
     to_toml,
 )
 from quadmfc.sensors import spec as sensors_spec
@@ -265,7 +268,20 @@ def apply_overrides(table: dict[str, Any], overrides: Iterable[tuple[str, Any]])
 
 
 def load(name_or_path: str, overrides: Iterable[str] = (), seed: int | None = None) -> Scenario:
-    """Read, override and validate a scenario; ConfigError names the file, key and expectation."""
+    """Read, override and validate a scenario; ConfigError names the file, key and expectation.
+    ``overrides`` is a list of ``"key=value"`` strings (``--set``'s), ``seed`` an integer."""
+    if not isinstance(name_or_path, str | os.PathLike):
+        raise ConfigError("load", "name_or_path", f"got {type(name_or_path).__name__}, expected "
+                          "a bundled scenario's name or a TOML path")
+    name_or_path = os.fspath(name_or_path)
+    if isinstance(overrides, str | bytes | Mapping) or not isinstance(overrides, Iterable):
+        raise ConfigError("load", "overrides", f"got a {type(overrides).__name__}, expected a "
+                          "list of \"key=value\" strings, e.g. [\"duration_s=10\"]")
+    overrides = list(overrides)
+    for i, o in enumerate(overrides):
+        if not isinstance(o, str):
+            raise ConfigError("load", f"overrides[{i}]", f"got {type(o).__name__} {o!r}, "
+                              "expected a \"key=value\" string")
     path = resolve_path(name_or_path)
     try:
         data = path.read_bytes()
@@ -343,6 +359,72 @@ def check(s: Scenario, source: str) -> None:
             raise ConfigError(source, f"disturbance[{i}].duration_s",
                               f"got {d.duration_s}, expected at least one physics step "
                               f"({r.sim_dt} s)")
+    plausible(s, source)
+
+
+# Plausibility bounds, relative to the vehicle's own mass m and weight m g (read from its compiled
+# model, so that they follow the airframe): beyond them an input is a typo, not an experiment.
+PAYLOAD_MAX = 10.0  # a payload of at most 10 m
+FORCE_MAX = 100.0  # a disturbance force of at most 100 m g
+NOMINAL_MASS_RANGE = (0.1, 10.0)  # the mass the controllers believe in, within [0.1, 10] m
+
+
+class LiftWarning(UserWarning):
+    """A payload heavier than the rotors can lift: the flight will not take off."""
+
+
+def plausible(s: Scenario, source: str) -> None:
+    """Masses and forces within the bounds above, relative to the vehicle; a payload that the
+    rotors cannot lift (beyond 4 thrust_max / g - m) is a legitimate experiment, warned of once
+    (a :class:`LiftWarning`)."""
+    from quadmfc import vehicle  # the model, compiled once, only when a scenario is checked
+
+    v = vehicle.default()
+    m, weight = v.mass_kg, v.mass_kg * vehicle.G
+    if s.payload.mass_kg > PAYLOAD_MAX * m:
+        raise ConfigError(source, "payload.mass_kg", f"got {s.payload.mass_kg:g}, expected at "
+                          f"most {PAYLOAD_MAX:g}x the vehicle's mass, {PAYLOAD_MAX * m:.4g} kg")
+    low, high = NOMINAL_MASS_RANGE
+    if not low * m <= s.limits.nominal_mass_kg <= high * m:
+        raise ConfigError(source, "limits.nominal_mass_kg",
+                          f"got {s.limits.nominal_mass_kg:g}, expected within [{low:g}, {high:g}]x "
+                          f"the vehicle's mass, [{low * m:.4g}, {high * m:.4g}] kg")
+    for i, d in enumerate(s.disturbance):
+        if math.hypot(*d.force_n) > FORCE_MAX * weight:
+            raise ConfigError(source, f"disturbance[{i}].force_n",
+                              f"got {math.hypot(*d.force_n):.4g} N, expected at most "
+                              f"{FORCE_MAX:g}x the vehicle's weight, {FORCE_MAX * weight:.4g} N")
+    lift = 4 * v.thrust_max_n / vehicle.G - m
+    if s.payload.mass_kg > lift:
+        # no number of this flight in the text: Python says it once, for every such payload
+        warnings.warn(LiftWarning(
+            f"payload.mass_kg: a payload beyond {lift:.4g} kg (4 x thrust_max / g - the "
+            f"vehicle's mass) is more than the rotors can lift: such flights cannot take off"),
+            stacklevel=2)
+
+
+def validate(s: Any, source: str, like: Scenario | None = None) -> None:
+    """Validate a scenario built in Python (``dataclasses.replace`` skips what a file goes
+    through): every field's own check and :func:`check`. With ``like``, a validated scenario
+    that ``s`` differs from only in per-flight keys (:mod:`quadmfc.population`; a batch's first
+    flight), the fields ``s`` shares with it (the same objects) are not checked again."""
+    if not isinstance(s, Scenario):
+        raise ConfigError(source, "", f"got {type(s).__name__}, expected a Scenario "
+                          "(quadmfc.load)")
+    if like is None:
+        from_table(Scenario, to_table(s), source)
+    else:
+        seed = s.seed
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < SEED_END:
+            raise ConfigError(source, "seed", f"got {seed!r}, expected an integer in [0, 2^63)")
+        for key, cls in (("payload", Payload), ("limits", Limits)):
+            if getattr(s, key) is not getattr(like, key):
+                from_table(cls, to_table(getattr(s, key)), source, key)
+        for name, entry in s.controller.items():
+            if entry is not like.controller.get(name):
+                from_table(type(entry.params), to_table(entry.params), source,
+                           f"controller.{name}")
+    check(s, source)
 
 
 def differences(s: Scenario, base: Scenario) -> list[str]:

@@ -20,7 +20,9 @@ Each position tick k, at t[k]:
 """
 
 import math
-from collections.abc import Callable, Sequence
+import numbers
+import sys
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, replace
 from types import MappingProxyType
 from typing import Any
@@ -35,7 +37,7 @@ from quadmfc.monitor import Monitor
 from quadmfc.plant import Plant
 from quadmfc.population import per_flight, same_structure, stack_params
 from quadmfc.reference import sample
-from quadmfc.scenario import Scenario
+from quadmfc.scenario import SEED_END, Scenario, validate
 from quadmfc.schema import ConfigError
 from quadmfc.signals import LOGGED, Signal
 
@@ -121,14 +123,26 @@ def fly(
     per-flight model field of the batch. ``options`` are :func:`fly_flights`'s (``nthread``,
     ``progress``, ``force_models``, ``sensor_effects``, ``attitude_effects``, ``rotors``).
     """
-    seeds = tuple(seeds) if seeds is not None else (scenario.seed,) * n
-    masses = (list(payload_mass_kg) if payload_mass_kg is not None
-              else [scenario.payload.mass_kg] * n)
-    if len(seeds) != n or len(masses) != n:
-        raise ValueError("seeds and payload_mass_kg need one value per flight")
+    validate(scenario, "fly: scenario")
+    if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 1:
+        raise ConfigError("fly", "n", f"got {n!r}, expected a whole number of flights >= 1")
+    seeds = _per_flight_values("seeds", seeds, n, scenario.seed)
+    masses = _per_flight_values("payload_mass_kg", payload_mass_kg, n, scenario.payload.mass_kg)
+    for i, seed in enumerate(seeds):
+        if (isinstance(seed, bool) or not isinstance(seed, numbers.Integral)
+                or not 0 <= seed < SEED_END):
+            raise ConfigError("fly", f"seeds[{i}]", f"got {seed!r}, expected an integer in "
+                              "[0, 2^63 - 1]")
+    for i, m in enumerate(masses):
+        if (isinstance(m, bool) or not isinstance(m, numbers.Real)
+                or not 0 <= m <= sys.float_info.max):
+            raise ConfigError("fly", f"payload_mass_kg[{i}]", f"got {m!r}, expected a finite "
+                              "mass >= 0, kg")
     flights = [replace(scenario, seed=int(seed), payload=replace(scenario.payload,
                                                                  mass_kg=float(m)))
                for seed, m in zip(seeds, masses, strict=True)]
+    for i, f in enumerate(flights):
+        validate(f, f"fly: flight {i} (seeds[{i}], payload_mass_kg[{i}])", scenario)
     return fly_flights(flights, controller, **options)
 
 
@@ -152,12 +166,20 @@ def fly_flights(
     ``[[motor_fault]]`` for every flight) gives each flight its own rotors
     (:class:`quadmfc.actuators.PerFlight`). ``progress(fraction)`` is called now and then.
     Ctrl-C ends the flights where they are and raises :class:`FlightInterrupted`, whose ``log``
-    holds them (status ``interrupted``).
+    holds them (status ``interrupted``). Bad arguments raise one :class:`ConfigError` naming
+    them, before anything is built: every flight is validated (the first in full, the others in
+    their per-flight keys, :func:`quadmfc.scenario.validate`).
     """
+    if (isinstance(flights, Scenario | str | bytes) or not isinstance(flights, Sequence)
+            or not flights):
+        raise ConfigError("fly_flights", "flights", f"got {type(flights).__name__}, expected "
+                          "a non-empty sequence of Scenario")
+    for i, f in enumerate(flights):
+        validate(f, f"fly_flights: flights[{i}]", flights[0] if i else None)
     s, r, n = flights[0], flights[0].rates, len(flights)
-    if controller not in s.controller:
-        raise KeyError(f"scenario {s.name!r} has no controller {controller!r}; it has "
-                       + ", ".join(s.controller))
+    if not isinstance(controller, str) or controller not in s.controller:
+        raise ConfigError("fly_flights", "controller", f"got {controller!r}, expected a "
+                          f"[controller.NAME] of scenario {s.name!r}: " + ", ".join(s.controller))
     if not all(same_structure(s, f) for f in flights[1:]):
         raise ValueError("the flights of one batch may differ only in per-flight keys "
                          "(quadmfc.population.PER_FLIGHT); group the others into batches")
@@ -215,6 +237,20 @@ def fly_flights(
     if interrupted:
         raise FlightInterrupted(out)
     return out
+
+
+def _per_flight_values(name: str, values: Any, n: int, default: Any) -> list:
+    """``values`` (one per flight, or None: ``default`` for each) as a list of ``n``."""
+    if values is None:
+        return [default] * n
+    if isinstance(values, str | bytes) or not isinstance(values, Iterable):
+        raise ConfigError("fly", name, f"got {type(values).__name__}, expected one value per "
+                          "flight (a list)")
+    values = list(values)
+    if len(values) != n:
+        raise ConfigError("fly", name, f"got {len(values)} values, expected one per flight: "
+                          f"n = {n}")
+    return values
 
 
 def _scenario_events(s: Scenario, masses: np.ndarray) -> list[Event]:

@@ -310,8 +310,9 @@ def test_stdout_on_a_full_device_is_one_line_and_exit_1(tmp_path, args):
 
 
 def test_mujoco_warnings_go_to_stderr_or_with_quiet_nowhere_and_never_to_a_log_file(tmp_path):
+    # a force of 1e30 N is refused (beyond 100x the weight): an absurd drag coefficient is not
     unstable = ["run", "hover", "--set", "duration_s=0.5", "--no-record", "--set",
-                "disturbance=[{start_s=0.1, duration_s=0.01, force_n=[0, 0, 1e30]}]"]
+                "aero.body_drag_linear_nspm=1e30"]
     loud = cli(*unstable, cwd=tmp_path)
     assert loud.returncode == 0 and "diverged" in loud.stdout
     assert "The simulation is unstable" in loud.stderr

@@ -32,7 +32,7 @@ def test_stdout_full_or_closed_is_one_line_and_exit_1(tmp_path, args):
 
 UNSTABLE = """
 import quadmfc
-s = quadmfc.load("hover", ["duration_s=0.5", "disturbance=[{start_s=0.1, force_n=[0, 0, 1e30]}]"])
+s = quadmfc.load("hover", ["duration_s=0.6", "aero.body_drag_linear_nspm=1e30"])
 print(quadmfc.fly(s, "pd").status[0].code)
 """
 

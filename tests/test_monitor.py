@@ -72,8 +72,18 @@ def test_chattering_commands_are_a_divergence(monitor):
     assert "chatter" in monitor.status[1].message
 
 
+class _Press:
+    """A force model pressing the vehicle down with 1e6 N (a scenario's payload and forces are
+    bounded; a force model is code, and may be anything)."""
+
+    def update(self, t, plant):
+        from quadmfc.forces import Wrench
+
+        return Wrench(np.array([[0.0, 0.0, -1e6]]))
+
+
 def test_sinking_through_the_floor_is_a_crash():
-    """A payload of 1e9 kg pushes the vehicle through the floor contacts: a crash, not ok."""
-    s = scenario.load("hover", ["payload.mass_kg=1e9", "duration_s=2", "disturbance=[]"])
-    st = sim.fly(s, "pd").status[0]
+    """A force far beyond the weight pushes the vehicle through the floor contacts: a crash."""
+    s = scenario.load("hover", ["duration_s=2", "disturbance=[]"])
+    st = sim.fly(s, "pd", force_models=[_Press()]).status[0]
     assert st.code == "crashed" and "through the floor" in st.message
