@@ -136,15 +136,28 @@ def _main(
 SetOpt = Annotated[list[str] | None, typer.Option(
     "--set", metavar="KEY=VALUE",
     help="Override a scenario key (dotted, as in the TOML; value parsed as TOML). Repeatable.")]
-SeedOpt = Annotated[int | None, typer.Option(help="Seed of the measurement noise.")]
+SeedOpt = Annotated[int | None, typer.Option(
+    help="The flight's seed, an integer in [0, 2^63): it seeds every random stream of the "
+         "flight, the measurement noise ([noise], [sensors]) and the wind's turbulence, each on "
+         "a stream of its own; default the scenario's seed (0 unless set).")]
 OutOpt = Annotated[Path | None, typer.Option(
-    "--out", help="Recording path (.rrd); default runs/<scenario>-<ctrl>.rrd.")]
+    "--out", help="Recording path (.rrd); default runs/<scenario>-<ctrl>.rrd, <scenario> the "
+                  "file's name.")]
+CompareOutOpt = Annotated[Path | None, typer.Option(
+    "--out", help="Recording of every controller overlaid (.rrd); default "
+                  "runs/<scenario>-compare.rrd, <scenario> the file's name.")]
 NoRecordOpt = Annotated[bool, typer.Option("--no-record", help="Do not write a recording.")]
-JsonOpt = Annotated[Path | None, typer.Option("--json", help="Write machine-readable results.")]
+JsonOpt = Annotated[Path | None, typer.Option(
+    "--json", help="Write machine-readable results (.json): status, metrics, the resolved "
+                   "scenario, versions; default none.")]
 ExportOpt = Annotated[Path | None, typer.Option(
-    "--export", help="Write the flight log as a table (.parquet or .csv).")]
+    "--export", help="Write the flight log, every logged signal at the position-loop rate, as "
+                     "one long table (.parquet or .csv); default none.")]
 PlotOpt = Annotated[Path | None, typer.Option(
-    "--plot", help="Draw the paper's figures for this scenario (.png or .svg).")]
+    "--plot", help="Draw the paper's figures for this scenario (.png or .svg), every "
+                   "controller overlaid: position against the reference per axis (an impulse's "
+                   "close-up; waypoints: the path from above, desired tilt, tracking and "
+                   "estimation errors); default none.")]
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
 
 
@@ -455,7 +468,7 @@ def _write_all(outputs: list[tuple[str, Path, Callable[[], Any]]]) -> tuple[list
 def run(
     scenario: Annotated[str, typer.Argument(help="A bundled scenario's name or a TOML path.")],
     ctrl: Annotated[list[str] | None, typer.Option(
-        "--ctrl", help="The position controller (default ipd).")] = None,
+        "--ctrl", help="The [controller.NAME] of the scenario to fly (default ipd).")] = None,
     sets: SetOpt = None, seed: SeedOpt = None, out: OutOpt = None,
     no_record: NoRecordOpt = False, json_path: JsonOpt = None, export: ExportOpt = None,
     plot: PlotOpt = None, quiet: QuietOpt = False,
@@ -475,7 +488,7 @@ def compare(
     scenario: Annotated[str, typer.Argument(help="A bundled scenario's name or a TOML path.")],
     ctrl: Annotated[list[str] | None, typer.Option(
         "--ctrl", help="A controller to fly (repeatable); default the scenario's list.")] = None,
-    sets: SetOpt = None, seed: SeedOpt = None, out: OutOpt = None,
+    sets: SetOpt = None, seed: SeedOpt = None, out: CompareOutOpt = None,
     no_record: NoRecordOpt = False, json_path: JsonOpt = None, export: ExportOpt = None,
     plot: PlotOpt = None, quiet: QuietOpt = False,
     metric: Annotated[list[str] | None, typer.Option(
@@ -546,30 +559,47 @@ def sweep(
     sets: SetOpt = None, seed: SeedOpt = None,
     grid: Annotated[list[str] | None, typer.Option(
         "--grid", metavar="KEY=START:STOP:COUNT",
-        help="A grid axis, or KEY=[v1, v2] (repeatable).")] = None,
+        help="A grid axis: COUNT values from START to STOP, both included, or KEY=[v1, v2] "
+             "(repeatable).")] = None,
     random: Annotated[list[str] | None, typer.Option(
         "--random", metavar="KEY=DIST:A:B",
         help="A random axis: uniform:LO:HI, normal:MEAN:STD, loguniform:LO:HI, choice:A,B "
              "(repeatable).")] = None,
-    samples: Annotated[int | None, typer.Option(help="Draws of the random axes.")] = None,
-    lhs: Annotated[bool, typer.Option("--lhs", help="Draw by Latin hypercube.")] = False,
-    seeds: Annotated[int | None, typer.Option(help="Seeds per point.")] = None,
-    combine: Annotated[str | None, typer.Option(help="product or zip.")] = None,
-    rng_seed: Annotated[int | None, typer.Option(help="Seed of the random draws.")] = None,
+    samples: Annotated[int | None, typer.Option(
+        help="Draws of the random axes (default the file's [sweep], else 0).")] = None,
+    lhs: Annotated[bool, typer.Option(
+        "--lhs", help="Draw the random axes by Latin hypercube, not independently.")] = False,
+    seeds: Annotated[int | None, typer.Option(
+        help="Flights per point, seeds the scenario's seed + 0, 1, ... (default 1).")] = None,
+    combine: Annotated[str | None, typer.Option(
+        help="How the grid axes combine: product (every combination, the default) or zip "
+             "(the i-th values together).")] = None,
+    rng_seed: Annotated[int | None, typer.Option(
+        help="Seed of the random axes' draws, not of the flights (default 0).")] = None,
     metric: Annotated[list[str] | None, typer.Option(
-        "--metric", metavar="NAME.AXIS", help="A metric to summarise (default rmse.3d).")] = None,
+        "--metric", metavar="NAME.AXIS",
+        help="A metric to summarise, e.g. rmse.3d (repeatable; default rmse.3d; the result "
+             "file has them all).")] = None,
     out: Annotated[Path | None, typer.Option(
         help="The result file (.parquet); default runs/<scenario>-sweep.parquet.")] = None,
     memory_gb: Annotated[float, typer.Option(
-        help="Memory budget of the whole process, GB: batches are cut to fit.")] = 1.0,
+        help="Memory budget of the whole process, GB: batches are cut to fit (default 1).")] = 1.0,
     chunk_flights: Annotated[int | None, typer.Option(
-        help="At most this many flights per batch.")] = None,
-    backend: Annotated[str, typer.Option(help="local or ray.")] = "local",
+        help="At most this many flights per batch (default: as many as the memory allows).")
+    ] = None,
+    backend: Annotated[str, typer.Option(
+        help="Where the batches fly: local (this process, the default) or ray.")] = "local",
     address: Annotated[str | None, typer.Option(
         help="Ray cluster address (default RAY_ADDRESS, else a local Ray).")] = None,
-    json_path: JsonOpt = None, plot: PlotOpt = None,
+    json_path: JsonOpt = None,
+    plot: Annotated[Path | None, typer.Option(
+        "--plot", help="Draw each summarised metric against each swept numeric key, per "
+                       "controller: the median, a 5-95 % band, the failures marked (seeds "
+                       "alone: each metric's distribution) (.png or .svg); default none.")
+    ] = None,
     record_worst: Annotated[int, typer.Option(
-        help="Record the K worst flights per controller.")] = 0,
+        help="Record the K worst flights per controller by the first --metric, failures "
+             "first (default 0: none).")] = 0,
     quiet: QuietOpt = False,
 ) -> None:
     """Fly a population of flights over scenario keys: one Parquet row per flight, a summary."""
@@ -590,21 +620,31 @@ def sweep(
 def tune(
     scenarios: Annotated[list[str], typer.Argument(
         help="Bundled scenario names or TOML paths: the cost is their mean.")],
-    ctrl: Annotated[str, typer.Option("--ctrl", help="The controller to tune.")] = "ipd",
-    budget: Annotated[int, typer.Option(help="Flights to spend, in all.")] = 600,
+    ctrl: Annotated[str, typer.Option(
+        "--ctrl", help="The [controller.NAME] to tune (default ipd).")] = "ipd",
+    budget: Annotated[int, typer.Option(help="Flights to spend, in all (default 600).")] = 600,
     param: Annotated[list[str] | None, typer.Option(
         "--param", metavar="NAME[.AXIS]",
         help="A parameter (or one axis of it) to tune; default all numeric ones.")] = None,
     effort_weight: Annotated[float, typer.Option(
-        help="Weight of the control effort per second in the cost, s^4/m.")] = 0.01,
-    penalty: Annotated[float, typer.Option(help="Cost of a flight that failed, m.")] = 10.0,
-    seeds: Annotated[int, typer.Option(help="Noise seeds per scenario.")] = 1,
-    popsize: Annotated[int | None, typer.Option(help="CMA-ES population size.")] = None,
-    rng_seed: Annotated[int, typer.Option(help="Seed of CMA-ES.")] = 1,
+        help="Weight of the control effort per second in the cost, s^4/m (default 0.01).")
+    ] = 0.01,
+    penalty: Annotated[float, typer.Option(
+        help="Cost of a flight that failed, m (default 10).")] = 10.0,
+    seeds: Annotated[int, typer.Option(
+        help="Flights per scenario and candidate, seeds the scenario's + 0, 1, ... (default 1).")
+    ] = 1,
+    popsize: Annotated[int | None, typer.Option(
+        help="CMA-ES population size (default 4 + 3 ln(parameters)).")] = None,
+    rng_seed: Annotated[int, typer.Option(help="Seed of CMA-ES (default 1).")] = 1,
     sets: SetOpt = None,
     out: Annotated[Path | None, typer.Option(
         help="Write the tuned [controller.NAME_tuned] fragment here (.toml).")] = None,
-    json_path: JsonOpt = None, plot: PlotOpt = None, quiet: QuietOpt = False,
+    json_path: JsonOpt = None,
+    plot: Annotated[Path | None, typer.Option(
+        "--plot", help="Draw the cost per generation, the best and the median of the "
+                       "population (.png or .svg); default none.")] = None,
+    quiet: QuietOpt = False,
 ) -> None:
     """Tune a controller's parameters by CMA-ES on the mean cost over scenarios."""
     from quadmfc import tune as tune_mod
