@@ -184,8 +184,13 @@ def _scenario_section(page: Page, name: str, plan: Plan, tuned: dict[str, Any]) 
         values = [m[metric][axis] for m in ms]
         if all(v is None for v in values):
             continue
-        rows.append([what, *(_fmt(v) for v in values)])
-        sentence = _winners(names, values, what)
+        # a flight that ended early keeps only its max_abs_error, over a shorter flight: shown
+        # with when it ended, never ranked
+        ended = [None if log.status[0].completed else log.status[0].t_s for log in logs]
+        rows.append([what, *(_fmt(v) if t is None or v is None else f"{_fmt(v)} until t = "
+                             f"{t:.4g} s" for v, t in zip(values, ended, strict=True))])
+        sentence = _winners(names, [v if t is None else None
+                                    for v, t in zip(values, ended, strict=True)], what)
         if sentence:
             sentences.append(sentence)
     rows.append(["status", *(log.status[0].code for log in logs)])
