@@ -38,6 +38,7 @@ from quadmfc.reference import sample
 from quadmfc.scenario import Scenario
 from quadmfc.schema import ConfigError
 from quadmfc.signals import LOGGED, Signal
+from quadmfc.vehicle import G
 
 # The flight log may take at most this share of the memory available when it is allocated.
 MEMORY_SHARE = 0.5
@@ -186,7 +187,8 @@ def fly_flights(
     log.data["t"][:] = t
     log.data["ref_pos"][:], log.data["ref_vel"][:], log.data["ref_acc"][:] = (
         traj.pos, traj.vel, traj.acc)
-    mon = Monitor(s, n, plant.rest_z, s.start.on_floor)
+    mon = Monitor(s, n, plant.rest_z, s.start.on_floor, reference=traj.pos,
+                  weight_n=(v.mass_kg + masses) * G, thrust_max_n=v.thrust_max_n)
     mon.events += _scenario_events(s, masses)
 
     interrupted, tick = False, [0]
