@@ -189,8 +189,10 @@ class Monitor:
         self._osc_min = np.tile(OSC_MIN_AMPLITUDE, n)
         self._swing_since = np.full(n, np.nan)  # time of the first look of the current run
         self._swing_start = np.full(n, np.nan)  # when that look's cycle began
-        self._swing_text: dict[int, str] = {}  # flagged flights: what oscillates
-        self._swing_until: dict[int, float] = {}  # and the last look that still found it
+        # flagged flights: the last look that found the cycle (its time, and its window, found,
+        # amplitude and frequency per channel: the final message describes the latest cycle)
+        self._swing_until: dict[int, float] = {}
+        self._swing_last: dict[int, tuple] = {}
 
     def check(self, k: int, t: float, qpos: np.ndarray, qvel: np.ndarray, bad_qacc: np.ndarray,
               thrust: np.ndarray, attitude: np.ndarray) -> bool:
@@ -292,7 +294,7 @@ class Monitor:
         now = found.any(axis=1) & self.alive
         lost = ~now & ~np.isnan(self._swing_since)
         for i in np.flatnonzero(lost):
-            if i in self._swing_text:
+            if i in self._swing_until:
                 continue  # flagged already: the run it was flagged for is over
             self._swing_since[i] = self._swing_start[i] = np.nan
         begin = now & np.isnan(self._swing_since)
@@ -301,23 +303,25 @@ class Monitor:
             ticks = self._osc_tick[order[np.minimum(starts, len(order) - 1)]]
             self._swing_since[begin] = t
             self._swing_start[begin] = ticks[begin] / self.s.rates.position_hz
+        amp, freq = swing.amplitude.reshape(n, 6), swing.freq_hz.reshape(n, 6)
         for i in np.flatnonzero(now):
-            if i in self._swing_text:
+            flagged = i in self._swing_until
+            if flagged or t - self._swing_since[i] >= OSC_SUSTAIN_S - 1e-9:
                 self._swing_until[i] = t
-            elif t - self._swing_since[i] >= OSC_SUSTAIN_S - 1e-9:
-                self._swing_text[i] = self._describe(x[:, i], found[i], swing, i)
-                self._swing_until[i] = t
+                self._swing_last[i] = (x[:, i].copy(), found[i], amp[i], freq[i])
+            if not flagged and i in self._swing_until:
                 start = float(self._swing_start[i])
                 self.events.append(Event(start, int(i), OSCILLATING,
                                          f"oscillating from t = {start:.2f} s: "
-                                         + self._swing_text[i]))
+                                         + self._describe(*self._swing_last[i])))
 
-    def _describe(self, x: np.ndarray, found: np.ndarray, swing: Swing, i: int) -> str:
-        """What flight ``i`` oscillates in (its window ``x`` (S, 6)), the biggest swing first
-        (against its channel's ``OSC_MIN_AMPLITUDE``): frequency, amplitude, limits."""
-        amp = swing.amplitude.reshape(-1, 6)[i]
+    def _describe(self, x: np.ndarray, found: np.ndarray, amp: np.ndarray,
+                  freq: np.ndarray) -> str:
+        """What a flight oscillates in, from one look: its window ``x`` (S, 6), and per channel
+        ``found``, the amplitude and the frequency from the mean period (6,). The biggest swing
+        first (against its channel's ``OSC_MIN_AMPLITUDE``): frequency, amplitude, limits."""
         c = int(np.argmax(np.where(found, amp / OSC_MIN_AMPLITUDE, -1.0)))
-        f = peak_frequency(x[:, c], self._osc_dt, float(swing.freq_hz.reshape(-1, 6)[i, c]))
+        f = peak_frequency(x[:, c], self._osc_dt, float(freq[c]))
         lim = self.s.limits
         if c == 0:
             top = 4 * self._thrust_max if self._thrust_max is not None else np.inf
@@ -368,11 +372,11 @@ class Monitor:
                 self.events.append(Event(duration, int(i), code, self.status[i].message))
         out = []
         for i, st in enumerate(self.status):
-            if st is None and i in self._swing_text:
+            if st is None and i in self._swing_until:
                 start, until = float(self._swing_start[i]), self._swing_until[i]
                 end = ("to the end" if until >= duration - OSC_EVERY_S - 1e-9
-                       else f"found until t = {until:.2f} s")
+                       else f"found until t = {until:.2f} s; as it was then")
                 st = Status(OSCILLATING, duration, f"oscillating from t = {start:.2f} s "
-                            f"({end}): {self._swing_text[i]}")
+                            f"({end}): {self._describe(*self._swing_last[i])}")
             out.append(st if st is not None else Status(OK, duration, "flew the whole scenario"))
         return tuple(out)

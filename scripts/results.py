@@ -15,6 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from quadmfc import metrics, scenario, sim  # noqa: E402
+from quadmfc.flightlog import Status  # noqa: E402
 from scripts import readme  # noqa: E402
 
 # (scenario, metric, axis, what the row says, paper figure)
@@ -37,10 +38,17 @@ ROWS = [
 ]
 
 
-def fmt(v: float | None, status: str) -> str:
+FLAGGED_MARK = "†"
+FLAGGED_NOTE = (f"{FLAGGED_MARK} flagged (`oscillating`): the flight flew the whole scenario, "
+                "but in a sustained oscillation (`quadmfc run SCENARIO --ctrl CONTROLLER` says its "
+                "frequency and amplitude); its numbers are kept, but they are not those of a "
+                "settled flight.")
+
+
+def fmt(v: float | None, status: Status) -> str:
     if v is None:
-        return status if status != "ok" else "-"
-    return f"{v:.3g}"
+        return status.code if not status.ok else "-"
+    return f"{v:.3g}" + (f" {FLAGGED_MARK}" if status.flagged else "")
 
 
 def table() -> str:
@@ -51,15 +59,18 @@ def table() -> str:
         cache[name] = {}
         for c in s.controllers:
             log = sim.fly(s, c)
-            cache[name][c] = (metrics.compute(log), log.status[0].code)
+            cache[name][c] = (metrics.compute(log), log.status[0])
     lines = ["| scenario | measure | " + " | ".join(f"`{c}`" for c in names) + " | paper Fig. |",
              "|---|---|" + "---|" * len(names) + "---|"]
     for name, metric, axis, text, fig in ROWS:
         cells = []
         for c in names:
-            m, status = cache[name].get(c, ({metric: {axis: None}}, "not flown"))
+            m, status = cache[name].get(c, ({metric: {axis: None}},
+                                            Status("not flown", 0.0, "")))
             cells.append(fmt(m[metric][axis], status))
         lines.append(f"| `{name}` | {text} | " + " | ".join(cells) + f" | {fig} |")
+    if any(st.flagged for flown in cache.values() for _, st in flown.values()):
+        lines += ["", FLAGGED_NOTE]
     return "\n".join(lines)
 
 
