@@ -134,10 +134,11 @@ def oscillation(x: np.ndarray, dt: float, min_amplitude: np.ndarray | float = 0.
 
 def peak_frequency(y: np.ndarray, dt: float, guess_hz: float) -> float:
     """The frequency (Hz) of the largest Hann-windowed Fourier component of ``y`` (S,) within
-    -20 % / +25 % of ``guess_hz``, to a 500th of the guess (then a parabola through the peak)."""
+    -20 % / +25 % of ``guess_hz``: on a grid of a hundredth of the guess, then a parabola through
+    the peak."""
     n_s = len(y)
     y = (y - y.mean()) * np.hanning(n_s)
-    f = guess_hz * np.linspace(0.8, 1.25, 226)
+    f = guess_hz * np.linspace(0.8, 1.25, 46)
     phase = 2.0 * np.pi * dt * np.arange(n_s)[:, None] * f
     power = (y @ np.cos(phase)) ** 2 + (y @ np.sin(phase)) ** 2
     i = int(np.clip(np.argmax(power), 1, len(f) - 2))
@@ -189,10 +190,11 @@ class Monitor:
         self._osc_min = np.tile(OSC_MIN_AMPLITUDE, n)
         self._swing_since = np.full(n, np.nan)  # time of the first look of the current run
         self._swing_start = np.full(n, np.nan)  # when that look's cycle began
-        # flagged flights: the last look that found the cycle (its time, and its window, found,
-        # amplitude and frequency per channel: the final message describes the latest cycle)
-        self._swing_until: dict[int, float] = {}
-        self._swing_last: dict[int, tuple] = {}
+        # per flight, the last look that found a sustained cycle: its time (NaN: never), and
+        # its window, found, amplitude and frequency per channel (allocated at the first): the
+        # final message describes the latest cycle
+        self._swing_until = np.full(n, np.nan)
+        self._last: tuple[np.ndarray, ...] | None = None
 
     def check(self, k: int, t: float, qpos: np.ndarray, qvel: np.ndarray, bad_qacc: np.ndarray,
               thrust: np.ndarray, attitude: np.ndarray) -> bool:
@@ -292,34 +294,37 @@ class Monitor:
         swing = oscillation(x.reshape(len(order), n * 6), self._osc_dt, self._osc_min)
         found = swing.found.reshape(n, 6)
         now = found.any(axis=1) & self.alive
-        lost = ~now & ~np.isnan(self._swing_since)
-        for i in np.flatnonzero(lost):
-            if i in self._swing_until:
-                continue  # flagged already: the run it was flagged for is over
-            self._swing_since[i] = self._swing_start[i] = np.nan
+        flagged = ~np.isnan(self._swing_until)
+        lost = ~now & ~flagged  # a run not yet sustained is over (a flagged one stays)
+        self._swing_since[lost] = self._swing_start[lost] = np.nan
         begin = now & np.isnan(self._swing_since)
         if begin.any():
             starts = np.where(found, swing.start.reshape(n, 6), np.iinfo(int).max).min(axis=1)
             ticks = self._osc_tick[order[np.minimum(starts, len(order) - 1)]]
             self._swing_since[begin] = t
             self._swing_start[begin] = ticks[begin] / self.s.rates.position_hz
-        amp, freq = swing.amplitude.reshape(n, 6), swing.freq_hz.reshape(n, 6)
-        for i in np.flatnonzero(now):
-            flagged = i in self._swing_until
-            if flagged or t - self._swing_since[i] >= OSC_SUSTAIN_S - 1e-9:
-                self._swing_until[i] = t
-                self._swing_last[i] = (x[:, i].copy(), found[i], amp[i], freq[i])
-            if not flagged and i in self._swing_until:
-                start = float(self._swing_start[i])
-                self.events.append(Event(start, int(i), OSCILLATING,
-                                         f"oscillating from t = {start:.2f} s: "
-                                         + self._describe(*self._swing_last[i])))
+        keep = now & (flagged | (t - self._swing_since >= OSC_SUSTAIN_S - 1e-9))
+        if not keep.any():
+            return
+        if self._last is None:
+            self._last = (np.zeros_like(x), np.zeros((n, 6), dtype=bool), np.zeros((n, 6)),
+                          np.zeros((n, 6)))
+        self._swing_until[keep] = t
+        for last, new in zip(self._last, (x, found, swing.amplitude.reshape(n, 6),
+                                          swing.freq_hz.reshape(n, 6)), strict=True):
+            if last.ndim == 3:
+                last[:, keep] = new[:, keep]
+            else:
+                last[keep] = new[keep]
+        for i in np.flatnonzero(keep & ~flagged):
+            start = float(self._swing_start[i])
+            self.events.append(Event(start, int(i), OSCILLATING,
+                                     f"oscillating from t = {start:.2f} s: " + self._describe(i)))
 
-    def _describe(self, x: np.ndarray, found: np.ndarray, amp: np.ndarray,
-                  freq: np.ndarray) -> str:
-        """What a flight oscillates in, from one look: its window ``x`` (S, 6), and per channel
-        ``found``, the amplitude and the frequency from the mean period (6,). The biggest swing
-        first (against its channel's ``OSC_MIN_AMPLITUDE``): frequency, amplitude, limits."""
+    def _describe(self, i: int) -> str:
+        """What flight ``i`` oscillates in, from the last look that found it: the biggest
+        swing (against its channel's ``OSC_MIN_AMPLITUDE``), its frequency, amplitude, limits."""
+        x, found, amp, freq = (a[:, i] if a.ndim == 3 else a[i] for a in self._last)
         c = int(np.argmax(np.where(found, amp / OSC_MIN_AMPLITUDE, -1.0)))
         f = peak_frequency(x[:, c], self._osc_dt, float(freq[c]))
         lim = self.s.limits
@@ -372,11 +377,11 @@ class Monitor:
                 self.events.append(Event(duration, int(i), code, self.status[i].message))
         out = []
         for i, st in enumerate(self.status):
-            if st is None and i in self._swing_until:
-                start, until = float(self._swing_start[i]), self._swing_until[i]
+            if st is None and not np.isnan(self._swing_until[i]):
+                start, until = float(self._swing_start[i]), float(self._swing_until[i])
                 end = ("to the end" if until >= duration - OSC_EVERY_S - 1e-9
                        else f"found until t = {until:.2f} s; as it was then")
                 st = Status(OSCILLATING, duration, f"oscillating from t = {start:.2f} s "
-                            f"({end}): {self._describe(*self._swing_last[i])}")
+                            f"({end}): {self._describe(i)}")
             out.append(st if st is not None else Status(OK, duration, "flew the whole scenario"))
         return tuple(out)
