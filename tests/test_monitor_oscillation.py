@@ -152,19 +152,23 @@ def test_the_ipd_square_at_500_hz_is_flagged():
 
 
 @pytest.mark.slow
-def test_a_lateral_kick_at_hover_enters_it_without_drag():
-    """From hover, rotor drag off: 0.25 N s sideways at t = 2 s starts the cycle; unkicked, or
-    with lambda_xy = 20, the same flight is ok."""
+@pytest.mark.parametrize("impulse_ns, cycles", [(0.1, False), (0.25, True)])
+def test_a_lateral_kick_at_hover_enters_it_without_drag(impulse_ns, cycles):
+    """From hover, rotor drag off: 0.25 N s sideways at t = 2 s starts the cycle, 0.1 N s does
+    not (small signals are stable: it takes the tilt limit); with lambda_xy = 20 neither."""
     base = ["start.on_floor=false", "start.position_m=[0, 0, 1]", "aero.rotor_drag=false",
             "duration_s=10"]
-    kick = ["disturbance=[{start_s = 2.0, duration_s = 0.01, force_n = [25.0, 0.0, 0.0]}]"]
+    kick = [f"disturbance=[{{start_s = 2.0, duration_s = 0.01, "
+            f"force_n = [{impulse_ns / 0.01}, 0.0, 0.0]}}]"]
     log = sim.fly(scenario.load("hover", base + kick), "ipd")
-    assert cycle(log)[0] == "pitch command"
-    assert float(re.search(r"from t = ([\d.]+)", log.status[0].message).group(1)) >= 2.0
-    assert sim.fly(scenario.load("hover", base + ["disturbance=[]"]), "ipd").status[0].ok
-    calm = sim.fly(scenario.load("hover", base + kick + ["controller.ipd.lam=[20, 20, 5]"]),
-                   "ipd")
-    assert calm.status[0].ok, calm.status[0].message
+    if cycles:
+        assert cycle(log)[0] == "pitch command"
+        assert float(re.search(r"from t = ([\d.]+)", log.status[0].message).group(1)) >= 2.0
+        calm = sim.fly(scenario.load("hover", base + kick + ["controller.ipd.lam=[20, 20, 5]"]),
+                       "ipd")
+        assert calm.status[0].ok, calm.status[0].message
+    else:
+        assert log.status[0].ok, log.status[0].message
 
 
 @pytest.mark.slow
