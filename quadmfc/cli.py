@@ -2,9 +2,14 @@
 
 Exit codes: 0 when the flights ran (a controller that diverged is a result, not an error),
 1 for a failed write (one line per output on stderr naming it and the OS error; the other
-outputs are still written), 2 for bad input (one line on stderr, no traceback), 130 on Ctrl-C
-or SIGTERM (the flight so far is written; outputs are written to a temporary file and renamed
-into place). ``quadmfc.__main__`` is the entry point, which handles Ctrl-C from the first instant.
+outputs are still written), 2 for bad input (one line on stderr, no traceback; a controller
+that is not built in and fails the quick contract's batch or population check is bad input),
+3 when some flights ended by the controller's own fault (status ``controller_error``: it
+raised, returned a malformed command, or NaN or inf from a finite measurement; one line on
+stderr per such controller, the other controllers' flights and every output still written),
+130 on Ctrl-C or SIGTERM (the flight so far is written; outputs are written to a temporary file
+and renamed into place). ``quadmfc.__main__`` is the entry point, which handles Ctrl-C from the
+first instant.
 
 Start-up stays lean: rerun, matplotlib, pyarrow and mujoco are imported only by the commands
 that use them.
@@ -19,6 +24,7 @@ import json
 import os
 import sys
 import tempfile
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
@@ -76,6 +82,12 @@ def _main(
                                           help="Print the version and exit.")] = False,
 ) -> None:
     """quadmfc: fly the paper's scenarios with PD, iPD and more; record, measure, plot."""
+    warnings.showwarning = _warning_line
+
+
+def _warning_line(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning (say, a failed contract check that does not stop a flight) as one line."""
+    typer.echo(f"quadmfc: warning: {message}", err=True)
 
 
 SetOpt = Annotated[list[str] | None, typer.Option(
@@ -115,6 +127,25 @@ def _check_controllers(scenario, names: list[str]) -> None:
             raise BadInput(f"--ctrl: {name!r} is given twice; to compare two tunings of one "
                            "kind, name them: [controller.NAME] with kind = \"...\"")
         seen.add(name)
+
+
+def _check_contracts(scenario, names: list[str]) -> None:
+    """The quick contract of each controller to fly that is not built in, before any flies:
+    a batch or population failure is bad input; the other failures warn."""
+    from quadmfc import controllers
+    from quadmfc.schema import ConfigError
+
+    kinds = [scenario.controller[name].kind for name in names]
+    if all(kind in controllers.BUILTIN for kind in kinds):
+        return
+    from quadmfc.testing import ensure_contract
+
+    for name, kind in zip(names, kinds, strict=True):
+        if kind not in controllers.BUILTIN:
+            try:
+                ensure_contract(kind)
+            except ConfigError as err:
+                raise BadInput(f"[controller.{name}] {err}") from None
 
 
 def _check_writable(option: str, path: Path, suffixes: tuple[str, ...] = ()) -> None:
@@ -285,6 +316,7 @@ def _fly_and_report(name, controllers, sets, seed, out, no_record, json_path, ex
                              ("--export", export), ("--plot", plot)):
             if path is not None:
                 _check_writable(option, path)
+        _check_contracts(scenario, controllers)
     except BadInput as err:
         _fail(str(err))
 
@@ -309,10 +341,17 @@ def _fly_and_report(name, controllers, sets, seed, out, no_record, json_path, ex
             _out(f"open the recording with: rerun {record_path}")
     if interrupted:
         typer.echo("quadmfc: interrupted; the flight so far is in the files above", err=True)
+    faulty = [log for log in logs if log.status[0].code == "controller_error"]
+    for log in faulty:
+        _error(f"[controller.{log.controller}] ({log.kind}): {log.status[0].message}"
+               + ("; the other controllers' flights and every output were written"
+                  if len(logs) > 1 else "; every output was written"))
     if failed:
         raise typer.Exit(1)
     if interrupted:
         raise typer.Exit(130)
+    if faulty:
+        raise typer.Exit(3)
 
 
 def _outputs(logs, metrics, record_path, json_path, export, plot, many: bool,

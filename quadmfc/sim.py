@@ -29,7 +29,7 @@ import numpy as np
 
 from quadmfc import actuators, controllers, forces, sensors
 from quadmfc.attitude import euler_from_quat
-from quadmfc.flightlog import Event, FlightLog
+from quadmfc.flightlog import CONTROLLER_ERROR, Event, FlightLog, Status
 from quadmfc.mixer import Mixer
 from quadmfc.monitor import Monitor
 from quadmfc.plant import Plant
@@ -137,6 +137,7 @@ def fly_flights(
     sensor_effects: Sequence[sensors.SensorEffect] = (),
     attitude_effects: Sequence[sensors.AttitudeEffect] = (),
     rotors: actuators.PerFlight | None = None,
+    contract: bool = True,
 ) -> FlightLog:
     """Fly one batch: flight i flies ``flights[i]``, which may differ from the others only in
     per-flight keys (:mod:`quadmfc.population`: seed, payload mass, nominal mass, tilt limit,
@@ -149,6 +150,15 @@ def fly_flights(
     (:class:`quadmfc.actuators.PerFlight`). ``progress(fraction)`` is called now and then.
     Ctrl-C ends the flights where they are and raises :class:`FlightInterrupted`, whose ``log``
     holds them (status ``interrupted``).
+
+    A controller kind that is not built in first passes the quick contract check
+    (:func:`quadmfc.testing.ensure_contract`: a ConfigError if its batch or population identity
+    fails, a warning for the rest), unless ``contract`` is false or the environment sets
+    ``QUADMFC_NO_CONTRACT_CHECK=1``. A controller that raises (SystemExit too, not
+    KeyboardInterrupt) in ``__init__``, ``reset``, ``update`` or its attitude loop, returns a
+    command of a wrong shape or not a Command, ends every flight of the batch with status
+    ``controller_error``; one whose command is NaN or inf in some rows from a finite
+    measurement ends those flights. The measurement and reference it gets are read-only.
     """
     s, r, n = flights[0], flights[0].rates, len(flights)
     if controller not in s.controller:
@@ -161,6 +171,10 @@ def fly_flights(
     seeds = tuple(f.seed for f in flights)
     masses = np.array([f.payload.mass_kg for f in flights])
     cls = controllers.resolve(entry.kind)
+    if contract and entry.kind not in controllers.BUILTIN:
+        from quadmfc.testing import ensure_contract
+
+        ensure_contract(entry.kind)
     n_ticks = int(round(s.duration_s * r.position_hz))
     log = Log(LOGGED + tuple(getattr(cls, "DIAGNOSTICS", ())), n, n_ticks, s.name)
 
@@ -174,25 +188,33 @@ def fly_flights(
         tilt_max_rad=np.deg2rad(per_flight(flights, lambda f: f.limits.tilt_max_deg)),
         thrust_max_n=4 * v.thrust_max_n,
     )
-    ctrl = cls(stack_params([f.controller[controller].params for f in flights]), setup)
-    ctrl.reset(plant.qpos[:, 0:3].copy(), plant.qvel[:, 0:3].copy(), plant.act.sum(axis=1))
-    loop = _Loop(plant, ctrl, controllers.attitude_loop(ctrl, s.attitude, setup),
-                 Mixer(v.geometry),
-                 (*sensors.from_scenario(s, seeds, n_ticks), *sensor_effects),
-                 (*sensors.attitude_from_scenario(s, seeds, n_ticks), *attitude_effects))
+    mon = Monitor(s, n, plant.rest_z, s.start.on_floor)
+    mon.events += _scenario_events(s, masses)
+    hook = "__init__"
+    try:
+        ctrl = cls(stack_params([f.controller[controller].params for f in flights]), setup)
+        hook = "reset"
+        ctrl.reset(plant.qpos[:, 0:3].copy(), plant.qvel[:, 0:3].copy(), plant.act.sum(axis=1))
+        hook = "attitude_loop"
+        att = controllers.attitude_loop(ctrl, s.attitude, setup)
+    except controllers.CONTAINED as err:
+        _controller_error(mon, range(n), 0.0, f"{controllers.error_summary(err)} in {hook}")
+    else:
+        loop = _Loop(plant, ctrl, att, Mixer(v.geometry),
+                     (*sensors.from_scenario(s, seeds, n_ticks), *sensor_effects),
+                     (*sensors.attitude_from_scenario(s, seeds, n_ticks), *attitude_effects))
 
     t = np.arange(n_ticks) * r.pos_dt
     traj = sample(s.reference, plant.start, t)
     log.data["t"][:] = t
     log.data["ref_pos"][:], log.data["ref_vel"][:], log.data["ref_acc"][:] = (
         traj.pos, traj.vel, traj.acc)
-    mon = Monitor(s, n, plant.rest_z, s.start.on_floor)
-    mon.events += _scenario_events(s, masses)
 
     interrupted, tick = False, [0]
     try:
-        with np.errstate(all="ignore"):
-            _run(loop, log, mon, traj, t, s, progress, tick)
+        if mon.alive.any():
+            with np.errstate(all="ignore"):
+                _run(loop, log, mon, traj, t, s, progress, tick)
     except KeyboardInterrupt:
         mon.interrupt(float(t[tick[0]]))
         interrupted = True
@@ -210,6 +232,33 @@ def fly_flights(
     if interrupted:
         raise FlightInterrupted(out)
     return out
+
+
+def _controller_error(mon: Monitor, rows, t: float, why: str) -> None:
+    """End the flights ``rows`` still alive at ``t`` (s) by the controller's fault."""
+    for i in rows:
+        if mon.alive[i]:
+            message = f"{CONTROLLER_ERROR}: {why} at t = {t:.2f} s"
+            mon.status[i] = Status(CONTROLLER_ERROR, float(t), message)
+            mon.events.append(Event(float(t), int(i), CONTROLLER_ERROR, message))
+            mon.alive[i] = False
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    """A view of ``a`` that raises on a write (``a`` itself stays writeable)."""
+    view = a.view()
+    view.flags.writeable = False
+    return view
+
+
+MEASURED = ("pos", "vel", "euler", "quat", "omega", "specific_force")
+
+
+def _frozen(meas: controllers.Measurement) -> controllers.Measurement:
+    """``meas`` with each array a sensor effect made read-only too."""
+    changed = {name: _read_only(getattr(meas, name)) for name in MEASURED
+               if getattr(meas, name).flags.writeable}
+    return replace(meas, **changed) if changed else meas
 
 
 def _scenario_events(s: Scenario, masses: np.ndarray) -> list[Event]:
@@ -232,10 +281,17 @@ def _run(loop: _Loop, log: Log, mon: Monitor, traj, t: np.ndarray, s: Scenario,
     r = s.rates
     plant, ctrl, att, mixer = loop.plant, loop.ctrl, loop.attitude, loop.mixer
     qpos, qvel = plant.qpos, plant.qvel
-    body_quat, body_rates = qpos[:, 3:7], qvel[:, 3:6]  # live views of the batch's state
+    # live views of the batch's state, read-only for a controller's own attitude loop
+    body_quat, body_rates = _read_only(qpos[:, 3:7]), _read_only(qvel[:, 3:6])
     d = log.data
     pos_log, vel_log, quat_log, euler_log = d["pos"], d["vel"], d["quat"], d["euler"]
     omega_log = d["omega"]
+    # what the controller reads is read-only: a write raises (a controller_error), never
+    # changes the logged truth, the plant's state or the reference
+    ro_pos, ro_vel, ro_quat, ro_euler, ro_omega, ro_force = map(_read_only, (
+        pos_log, vel_log, quat_log, euler_log, omega_log, plant.specific_force))
+    ref_pos, ref_vel, ref_acc = map(_read_only, (traj.pos, traj.vel, traj.acc))
+    check = controllers.CommandCheck(len(qpos), getattr(ctrl, "DIAGNOSTICS", ()))
     att_effects = loop.attitude_effects
     n_ticks, A = len(t), r.attitude_per_position
     sat_now = np.zeros(len(qpos), dtype=bool)
@@ -254,24 +310,40 @@ def _run(loop: _Loop, log: Log, mon: Monitor, traj, t: np.ndarray, s: Scenario,
         d["rotor_thrust"][:, k] = plant.rotor_thrust()
         d["specific_force"][:, k] = plant.specific_force
         # 2. what the controllers measure: the attitude-rate sample of t_k, then the rest
-        quat, rates = quat_log[:, k], omega_log[:, k]
+        quat, rates = ro_quat[:, k], ro_omega[:, k]
         if att_effects:
             for effect in att_effects:
                 quat, rates = effect.apply(k * A, quat, rates)
             meas_euler = euler_from_quat(quat)
         else:
-            meas_euler = euler
-        meas = controllers.Measurement(tk, pos_log[:, k], vel_log[:, k], meas_euler, quat,
-                                       rates, plant.specific_force)
-        for effect in loop.effects:
-            meas = effect.apply(k, meas)
+            meas_euler = ro_euler[:, k]
+        meas = controllers.Measurement(tk, ro_pos[:, k], ro_vel[:, k], meas_euler, quat,
+                                       rates, ro_force)
+        if loop.effects or att_effects:
+            for effect in loop.effects:
+                meas = effect.apply(k, meas)
+            meas = _frozen(meas)
         d["meas_pos"][:, k], d["meas_vel"][:, k] = meas.pos, meas.vel
         d["meas_quat"][:, k], d["meas_euler"][:, k] = meas.quat, meas.euler
         d["meas_omega"][:, k] = meas.omega
         d["meas_specific_force"][:, k] = meas.specific_force
-        # 3. the position controller
-        cmd = ctrl.update(meas, controllers.Reference(traj.pos[k], traj.vel[k], traj.acc[k],
-                                                      traj.yaw))
+        # 3. the position controller; what it breaks ends its flights (controller_error)
+        try:
+            cmd = ctrl.update(meas, controllers.Reference(ref_pos[k], ref_vel[k], ref_acc[k],
+                                                          traj.yaw))
+            problem = check.shape(cmd)
+        except controllers.CONTAINED as err:
+            problem = f"{controllers.error_summary(err)} in update"
+        if problem is not None:
+            _controller_error(mon, range(len(qpos)), tk, problem)
+            return
+        bad = check.non_finite(cmd, meas)
+        if bad is not None:
+            for i, why in bad.items():
+                _controller_error(mon, (i,), tk, why)
+            if not mon.alive.any():
+                return
+            ids = np.flatnonzero(mon.alive)
         d["thrust_cmd"][:, k], d["attitude_cmd"][:, k] = cmd.thrust, cmd.attitude
         d["accel_cmd"][:, k] = cmd.acceleration
         for name in diagnostics:
@@ -287,13 +359,24 @@ def _run(loop: _Loop, log: Log, mon: Monitor, traj, t: np.ndarray, s: Scenario,
                 d[name][:, k] = value
         # 5. the attitude loop, mixer and physics, the command held for the position period
         sat_now[:] = False
-        att.set_target(cmd)
+        try:
+            att.set_target(cmd)
+        except controllers.CONTAINED as err:
+            _controller_error(mon, range(len(qpos)), tk,
+                              f"{controllers.error_summary(err)} in attitude_loop")
+            return
         for j in range(A):
             if j or not att_effects:  # tick 0's measured sample was taken above
                 quat, rates = body_quat, body_rates
                 for effect in att_effects:
                     quat, rates = effect.apply(k * A + j, quat, rates)
-            thrusts = mixer.mix(cmd.thrust, att.update(quat, rates))
+            try:
+                torque = att.update(quat, rates)
+            except controllers.CONTAINED as err:
+                _controller_error(mon, range(len(qpos)), tk + j * r.ctrl_dt,
+                                  f"{controllers.error_summary(err)} in attitude_loop")
+                return
+            thrusts = mixer.mix(cmd.thrust, torque)
             if mixer.any_saturated:
                 sat_now |= mixer.saturated
             plant.step(tk + j * r.ctrl_dt, thrusts, ids)

@@ -36,6 +36,12 @@ def z_step(height_m: float = 0.2, duration_s: float = 15.0, extra=()) -> scenari
     )
 
 
+@pytest.fixture(autouse=True)
+def _contract_cache(tmp_path_factory, monkeypatch):
+    """The quick contract's cache in a tmp folder, never the user's (subprocesses inherit it)."""
+    monkeypatch.setenv("QUADMFC_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "cache"))
+
+
 @pytest.fixture
 def hover_scenario():
     return scenario.load("hover", [*HOVER_START, "reference.target_m=[0, 0, 1]", "duration_s=2"])

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadmfc.controllers.common import command, errors, thrust_for, tilt_factor
+from quadmfc.controllers.common import column, command, errors, thrust_for, tilt_factor
 from quadmfc.controllers.common import tilt_from_acceleration
 from quadmfc.schema import param, positive
 
@@ -34,7 +34,9 @@ class Stiff:
     Params = StiffParams
 
     def __init__(self, params, setup):
-        self.kp, self.kd, self.setup = params.gain, 2 * params.gain ** 0.5, setup
+        # (n,) gains in a sweep: (n, 1) against the (n, 3) errors
+        self.kp, self.kd = column(params.gain), column(2 * params.gain ** 0.5)
+        self.setup = setup
 
     def reset(self, pos, vel, thrust):
         pass

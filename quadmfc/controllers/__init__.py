@@ -223,6 +223,29 @@ def resolve(kind: str) -> type:
     return cls
 
 
+def fingerprint(kind: str) -> str | None:
+    """What identifies the code of a kind that is not built in, for a cache of its contract
+    check: the sha256 of its file (a file kind, or a module path's module file), or its
+    distribution's name and version (an entry point); None if unknown. Call after
+    :func:`resolve` (the module is imported then)."""
+    where, sep, _ = kind.rpartition(":")
+    if not sep:
+        ep = _entry_points().get(kind)
+        dist = getattr(ep, "dist", None)
+        return None if dist is None else f"{dist.name} {dist.version} {ep.value}"
+    if where.endswith(".py") or "/" in where or "\\" in where:
+        file = Path(where)
+    else:
+        origin = getattr(sys.modules.get(where), "__file__", None)
+        if origin is None:
+            return None
+        file = Path(origin)
+    try:
+        return hashlib.sha256(file.read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
 def available() -> dict[str, str]:
     """Controller kinds known by name (built-ins, then entry points) -> their import path."""
     out = dict(BUILTIN)
@@ -235,6 +258,81 @@ def summary(cls: type) -> str:
     """The first line of a controller class's docstring."""
     doc = (cls.__doc__ or "").strip()
     return doc.splitlines()[0] if doc else ""
+
+
+def error_summary(err: BaseException) -> str:
+    """An exception as one line: ``ZeroDivisionError: division by zero`` (its first line)."""
+    from quadmfc.schema import printable
+
+    lines = str(err).strip().splitlines()
+    return printable(f"{type(err).__name__}: {lines[0]}" if lines else type(err).__name__)
+
+
+# What a controller's own code may raise and still be contained: every exception and
+# SystemExit (a plug-in that calls sys.exit); KeyboardInterrupt keeps its meaning.
+CONTAINED = (Exception, SystemExit)
+
+
+def _shape_text(value: Any) -> str:
+    shape = getattr(value, "shape", None)
+    if isinstance(value, np.ndarray):
+        return str(shape) if value.dtype.kind in "fiu" else f"{shape} of dtype {value.dtype}"
+    return type(value).__name__
+
+
+class CommandCheck:
+    """The run-time check of each command of a batch of ``n`` (cheap: it runs every position
+    tick). ``shape(cmd)`` is None or what is wrong with the command as a whole (not a
+    :class:`Command`, a wrong shape or dtype, a declared diagnostic missing);
+    ``non_finite(cmd, meas)`` the rows (flights) whose command holds NaN or inf although their
+    measurement was finite, each with what, or None when every value is finite."""
+
+    def __init__(self, n: int, diagnostics: tuple = ()):
+        self.expect = (("thrust", (n,)), ("attitude", (n, 3)), ("acceleration", (n, 3)))
+        self.diagnostics = tuple((sig.name, (n, *sig.shape)) for sig in diagnostics)
+
+    def shape(self, cmd: Any) -> str | None:
+        if not isinstance(cmd, Command):
+            return f"update returned {type(cmd).__name__}, expected a Command"
+        for name, shape in self.expect:
+            value = getattr(cmd, name)
+            if (not isinstance(value, np.ndarray) or value.shape != shape
+                    or value.dtype.kind not in "fiu"):
+                return f"Command.{name}: expected {shape}, got {_shape_text(value)}"
+        for name, shape in self.diagnostics:
+            value = cmd.diagnostics.get(name) if isinstance(cmd.diagnostics, Mapping) else None
+            if value is None:
+                return f"Command.diagnostics[{name!r}]: declared in DIAGNOSTICS but missing"
+            if (not isinstance(value, np.ndarray) or value.shape != shape
+                    or value.dtype.kind not in "fiub"):
+                return (f"Command.diagnostics[{name!r}]: expected {shape}, got "
+                        f"{_shape_text(value)}")
+        return None
+
+    def _arrays(self, cmd: Command) -> list[tuple[str, np.ndarray]]:
+        out = [(f"Command.{name}", getattr(cmd, name)) for name, _ in self.expect]
+        return out + [(f"Command.diagnostics[{name!r}]", cmd.diagnostics[name])
+                      for name, _ in self.diagnostics]
+
+    def non_finite(self, cmd: Command, meas: Measurement) -> dict[int, str] | None:
+        arrays = self._arrays(cmd)
+        # one sum over each array: finite for the common case (an overflow to inf is looked
+        # at row by row below, and found finite)
+        if np.isfinite(sum(float(a.sum()) for _, a in arrays)):
+            return None
+        n = len(cmd.thrust)
+        fine_in = np.ones(n, dtype=bool)
+        for name in ("pos", "vel", "euler", "quat", "omega", "specific_force"):
+            fine_in &= np.isfinite(getattr(meas, name)).reshape(n, -1).all(axis=1)
+        out: dict[int, str] = {}
+        for name, a in arrays:
+            bad = ~np.isfinite(a.reshape(n, -1).astype(float)).all(axis=1) & fine_in
+            for i in np.flatnonzero(bad):
+                if int(i) not in out:
+                    row = np.atleast_1d(a[i]).astype(float)
+                    value = row[~np.isfinite(row)][0]
+                    out[int(i)] = f"{name}: non-finite ({value}) from a finite measurement"
+        return out or None
 
 
 def attitude_loop(ctrl: Any, params: Any, setup: Setup) -> AttitudeLoop:
