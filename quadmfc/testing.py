@@ -391,6 +391,7 @@ def cache_dir() -> Path:
 
 
 def _cache_file(kind: str) -> Path | None:
+    controllers.resolve(kind)  # imported first: the fingerprint is of the code that flies
     code = controllers.fingerprint(kind)
     if code is None:
         return None

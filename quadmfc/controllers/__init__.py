@@ -164,11 +164,17 @@ def _load_file(path: Path) -> Any:
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
     try:
+        code = path.read_bytes()
         spec.loader.exec_module(module)
     except BaseException:
         del sys.modules[name]
         raise
+    # what was executed, for fingerprint(): the file may change while the module stays
+    _LOADED[path] = hashlib.sha256(code).hexdigest()
     return module
+
+
+_LOADED: dict[Path, str] = {}  # file -> sha256 of the bytes imported from it
 
 
 def _import(path: str) -> type:
@@ -234,7 +240,9 @@ def fingerprint(kind: str) -> str | None:
         dist = getattr(ep, "dist", None)
         return None if dist is None else f"{dist.name} {dist.version} {ep.value}"
     if where.endswith(".py") or "/" in where or "\\" in where:
-        file = Path(where)
+        file = Path(where).resolve()
+        if file in _LOADED:
+            return _LOADED[file]
     else:
         origin = getattr(sys.modules.get(where), "__file__", None)
         if origin is None:
