@@ -129,15 +129,23 @@ def _check_controllers(scenario, names: list[str]) -> None:
         seen.add(name)
 
 
-def _check_contracts(scenario, names: list[str]) -> None:
-    """The quick contract of each controller to fly that is not built in, before any flies:
-    a batch or population failure is bad input; the other failures warn."""
+def _flown(scenario, names: list[str], source: str):
+    """The scenario with the tables of the controllers to fly validated (and only theirs: the
+    others' files are not executed), then the quick contract of each that is not built in,
+    before any flies: a bad table, or a batch or population failure, is bad input; the other
+    contract failures warn."""
     from quadmfc import controllers
+    from quadmfc import scenario as scenario_mod
     from quadmfc.schema import ConfigError
 
+    try:
+        for name in names:
+            scenario = scenario_mod.flown(scenario, name, source)
+    except ConfigError as err:
+        raise BadInput(str(err)) from None
     kinds = [scenario.controller[name].kind for name in names]
     if all(kind in controllers.BUILTIN for kind in kinds):
-        return
+        return scenario
     from quadmfc.testing import ensure_contract
 
     for name, kind in zip(names, kinds, strict=True):
@@ -146,6 +154,7 @@ def _check_contracts(scenario, names: list[str]) -> None:
                 ensure_contract(kind)
             except ConfigError as err:
                 raise BadInput(f"[controller.{name}] {err}") from None
+    return scenario
 
 
 def _check_writable(option: str, path: Path, suffixes: tuple[str, ...] = ()) -> None:
@@ -316,7 +325,8 @@ def _fly_and_report(name, controllers, sets, seed, out, no_record, json_path, ex
                              ("--export", export), ("--plot", plot)):
             if path is not None:
                 _check_writable(option, path)
-        _check_contracts(scenario, controllers)
+        source = str(scenario_mod.resolve_path(name)) + (" (with --set)" if sets else "")
+        scenario = _flown(scenario, controllers, source)
     except BadInput as err:
         _fail(str(err))
 
@@ -457,18 +467,17 @@ def scenarios() -> None:
 
 @app.command("controllers")
 def controllers_cmd() -> None:
-    """List the controller kinds known by name: built-in and installed (entry points)."""
+    """List the controller kinds known by name: built-in and installed (entry points, listed
+    with their import path but not imported: that would execute them)."""
     from quadmfc import controllers as ctrl
 
     kinds = ctrl.available()
     width = max(len(k) for k in kinds)
     for kind, path in kinds.items():
-        try:
-            line = ctrl.summary(ctrl.resolve(kind))
-        except ctrl.UnknownKind as err:
-            line = f"(cannot be loaded: {err})"
-        where = "" if kind in ctrl.BUILTIN else f"  [{path}]"
-        typer.echo(f"{kind.ljust(width)}  {line}{where}")
+        if kind in ctrl.BUILTIN:
+            _out(f"{kind.ljust(width)}  {ctrl.summary(ctrl.resolve(kind))}")
+        else:
+            _out(f"{kind.ljust(width)}  not loaded: an installed plug-in  [{path}]")
 
 
 @app.command()
@@ -476,13 +485,20 @@ def show(
     scenario: Annotated[str, typer.Argument(help="A bundled scenario's name or a TOML path.")],
     sets: SetOpt = None, seed: SeedOpt = None,
 ) -> None:
-    """Print the fully resolved scenario, every default filled in, as TOML `run` accepts."""
+    """Print the fully resolved scenario, every default filled in, as TOML `run` accepts. A
+    controller table of a kind that is not built in is printed as given, not validated (that
+    would execute its code): a comment says so."""
     from quadmfc import scenario as scenario_mod
+    from quadmfc.schema import printable
 
     try:
         s = _load(scenario, sets, seed)
     except BadInput as err:
         _fail(str(err))
+    notes = [f"# [controller.{name}] (kind = {printable(repr(entry.kind))}) is as given, not "
+             "validated: that would execute its code; it is when it flies"
+             for name, entry in s.controller.items() if not scenario_mod.is_validated(entry)]
+    _out("\n".join(notes) + "\n" if notes else "", nl=False)
     _out(scenario_mod.dump(s), nl=False)
 
 
@@ -559,6 +575,9 @@ def tune(
 
     try:
         loaded = [_load(name, sets, None) for name in scenarios]
+        # the tuned controller's table validated, its contract checked, before any flight
+        loaded = [_flown(s, [ctrl], name) if ctrl in s.controller else s
+                  for s, name in zip(loaded, scenarios, strict=True)]
         for option, path, suffixes in (("--out", out, (".toml",)), ("--json", json_path, ()),
                                        ("--plot", plot, ())):
             if path is not None:

@@ -5,13 +5,23 @@ Every field has a default; a scenario file states only what differs. Units are i
 stem in ``scenarios/``; any other TOML file by its path, which ends in ``.toml`` or holds a
 folder separator. A file may start with a UTF-8 byte order mark. ``--set key=value`` overrides
 apply dotted keys to the table before validation, values parsed as TOML.
+
+A ``[controller.NAME]`` table of a kind that is not built in (a file, an import path, an
+installed entry point) is kept as written, not validated, when the scenario is loaded: its
+validation would import, so execute, the kind's code. Its params are then an
+:class:`Unvalidated` (the keys as given); :func:`flown` validates the table of a controller
+about to fly (``sim.fly_flights`` calls it), with the checks that depend on the loop rates
+(INDI's filter cutoff), so that neither a file nor a rate check of a controller that does not
+fly can stop another from flying.
 """
 
+import dataclasses
+import keyword
 import os
 import re
 import tomllib
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -23,6 +33,7 @@ from quadmfc.forces.aero import Aero
 from quadmfc.forces.wind import Wind
 from quadmfc.resources import scenarios_dir
 from quadmfc.schema import (
+    ENTRY_NAME,
     ConfigError,
     Variant,
     Variants,
@@ -31,6 +42,7 @@ from quadmfc.schema import (
     non_negative,
     param,
     positive,
+    to_table,
     to_toml,
 )
 from quadmfc.sensors import spec as sensors_spec
@@ -155,14 +167,106 @@ def _controller_params(kind: str) -> type:
 
 
 def _default_controllers() -> Mapping[str, Variant]:
-    """Every controller known by name, with its default parameters."""
+    """Every controller known by name: the built-ins with their default parameters, the
+    installed entry points not loaded (:class:`Unvalidated`, validated if they fly)."""
     out = {}
     for kind in controllers_mod.available():
-        try:
-            out[kind] = Variant(kind, _controller_params(kind)())
-        except controllers_mod.UnknownKind:
-            continue  # a broken entry point of some installed package: not ours to fail on
+        out[kind] = (Variant(kind, _controller_params(kind)()) if kind in controllers_mod.BUILTIN
+                     else Variant(kind, unvalidated(kind, {}, "an installed plug-in",
+                                                    f"controller.{kind}")))
     return MappingProxyType(out)
+
+
+class Unvalidated:
+    """The params of a ``[controller.NAME]`` table of a kind that is not built in, as written:
+    a frozen dataclass whose fields are the table's keys (lists as tuples). ``source`` and
+    ``where`` say where it was read, for :func:`flown`'s errors."""
+
+    source: str = ""
+    where: str = ""
+
+    def _items(self) -> tuple:
+        return tuple((f.name, getattr(self, f.name)) for f in dataclasses.fields(self))
+
+    # equal when the tables are, whatever the file they were read from
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Unvalidated) and self._items() == other._items()
+
+    def __hash__(self) -> int:
+        return hash(repr(self._items()))
+
+
+def _frozen_value(v: Any) -> Any:
+    if isinstance(v, list):
+        return tuple(_frozen_value(x) for x in v)
+    if isinstance(v, dict):
+        return MappingProxyType({k: _frozen_value(x) for k, x in v.items()})
+    return v
+
+
+def unvalidated(kind: str, table: Mapping[str, Any], source: str, where: str) -> Unvalidated:
+    """The table of a ``kind`` that is not built in, kept as written (see :class:`Unvalidated`);
+    ConfigError for a key that cannot be a parameter's name."""
+    for key in table:
+        if not key.isidentifier() or keyword.iskeyword(key) or key.startswith("__"):
+            raise ConfigError(source, f"{where}.{key}" if key else where,
+                              "expected a parameter name (letters, digits and _)")
+    cls = dataclasses.make_dataclass(
+        "Unvalidated", [(k, Any, dataclasses.field(default=_frozen_value(v)))
+                        for k, v in table.items()], bases=(Unvalidated,), frozen=True, eq=False)
+    cls.source, cls.where = source, where
+    return cls()
+
+
+def _defer(table: dict[str, Any], source: str) -> dict[str, Variant]:
+    """Take out of a scenario's table the ``[controller.NAME]`` tables of kinds that are not
+    built in, as :class:`Unvalidated` entries by name (a malformed one stays for
+    ``from_table`` to say what is wrong)."""
+    tables = table.get("controller")
+    if not isinstance(tables, dict):
+        return {}
+    out = {}
+    for name, entry in list(tables.items()):
+        if not (ENTRY_NAME.fullmatch(name) and isinstance(entry, dict)):
+            continue
+        kind = entry.get("kind", name)
+        # a name that no entry point has is a typo, said now (finding it imports nothing)
+        if (isinstance(kind, str) and kind not in controllers_mod.BUILTIN
+                and (":" in kind or kind in controllers_mod.available())):
+            rest = {k: v for k, v in entry.items() if k != "kind"}
+            out[name] = Variant(kind, unvalidated(kind, rest, source, f"controller.{name}"))
+            del tables[name]
+    return out
+
+
+def is_validated(entry: Variant) -> bool:
+    """False for a ``[controller.NAME]`` kept as written (see :class:`Unvalidated`)."""
+    return not isinstance(entry.params, Unvalidated)
+
+
+def flown(s: "Scenario", name: str, source: str | None = None) -> "Scenario":
+    """``s`` with its ``[controller.NAME]`` ready to fly: its table validated against the
+    kind's ``Params`` if it was kept as written (this imports the kind), and the checks that
+    depend on the loop rates. ConfigError names the file (or ``source``), key and expectation.
+    """
+    entry = s.controller[name]
+    where = f"controller.{name}"
+    if not is_validated(entry):
+        origin = entry.params.source
+        try:
+            cls = controllers_mod.resolve(entry.kind)
+        except controllers_mod.UnknownKind as err:
+            raise ConfigError(origin, f"{where}.kind", str(err)) from None
+        params = from_table(cls.Params, to_table(entry.params), origin, where)
+        entry = Variant(entry.kind, params)
+        s = replace(s, controller=MappingProxyType({**s.controller, name: entry}))
+    # a controller whose parameters depend on the loop rate checks them itself
+    check_rates = getattr(entry.params, "check_rates", None)
+    problem = check_rates(s.rates) if check_rates is not None else None
+    if problem is not None:
+        key, message = problem
+        raise ConfigError(source or f"scenario {s.name!r}", f"{where}.{key}", message)
+    return s
 
 
 CONTROLLERS = Variants(
@@ -293,7 +397,17 @@ def parse(data: bytes, path: Path, overrides: Iterable[str] = (),
         table["seed"] = seed
     flags = [flag for flag, used in (("--set", parsed), ("--seed", seed is not None)) if used]
     source = f"{path} (with {' and '.join(flags)})" if flags else str(path)
+    tables = table.get("controller")
+    named = list(tables) if isinstance(tables, dict) else []
+    deferred = _defer(table, source)
     scenario = from_table(Scenario, table, source)
+    if deferred:
+        # in from_table's order: the defaults, then the file's other tables as written
+        merged = {**scenario.controller, **deferred}
+        defaults = list(CONTROLLERS.defaults())
+        order = defaults + [n for n in named if n not in defaults]
+        scenario = replace(scenario, controller=MappingProxyType(
+            {n: merged[n] for n in order if n in merged}))
     check(scenario, source)
     return scenario
 
@@ -327,13 +441,7 @@ def check(s: Scenario, source: str) -> None:
         if name not in s.controller:
             raise ConfigError(source, "controllers", f"got {name!r}, expected names of "
                               "[controller.NAME] tables: " + ", ".join(s.controller))
-    for name, entry in s.controller.items():
-        # a controller whose parameters depend on the loop rate checks them itself
-        params = entry.params
-        problem = params.check_rates(r) if hasattr(params, "check_rates") else None
-        if problem is not None:
-            key, message = problem
-            raise ConfigError(source, f"controller.{name}.{key}", message)
+    # the controllers' own checks of the rates: flown(), for the controllers that fly
     sensors_spec.check(s, source)
     for i, d in enumerate(s.disturbance):
         if d.duration_s < r.sim_dt:

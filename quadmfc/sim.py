@@ -35,7 +35,7 @@ from quadmfc.monitor import Monitor
 from quadmfc.plant import Plant
 from quadmfc.population import per_flight, same_structure, stack_params
 from quadmfc.reference import sample
-from quadmfc.scenario import Scenario
+from quadmfc.scenario import Scenario, flown
 from quadmfc.schema import ConfigError
 from quadmfc.signals import LOGGED, Signal
 
@@ -164,6 +164,8 @@ def fly_flights(
     if controller not in s.controller:
         raise KeyError(f"scenario {s.name!r} has no controller {controller!r}; it has "
                        + ", ".join(s.controller))
+    flights = _flown(flights, controller)
+    s = flights[0]
     if not all(same_structure(s, f) for f in flights[1:]):
         raise ValueError("the flights of one batch may differ only in per-flight keys "
                          "(quadmfc.population.PER_FLIGHT); group the others into batches")
@@ -231,6 +233,20 @@ def fly_flights(
     )
     if interrupted:
         raise FlightInterrupted(out)
+    return out
+
+
+def _flown(flights: Sequence[Scenario], controller: str) -> list[Scenario]:
+    """The flights with their controller's table validated (:func:`quadmfc.scenario.flown`),
+    once per controller table that flights share."""
+    done: dict[int, Scenario] = {}
+    out = []
+    for f in flights:
+        key = id(f.controller)
+        if key not in done:
+            done[key] = flown(f, controller)
+        ready = done[key]
+        out.append(f if ready is f else replace(f, controller=ready.controller))
     return out
 
 

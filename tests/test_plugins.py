@@ -118,7 +118,7 @@ def test_an_entry_point_of_an_installed_package(tmp_path):
     listed = cli("controllers", env=env)
     assert listed.returncode == 0, listed.stderr
     line = next(x for x in listed.stdout.splitlines() if x.startswith("stiff "))
-    assert "from outside quadmfc" in line and "stiffpkg:Stiff" in line
+    assert "not loaded: an installed plug-in" in line and "stiffpkg:Stiff" in line
     ran = cli("run", "hover", "--ctrl", "stiff", "--set", "duration_s=2", "--set",
               "controller.stiff.gain=3.0", "--no-record", "--json", str(tmp_path / "r.json"),
               env=env)

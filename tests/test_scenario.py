@@ -58,8 +58,7 @@ def write(tmp_path, text):
     ("[reference]\ntarget_m = [1, 2]", "reference.target_m", "expected a list of 3 numbers"),
     ("[controller.lqr]\nkp = 1", "controller.lqr.kind", "got 'lqr', expected a controller kind"),
     ("[controller.ipd]\nlam = [10, 10, 0]", "controller.ipd.lam", "expected 3 positive numbers"),
-    ("[controller.ipd]\nestimator = 'algebraic'\nwindow_s = 0.05", "controller.ipd.window_s",
-     "expected an even number"),
+    # the checks of a controller's parameters against the rates: tests/test_ctrl_lazy.py
     ("controllers = ['pd', 'mpc']", "controllers",
      "got 'mpc', expected names of [controller.NAME]"),
     ("[[disturbance]]\nstart_s = 1\nduration_s = 0.0", "disturbance[0].duration_s",

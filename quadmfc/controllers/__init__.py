@@ -42,6 +42,9 @@ from typing import Any, ClassVar, Protocol
 import numpy as np
 
 ENTRY_POINT_GROUP = "quadmfc.controllers"
+# What a controller's own code may raise and still be contained: every exception and
+# SystemExit (a plug-in that calls sys.exit); KeyboardInterrupt keeps its meaning.
+CONTAINED = (Exception, SystemExit)
 _NO_DIAGNOSTICS: Mapping[str, np.ndarray] = MappingProxyType({})
 
 
@@ -191,7 +194,7 @@ def _import(path: str) -> type:
             module = importlib.import_module(where)
     except UnknownKind:
         raise
-    except Exception as err:  # noqa: BLE001 - a user's module may fail in any way
+    except CONTAINED as err:  # a user's module may fail in any way, sys.exit() too
         raise UnknownKind(f"got {path!r}: importing {where} failed: "
                           f"{type(err).__name__}: {err}") from None
     cls = getattr(module, attr, None)
@@ -218,7 +221,7 @@ def resolve(kind: str) -> type:
             raise UnknownKind(_expected(kind))
         try:
             cls = ep.load()
-        except Exception as err:  # noqa: BLE001 - an installed package may fail in any way
+        except CONTAINED as err:  # an installed package may fail in any way
             raise UnknownKind(f"got {kind!r}: its entry point {ep.value} failed to load: "
                               f"{type(err).__name__}: {err}") from None
     for attr in ("Params", "reset", "update"):
@@ -274,11 +277,6 @@ def error_summary(err: BaseException) -> str:
 
     lines = str(err).strip().splitlines()
     return printable(f"{type(err).__name__}: {lines[0]}" if lines else type(err).__name__)
-
-
-# What a controller's own code may raise and still be contained: every exception and
-# SystemExit (a plug-in that calls sys.exit); KeyboardInterrupt keeps its meaning.
-CONTAINED = (Exception, SystemExit)
 
 
 def _shape_text(value: Any) -> str:
