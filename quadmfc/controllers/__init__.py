@@ -32,6 +32,7 @@ import functools
 import hashlib
 import importlib
 import importlib.util
+import math
 import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -289,24 +290,28 @@ def _shape_text(value: Any) -> str:
 class CommandCheck:
     """The run-time check of each command of a batch of ``n`` (cheap: it runs every position
     tick). ``shape(cmd)`` is None or what is wrong with the command as a whole (not a
-    :class:`Command`, a wrong shape or dtype, a declared diagnostic missing);
-    ``non_finite(cmd, meas)`` the rows (flights) whose command holds NaN or inf although their
-    measurement was finite, each with what, or None when every value is finite."""
+    :class:`Command`, a wrong shape or dtype, a declared diagnostic missing or of a wrong
+    shape); ``non_finite(cmd, meas)`` the rows (flights) whose thrust, attitude or acceleration
+    holds NaN or inf although their measurement was finite, each with what, or None when every
+    value is finite (a diagnostic may be NaN: say, an estimate not yet available)."""
 
     def __init__(self, n: int, diagnostics: tuple = ()):
-        self.expect = (("thrust", (n,)), ("attitude", (n, 3)), ("acceleration", (n, 3)))
+        self.shapes = ((n,), (n, 3), (n, 3))
         self.diagnostics = tuple((sig.name, (n, *sig.shape)) for sig in diagnostics)
 
     def shape(self, cmd: Any) -> str | None:
         if not isinstance(cmd, Command):
             return f"update returned {type(cmd).__name__}, expected a Command"
-        for name, shape in self.expect:
-            value = getattr(cmd, name)
+        for name, value, shape in zip(_FIELDS, (cmd.thrust, cmd.attitude, cmd.acceleration),
+                                      self.shapes, strict=True):
             if (not isinstance(value, np.ndarray) or value.shape != shape
                     or value.dtype.kind not in "fiu"):
                 return f"Command.{name}: expected {shape}, got {_shape_text(value)}"
+        if not self.diagnostics:
+            return None
+        diagnostics = cmd.diagnostics if isinstance(cmd.diagnostics, Mapping) else {}
         for name, shape in self.diagnostics:
-            value = cmd.diagnostics.get(name) if isinstance(cmd.diagnostics, Mapping) else None
+            value = diagnostics.get(name)
             if value is None:
                 return f"Command.diagnostics[{name!r}]: declared in DIAGNOSTICS but missing"
             if (not isinstance(value, np.ndarray) or value.shape != shape
@@ -315,21 +320,17 @@ class CommandCheck:
                         f"{_shape_text(value)}")
         return None
 
-    def _arrays(self, cmd: Command) -> list[tuple[str, np.ndarray]]:
-        out = [(f"Command.{name}", getattr(cmd, name)) for name, _ in self.expect]
-        return out + [(f"Command.diagnostics[{name!r}]", cmd.diagnostics[name])
-                      for name, _ in self.diagnostics]
-
     def non_finite(self, cmd: Command, meas: Measurement) -> dict[int, str] | None:
-        arrays = self._arrays(cmd)
-        # one sum over each array: finite for the common case (an overflow to inf is looked
-        # at row by row below, and found finite)
-        if np.isfinite(sum(float(a.sum()) for _, a in arrays)):
+        # one sum over each array, finite in the common case (a sum that overflows to inf is
+        # looked at row by row below, and found finite)
+        total = _add(cmd.thrust, None) + _add(cmd.attitude, None) + _add(cmd.acceleration, None)
+        if math.isfinite(total):
             return None
         n = len(cmd.thrust)
         fine_in = np.ones(n, dtype=bool)
         for name in ("pos", "vel", "euler", "quat", "omega", "specific_force"):
             fine_in &= np.isfinite(getattr(meas, name)).reshape(n, -1).all(axis=1)
+        arrays = [(f"Command.{name}", getattr(cmd, name)) for name in _FIELDS]
         out: dict[int, str] = {}
         for name, a in arrays:
             bad = ~np.isfinite(a.reshape(n, -1).astype(float)).all(axis=1) & fine_in
@@ -339,6 +340,10 @@ class CommandCheck:
                     value = row[~np.isfinite(row)][0]
                     out[int(i)] = f"{name}: non-finite ({value}) from a finite measurement"
         return out or None
+
+
+_FIELDS = ("thrust", "attitude", "acceleration")
+_add = np.add.reduce  # a sum without ndarray.sum's overhead, per tick
 
 
 def attitude_loop(ctrl: Any, params: Any, setup: Setup) -> AttitudeLoop:
