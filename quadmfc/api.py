@@ -15,6 +15,15 @@
 returns a :class:`~quadmfc.flightlog.FlightLog`; Ctrl-C raises
 :class:`~quadmfc.sim.FlightInterrupted` (a KeyboardInterrupt) whose ``log`` holds the flights so
 far. Bad input raises :class:`~quadmfc.schema.ConfigError` with a one-line message.
+
+A controller kind that is not built in is checked before it flies (``fly``, ``compare`` and
+``sim.fly_flights``): its ``[controller.NAME]`` table is validated then (not when the scenario
+is loaded, which executes no controller's file), and the quick contract
+(:func:`quadmfc.testing.ensure_contract`, cached) raises ConfigError if a flight in a batch
+would not be the same flight alone, and warns (:class:`quadmfc.testing.ContractWarning`) for its
+other checks. ``fly(..., contract=False)`` or ``QUADMFC_NO_CONTRACT_CHECK=1`` skips it, for
+those who know their controller. A controller that raises, returns a malformed command or NaN
+does not raise here: its flights end with status ``controller_error`` and the reason.
 """
 
 from collections.abc import Sequence
@@ -25,8 +34,8 @@ from typing import Any
 
 from quadmfc import controllers
 from quadmfc.flightlog import FlightLog
-from quadmfc.scenario import Scenario, check, load
-from quadmfc.schema import ConfigError, Variant, from_table
+from quadmfc.scenario import Scenario, check, load, validate_params
+from quadmfc.schema import ConfigError, Variant
 from quadmfc.sim import FlightInterrupted, fly
 
 __all__ = ["ConfigError", "FlightInterrupted", "FlightLog", "Scenario", "compare", "evaluate",
@@ -45,8 +54,8 @@ def with_controller(scenario: Scenario, name: str, kind: str | None = None,
         raise ConfigError("with_controller", f"controller.{name}.kind", str(err)) from None
     base = {} if old is None or old.kind != kind else {
         k: list(v) if isinstance(v, tuple) else v for k, v in vars(old.params).items()}
-    entry = Variant(kind, from_table(cls.Params, {**base, **params}, "with_controller",
-                                     f"controller.{name}"))
+    entry = Variant(kind, validate_params(cls, {**base, **params}, "with_controller",
+                                          f"controller.{name}"))
     out = replace(scenario, controller=MappingProxyType({**scenario.controller, name: entry}))
     check(out, "with_controller")
     return out

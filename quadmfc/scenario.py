@@ -244,6 +244,23 @@ def is_validated(entry: Variant) -> bool:
     return not isinstance(entry.params, Unvalidated)
 
 
+def validate_params(cls: type, table: Mapping[str, Any], source: str, where: str) -> Any:
+    """A controller class's ``Params`` from a ``[controller.NAME]`` table (without ``kind``);
+    ConfigError for a bad table, and for a ``Params`` that cannot take one (not a dataclass of
+    :func:`quadmfc.schema.param` fields with defaults, or one that raises)."""
+    try:
+        if not dataclasses.is_dataclass(cls.Params):
+            raise TypeError(f"{cls.Params!r} is not a dataclass")
+        return from_table(cls.Params, dict(table), source, where)
+    except ConfigError:
+        raise
+    except controllers_mod.CONTAINED as err:
+        raise ConfigError(source, where, f"{getattr(cls, '__name__', cls)}.Params cannot take "
+                          f"this table: {controllers_mod.error_summary(err)} (Params must be a "
+                          "frozen dataclass of quadmfc.schema.param fields, each with a "
+                          "default)") from None
+
+
 def flown(s: "Scenario", name: str, source: str | None = None) -> "Scenario":
     """``s`` with its ``[controller.NAME]`` ready to fly: its table validated against the
     kind's ``Params`` if it was kept as written (this imports the kind), and the checks that
@@ -257,8 +274,7 @@ def flown(s: "Scenario", name: str, source: str | None = None) -> "Scenario":
             cls = controllers_mod.resolve(entry.kind)
         except controllers_mod.UnknownKind as err:
             raise ConfigError(origin, f"{where}.kind", str(err)) from None
-        params = from_table(cls.Params, to_table(entry.params), origin, where)
-        entry = Variant(entry.kind, params)
+        entry = Variant(entry.kind, validate_params(cls, to_table(entry.params), origin, where))
         s = replace(s, controller=MappingProxyType({**s.controller, name: entry}))
     # a controller whose parameters depend on the loop rate checks them itself
     check_rates = getattr(entry.params, "check_rates", None)

@@ -228,3 +228,45 @@ def test_the_logged_truth_cannot_be_corrupted(tmp_path, monkeypatch, noise):
         np.testing.assert_array_equal(getattr(log, name), getattr(pd, name), err_msg=name)
     cls = controllers.resolve("./sneaky.py:Sneaky")
     assert cls.refused == 9 * len(log.t)  # every write, every tick
+
+
+@pytest.mark.parametrize("params", [
+    "Params = dict",
+    "@dataclass(frozen=True)\n    class Params:\n        gain: float",
+    "@dataclass(frozen=True)\n    class Params:\n        gain: float = 1.0\n\n"
+    "        def __post_init__(self):\n            raise ValueError('no')",
+], ids=["not-a-dataclass", "no-default", "raises"])
+def test_a_params_class_that_cannot_take_a_table_is_one_line(tmp_path, invoke, params):
+    (tmp_path / "bad.py").write_text(textwrap.dedent('''
+        from dataclasses import dataclass
+
+        from quadmfc.controllers.pd import PD
+
+        class Bad(PD):
+            {params}
+    ''').replace("{params}", params))
+    (tmp_path / "b.toml").write_text('[controller.mine]\nkind = "./bad.py:Bad"\n')
+    res = invoke("compare", "b.toml", "--ctrl", "pd", "--ctrl", "mine", "--json", "c.json")
+    assert res.exit_code == 2, (res.stderr, res.exception)
+    (line,) = res.stderr.strip().splitlines()
+    assert line.startswith("quadmfc: error: b.toml: controller.mine: Bad.Params cannot take "
+                           "this table: ")
+    assert not (tmp_path / "c.json").exists()
+
+
+def test_ctrl_c_in_a_controller_keeps_its_meaning(tmp_path, monkeypatch):
+    (tmp_path / "stop.py").write_text(textwrap.dedent('''
+        from quadmfc.controllers.pd import PD
+
+        class Stop(PD):
+            def update(self, meas, ref):
+                if meas.t >= 0.5:
+                    raise KeyboardInterrupt
+                return super().update(meas, ref)
+    '''))
+    monkeypatch.chdir(tmp_path)
+    s = scenario.load("hover", ["duration_s=1", "controller.mine.kind='./stop.py:Stop'"])
+    with pytest.raises(sim.FlightInterrupted) as info:
+        sim.fly(s, "mine")
+    assert info.value.log.status[0].code == "interrupted"
+    assert info.value.log.status[0].t_s == pytest.approx(0.5)
