@@ -280,8 +280,9 @@ def test_indi_filter_is_the_prewarped_butterworth():
 
 
 def test_indi_cutoff_must_lie_below_nyquist():
+    s = scenario.load("hover", ["controller.indi.filter_cutoff_hz=50"])  # checked when it flies
     with pytest.raises(scenario.ConfigError, match="filter_cutoff_hz"):
-        scenario.load("hover", ["controller.indi.filter_cutoff_hz=50"])
+        scenario.flown(s, "indi")
 
 
 # --- registered, with the contract checks in tests/test_controller_contract.py --------------
