@@ -36,6 +36,7 @@ else ``$XDG_CACHE_HOME/quadmfc``, else ``~/.cache/quadmfc`` (an unwritable folde
 ``QUADMFC_NO_CONTRACT_CHECK=1`` (or ``sim.fly(..., contract=False)``) skips the check.
 """
 
+import contextlib
 import hashlib
 import json
 import os
@@ -390,7 +391,9 @@ def cache_dir() -> Path:
     return Path(base) / "quadmfc"
 
 
-def _cache_file(kind: str) -> Path | None:
+def cache_file(kind: str) -> Path | None:
+    """The cache entry of ``kind``'s quick contract (None if its code cannot be identified):
+    named by the kind, its code's fingerprint and quadmfc's version."""
     controllers.resolve(kind)  # imported first: the fingerprint is of the code that flies
     code = controllers.fingerprint(kind)
     if code is None:
@@ -399,23 +402,32 @@ def _cache_file(kind: str) -> Path | None:
     return cache_dir() / f"contract-{hashlib.sha256(key.encode()).hexdigest()[:32]}.json"
 
 
+CACHE_MAX_BYTES = 1 << 16  # a cache entry is a few hundred bytes; anything bigger is not ours
+
+
 def _read_cache(path: Path) -> tuple[Finding, ...] | None:
     try:
-        items = json.loads(path.read_text(encoding="utf-8"))
+        if not path.is_file():  # missing, a folder, a FIFO that would block: check again
+            return None
+        with path.open("rb") as f:
+            items = json.loads(f.read(CACHE_MAX_BYTES + 1)[:CACHE_MAX_BYTES].decode("utf-8"))
         return tuple(Finding(str(c), str(m), bool(r)) for c, m, r in items)
     except (OSError, ValueError, TypeError):
-        return None  # missing, unreadable, a folder, garbage: check again
+        return None  # unreadable or garbage: check again
 
 
 def _write_cache(path: Path, findings: tuple[Finding, ...]) -> None:
+    tmp = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".contract-")
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             json.dump([[x.check, x.message, x.raised] for x in findings], f)
         os.replace(tmp, path)
-    except OSError:
-        pass  # an unwritable cache folder means no caching, never an error
+    except OSError:  # an unwritable or full cache folder means no caching, never an error
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
 
 
 _DONE: dict[str, tuple[Finding, ...]] = {}  # kind -> findings, warned once per process
@@ -427,7 +439,7 @@ def ensure_contract(kind: str) -> tuple[Finding, ...]:
     process). Nothing with ``QUADMFC_NO_CONTRACT_CHECK=1``."""
     if os.environ.get(SKIP_ENV) == "1":
         return ()
-    path = _cache_file(kind)
+    path = cache_file(kind)
     memo = f"{kind}\0{path}"
     findings = _DONE.get(memo)
     if findings is None:

@@ -2,7 +2,9 @@
 example in a sweep, the refusal of a controller that mixes the flights of a batch, the cache,
 the warnings and the way around."""
 
+import errno
 import json
+import os
 import re
 import sys
 import textwrap
@@ -190,16 +192,32 @@ def test_the_check_is_cached_by_the_file_and_survives_a_bad_cache(tmp_path, monk
     assert len(calls) == 3 and len(list(cache.iterdir())) == 2
 
 
-@pytest.mark.parametrize("where", ["file", "folder-is-a-file"])
+@pytest.mark.parametrize("where", ["file", "folder-is-a-file", "full", "fifo", "folder"])
 def test_an_unwritable_cache_is_no_cache_not_an_error(tmp_path, monkeypatch, where):
     (tmp_path / "old.py").write_text(MIXING)
     monkeypatch.chdir(tmp_path)
     blocker = tmp_path / "blocker"
     blocker.write_text("")
-    monkeypatch.setenv(testing.CACHE_ENV, str(blocker if where == "file" else blocker / "x"))
+    cache = tmp_path / "cache"
+    monkeypatch.setenv(testing.CACHE_ENV, str({"file": blocker, "folder-is-a-file": blocker / "x"
+                                               }.get(where, cache)))
+    if where == "full":  # a full disk: the entry's write fails, and leaves nothing behind
+        real = json.dump
+        monkeypatch.setattr(json, "dump", lambda *a, **k: (real(*a, **k), _full())[0])
+    if where in ("fifo", "folder"):  # the entry's path taken by a pipe or a folder
+        monkeypatch.setattr(testing, "_DONE", {})
+        entry = testing.cache_file("./old.py:Stiff")
+        cache.mkdir()
+        os.mkfifo(entry) if where == "fifo" else entry.mkdir()
     monkeypatch.setattr(testing, "_DONE", {})
     with pytest.raises(ConfigError, match="population"):
         testing.ensure_contract("./old.py:Stiff")
+    if where == "full":
+        assert list(cache.iterdir()) == []
+
+
+def _full():
+    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
 
 def test_check_contract_calls_a_raising_controller_a_failure(tmp_path, monkeypatch):
