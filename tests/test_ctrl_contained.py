@@ -270,3 +270,48 @@ def test_ctrl_c_in_a_controller_keeps_its_meaning(tmp_path, monkeypatch):
         sim.fly(s, "mine")
     assert info.value.log.status[0].code == "interrupted"
     assert info.value.log.status[0].t_s == pytest.approx(0.5)
+
+
+OWN_LOOP = '''
+from quadmfc.controllers.lee import Lee
+
+MODE = "{mode}"
+
+
+class BadLoop(Lee):
+    """Lee's controller, its own attitude loop broken in one way."""
+
+    def attitude_loop(self, params, setup):
+        if MODE == "build":
+            raise RuntimeError("no loop")
+        inner = super().attitude_loop(params, setup)
+
+        class Loop:
+            calls = 0
+
+            def set_target(self, cmd):
+                inner.set_target(cmd)
+
+            def update(self, quat, rates):
+                self.calls += 1
+                if MODE == "raise" and self.calls > 250:  # 0.5 s of 500 Hz attitude ticks
+                    raise ArithmeticError("lost")
+                if MODE == "write":
+                    quat[0, 0] = 1.0  # the body's attitude, read-only too
+                return inner.update(quat, rates)
+
+        return Loop()
+'''
+
+
+@pytest.mark.parametrize("mode, message", [
+    ("build", "RuntimeError: no loop in attitude_loop at t = 0.00 s"),
+    ("write", "ValueError: assignment destination is read-only in attitude_loop at t = 0.00 s"),
+    ("raise", "ArithmeticError: lost in attitude_loop at t = 0.50 s"),
+])
+def test_an_own_attitude_loop_is_contained_too(tmp_path, monkeypatch, mode, message):
+    (tmp_path / "loop.py").write_text(OWN_LOOP.format(mode=mode))
+    monkeypatch.chdir(tmp_path)
+    s = scenario.load("hover", ["duration_s=1", "controller.mine.kind='./loop.py:BadLoop'"])
+    log = sim.fly(s, "mine")
+    assert log.status[0].message == f"{CONTROLLER_ERROR}: {message}"

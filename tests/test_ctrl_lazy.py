@@ -55,10 +55,13 @@ def test_controllers_lists_entry_points_without_loading_them(plugins):
     ["run", "hover", "--ctrl", "stiff", "--set", "duration_s=0.5", "--no-record", "-q"],
     ["show", "hover"],
 ], ids=["pd", "stiff", "show"])
-def test_a_hanging_entry_point_affects_only_what_flies_it(plugins, args):
-    proc = cli(*args, env=plugins)
+def test_a_hanging_entry_point_affects_only_what_flies_it(plugins, args, tmp_path):
+    cache = tmp_path / "cache"
+    proc = cli(*args, env={**plugins, "QUADMFC_CACHE_DIR": str(cache)})
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr == ""
+    # the plug-in's contract checked and cached (by its distribution's name and version)
+    assert len(list(cache.glob("contract-*.json"))) == ("stiff" in args)
 
 
 def test_an_entry_point_that_raises_on_import_is_one_line(plugins):
