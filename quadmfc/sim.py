@@ -115,7 +115,8 @@ def fly(
     ``seeds`` (default: the scenario's seed for every flight) seed each flight's measurement
     noise; ``payload_mass_kg`` (default: the scenario's) gives each flight its own payload, a
     per-flight model field of the batch. ``options`` are :func:`fly_flights`'s (``nthread``,
-    ``progress``, ``force_models``, ``sensor_effects``, ``attitude_effects``, ``rotors``).
+    ``progress``, ``force_models``, ``sensor_effects``, ``attitude_effects``, ``rotors``,
+    ``contract``).
     """
     seeds = tuple(seeds) if seeds is not None else (scenario.seed,) * n
     masses = (list(payload_mass_kg) if payload_mass_kg is not None
