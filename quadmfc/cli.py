@@ -2,9 +2,14 @@
 
 Exit codes: 0 when the flights ran (a controller that diverged is a result, not an error),
 1 for a failed write (one line per output on stderr naming it and the OS error; the other
-outputs are still written), 2 for bad input (one line on stderr, no traceback), 130 on Ctrl-C
-or SIGTERM (the flight so far is written; outputs are written to a temporary file and renamed
-into place). ``quadmfc.__main__`` is the entry point, which handles Ctrl-C from the first instant.
+outputs are still written), 2 for bad input (one line on stderr, no traceback; a controller
+that is not built in and fails the quick contract's batch or population check is bad input),
+3 when some flights ended by the controller's own fault (status ``controller_error``: it
+raised, returned a malformed command, or NaN or inf from a finite measurement; one line on
+stderr per such controller, the other controllers' flights and every output still written),
+130 on Ctrl-C or SIGTERM (the flight so far is written; outputs are written to a temporary file
+and renamed into place). ``quadmfc.__main__`` is the entry point, which handles Ctrl-C from the
+first instant.
 
 Start-up stays lean: rerun, matplotlib, pyarrow and mujoco are imported only by the commands
 that use them.
@@ -131,6 +136,12 @@ def _main(
                                           help="Print the version and exit.")] = False,
 ) -> None:
     """quadmfc: fly the paper's scenarios with PD, iPD and more; record, measure, plot."""
+    warnings.showwarning = _warning_line
+
+
+def _warning_line(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning (say, a failed contract check that does not stop a flight) as one line."""
+    typer.echo(f"quadmfc: warning: {message}", err=True)
 
 
 SetOpt = Annotated[list[str] | None, typer.Option(
@@ -183,6 +194,34 @@ def _check_controllers(scenario, names: list[str]) -> None:
             raise BadInput(f"--ctrl: {name!r} is given twice; to compare two tunings of one "
                            "kind, name them: [controller.NAME] with kind = \"...\"")
         seen.add(name)
+
+
+def _flown(scenario, names: list[str], source: str):
+    """The scenario with the tables of the controllers to fly validated (and only theirs: the
+    others' files are not executed), then the quick contract of each that is not built in,
+    before any flies: a bad table, or a batch or population failure, is bad input; the other
+    contract failures warn."""
+    from quadmfc import controllers
+    from quadmfc import scenario as scenario_mod
+    from quadmfc.schema import ConfigError
+
+    try:
+        for name in names:
+            scenario = scenario_mod.flown(scenario, name, source)
+    except ConfigError as err:
+        raise BadInput(str(err)) from None
+    kinds = [scenario.controller[name].kind for name in names]
+    if all(kind in controllers.BUILTIN for kind in kinds):
+        return scenario
+    from quadmfc.testing import ensure_contract
+
+    for name, kind in zip(names, kinds, strict=True):
+        if kind not in controllers.BUILTIN:
+            try:
+                ensure_contract(kind)
+            except ConfigError as err:
+                raise BadInput(f"[controller.{name}] {err}") from None
+    return scenario
 
 
 def _check_writable(option: str, path: Path, suffixes: tuple[str, ...] = ()) -> None:
@@ -384,6 +423,8 @@ def _fly_and_report(name, controllers, sets, seed, out, no_record, json_path, ex
                              ("--export", export), ("--plot", plot)):
             if path is not None:
                 _check_writable(option, path)
+        source = str(scenario_mod.resolve_path(name)) + (" (with --set)" if sets else "")
+        scenario = _flown(scenario, controllers, source)
     except BadInput as err:
         _fail(str(err))
 
@@ -409,10 +450,17 @@ def _fly_and_report(name, controllers, sets, seed, out, no_record, json_path, ex
             _out(f"open the recording with: rerun {_path(record_path)}")
     if interrupted:
         typer.echo("quadmfc: interrupted; the flight so far is in the files above", err=True)
+    faulty = [log for log in logs if log.status[0].code == "controller_error"]
+    for log in faulty:
+        _error(f"[controller.{log.controller}] ({log.kind}): {log.status[0].message}"
+               + ("; the other controllers' flights and every output were written"
+                  if len(logs) > 1 else "; every output was written"))
     if failed:
         raise typer.Exit(1)
     if interrupted:
         raise typer.Exit(130)
+    if faulty:
+        raise typer.Exit(3)
 
 
 def _outputs(logs, metrics, record_path, json_path, export, plot, many: bool,
@@ -523,18 +571,17 @@ def scenarios() -> None:
 
 @app.command("controllers")
 def controllers_cmd() -> None:
-    """List the controller kinds known by name: built-in and installed (entry points)."""
+    """List the controller kinds known by name: built-in and installed (entry points, listed
+    with their import path but not imported: that would execute them)."""
     from quadmfc import controllers as ctrl
 
     kinds = ctrl.available()
     width = max(len(k) for k in kinds)
     for kind, path in kinds.items():
-        try:
-            line = ctrl.summary(ctrl.resolve(kind))
-        except ctrl.UnknownKind as err:
-            line = f"(cannot be loaded: {err})"
-        where = "" if kind in ctrl.BUILTIN else f"  [{path}]"
-        _out(f"{kind.ljust(width)}  {line}{where}")
+        if kind in ctrl.BUILTIN:
+            _out(f"{kind.ljust(width)}  {ctrl.summary(ctrl.resolve(kind))}")
+        else:
+            _out(f"{kind.ljust(width)}  not loaded: an installed plug-in  [{path}]")
 
 
 @app.command()
@@ -542,13 +589,20 @@ def show(
     scenario: Annotated[str, typer.Argument(help="A bundled scenario's name or a TOML path.")],
     sets: SetOpt = None, seed: SeedOpt = None,
 ) -> None:
-    """Print the fully resolved scenario, every default filled in, as TOML `run` accepts."""
+    """Print the fully resolved scenario, every default filled in, as TOML `run` accepts. A
+    controller table of a kind that is not built in is printed as given, not validated (that
+    would execute its code): a comment says so."""
     from quadmfc import scenario as scenario_mod
+    from quadmfc.schema import printable
 
     try:
         s = _load(scenario, sets, seed)
     except BadInput as err:
         _fail(str(err))
+    notes = [f"# [controller.{name}] (kind = {printable(repr(entry.kind))}) is as given, not "
+             "validated: that would execute its code; it is when it flies"
+             for name, entry in s.controller.items() if not scenario_mod.is_validated(entry)]
+    _out("\n".join(notes) + "\n" if notes else "", nl=False)
     _out(scenario_mod.dump(s), nl=False)
 
 
@@ -655,6 +709,9 @@ def tune(
     vehicle.mujoco_log(console=not quiet)
     try:
         loaded = [_load(name, sets, None) for name in scenarios]
+        # the tuned controller's table validated, its contract checked, before any flight
+        loaded = [_flown(s, [ctrl], name) if ctrl in s.controller else s
+                  for s, name in zip(loaded, scenarios, strict=True)]
         for option, path, suffixes in (("--out", out, (".toml",)), ("--json", json_path, ()),
                                        ("--plot", plot, ())):
             if path is not None:

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadmfc.controllers.common import command, errors, thrust_for, tilt_factor
+from quadmfc.controllers.common import column, command, errors, thrust_for, tilt_factor
 from quadmfc.controllers.common import tilt_from_acceleration
 from quadmfc.schema import param, positive
 
@@ -34,7 +34,9 @@ class Stiff:
     Params = StiffParams
 
     def __init__(self, params, setup):
-        self.kp, self.kd, self.setup = params.gain, 2 * params.gain ** 0.5, setup
+        # (n,) gains in a sweep: (n, 1) against the (n, 3) errors
+        self.kp, self.kd = column(params.gain), column(2 * params.gain ** 0.5)
+        self.setup = setup
 
     def reset(self, pos, vel, thrust):
         pass
@@ -116,7 +118,7 @@ def test_an_entry_point_of_an_installed_package(tmp_path):
     listed = cli("controllers", env=env)
     assert listed.returncode == 0, listed.stderr
     line = next(x for x in listed.stdout.splitlines() if x.startswith("stiff "))
-    assert "from outside quadmfc" in line and "stiffpkg:Stiff" in line
+    assert "not loaded: an installed plug-in" in line and "stiffpkg:Stiff" in line
     ran = cli("run", "hover", "--ctrl", "stiff", "--set", "duration_s=2", "--set",
               "controller.stiff.gain=3.0", "--no-record", "--json", str(tmp_path / "r.json"),
               env=env)

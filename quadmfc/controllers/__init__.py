@@ -32,6 +32,7 @@ import functools
 import hashlib
 import importlib
 import importlib.util
+import math
 import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -42,6 +43,9 @@ from typing import Any, ClassVar, Protocol
 import numpy as np
 
 ENTRY_POINT_GROUP = "quadmfc.controllers"
+# What a controller's own code may raise and still be contained: every exception and
+# SystemExit (a plug-in that calls sys.exit); KeyboardInterrupt keeps its meaning.
+CONTAINED = (Exception, SystemExit)
 _NO_DIAGNOSTICS: Mapping[str, np.ndarray] = MappingProxyType({})
 
 
@@ -164,11 +168,17 @@ def _load_file(path: Path) -> Any:
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
     try:
+        code = path.read_bytes()
         spec.loader.exec_module(module)
     except BaseException:
         del sys.modules[name]
         raise
+    # what was executed, for fingerprint(): the file may change while the module stays
+    _LOADED[path] = hashlib.sha256(code).hexdigest()
     return module
+
+
+_LOADED: dict[Path, str] = {}  # file -> sha256 of the bytes imported from it
 
 
 def _import(path: str) -> type:
@@ -185,7 +195,7 @@ def _import(path: str) -> type:
             module = importlib.import_module(where)
     except UnknownKind:
         raise
-    except Exception as err:  # noqa: BLE001 - a user's module may fail in any way
+    except CONTAINED as err:  # a user's module may fail in any way, sys.exit() too
         raise UnknownKind(f"got {path!r}: importing {where} failed: "
                           f"{type(err).__name__}: {err}") from None
     cls = getattr(module, attr, None)
@@ -212,7 +222,7 @@ def resolve(kind: str) -> type:
             raise UnknownKind(_expected(kind))
         try:
             cls = ep.load()
-        except Exception as err:  # noqa: BLE001 - an installed package may fail in any way
+        except CONTAINED as err:  # an installed package may fail in any way
             raise UnknownKind(f"got {kind!r}: its entry point {ep.value} failed to load: "
                               f"{type(err).__name__}: {err}") from None
     for attr in ("Params", "reset", "update"):
@@ -221,6 +231,31 @@ def resolve(kind: str) -> type:
                               f"position controller (it has no {attr}; see "
                               "quadmfc.controllers)")
     return cls
+
+
+def fingerprint(kind: str) -> str | None:
+    """What identifies the code of a kind that is not built in, for a cache of its contract
+    check: the sha256 of its file (a file kind, or a module path's module file), or its
+    distribution's name and version (an entry point); None if unknown. Call after
+    :func:`resolve` (the module is imported then)."""
+    where, sep, _ = kind.rpartition(":")
+    if not sep:
+        ep = _entry_points().get(kind)
+        dist = getattr(ep, "dist", None)
+        return None if dist is None else f"{dist.name} {dist.version} {ep.value}"
+    if where.endswith(".py") or "/" in where or "\\" in where:
+        file = Path(where).resolve()
+        if file in _LOADED:
+            return _LOADED[file]
+    else:
+        origin = getattr(sys.modules.get(where), "__file__", None)
+        if origin is None:
+            return None
+        file = Path(origin)
+    try:
+        return hashlib.sha256(file.read_bytes()).hexdigest()
+    except OSError:
+        return None
 
 
 def available() -> dict[str, str]:
@@ -235,6 +270,80 @@ def summary(cls: type) -> str:
     """The first line of a controller class's docstring."""
     doc = (cls.__doc__ or "").strip()
     return doc.splitlines()[0] if doc else ""
+
+
+def error_summary(err: BaseException) -> str:
+    """An exception as one line: ``ZeroDivisionError: division by zero`` (its first line)."""
+    from quadmfc.schema import printable
+
+    lines = str(err).strip().splitlines()
+    return printable(f"{type(err).__name__}: {lines[0]}" if lines else type(err).__name__)
+
+
+def _shape_text(value: Any) -> str:
+    shape = getattr(value, "shape", None)
+    if isinstance(value, np.ndarray):
+        return str(shape) if value.dtype.kind in "fiu" else f"{shape} of dtype {value.dtype}"
+    return type(value).__name__
+
+
+class CommandCheck:
+    """The run-time check of each command of a batch of ``n`` (cheap: it runs every position
+    tick). ``shape(cmd)`` is None or what is wrong with the command as a whole (not a
+    :class:`Command`, a wrong shape or dtype, a declared diagnostic missing or of a wrong
+    shape); ``non_finite(cmd, meas)`` the rows (flights) whose thrust, attitude or acceleration
+    holds NaN or inf although their measurement was finite, each with what, or None when every
+    value is finite (a diagnostic may be NaN: say, an estimate not yet available)."""
+
+    def __init__(self, n: int, diagnostics: tuple = ()):
+        self.shapes = ((n,), (n, 3), (n, 3))
+        self.diagnostics = tuple((sig.name, (n, *sig.shape)) for sig in diagnostics)
+
+    def shape(self, cmd: Any) -> str | None:
+        if not isinstance(cmd, Command):
+            return f"update returned {type(cmd).__name__}, expected a Command"
+        for name, value, shape in zip(_FIELDS, (cmd.thrust, cmd.attitude, cmd.acceleration),
+                                      self.shapes, strict=True):
+            if (not isinstance(value, np.ndarray) or value.shape != shape
+                    or value.dtype.kind not in "fiu"):
+                return f"Command.{name}: expected {shape}, got {_shape_text(value)}"
+        if not self.diagnostics:
+            return None
+        diagnostics = cmd.diagnostics if isinstance(cmd.diagnostics, Mapping) else {}
+        for name, shape in self.diagnostics:
+            value = diagnostics.get(name)
+            if value is None:
+                return f"Command.diagnostics[{name!r}]: declared in DIAGNOSTICS but missing"
+            if (not isinstance(value, np.ndarray) or value.shape != shape
+                    or value.dtype.kind not in "fiub"):
+                return (f"Command.diagnostics[{name!r}]: expected {shape}, got "
+                        f"{_shape_text(value)}")
+        return None
+
+    def non_finite(self, cmd: Command, meas: Measurement) -> dict[int, str] | None:
+        # one sum over each array, finite in the common case (a sum that overflows to inf is
+        # looked at row by row below, and found finite)
+        total = _add(cmd.thrust, None) + _add(cmd.attitude, None) + _add(cmd.acceleration, None)
+        if math.isfinite(total):
+            return None
+        n = len(cmd.thrust)
+        fine_in = np.ones(n, dtype=bool)
+        for name in ("pos", "vel", "euler", "quat", "omega", "specific_force"):
+            fine_in &= np.isfinite(getattr(meas, name)).reshape(n, -1).all(axis=1)
+        arrays = [(f"Command.{name}", getattr(cmd, name)) for name in _FIELDS]
+        out: dict[int, str] = {}
+        for name, a in arrays:
+            bad = ~np.isfinite(a.reshape(n, -1).astype(float)).all(axis=1) & fine_in
+            for i in np.flatnonzero(bad):
+                if int(i) not in out:
+                    row = np.atleast_1d(a[i]).astype(float)
+                    value = row[~np.isfinite(row)][0]
+                    out[int(i)] = f"{name}: non-finite ({value}) from a finite measurement"
+        return out or None
+
+
+_FIELDS = ("thrust", "attitude", "acceleration")
+_add = np.add.reduce  # a sum without ndarray.sum's overhead, per tick
 
 
 def attitude_loop(ctrl: Any, params: Any, setup: Setup) -> AttitudeLoop:
