@@ -13,7 +13,9 @@ chattering.
 Never left the floor (``no_takeoff``, the flight ends): from a floor start, ``NO_TAKEOFF_S``
 after the reference first asks to be more than ``TAKEOFF_HEIGHT_M`` above the resting height,
 or at the end of a shorter flight, the vehicle has not risen that high. A reference that keeps
-the vehicle on the floor is not a failed take-off.
+the vehicle on the floor is not a failed take-off, and a flight that ends less than
+``NO_TAKEOFF_MIN_S`` after the climb was asked is too short to say (any vehicle that can lift
+itself rises 5 cm well within it: 0.32 s at 10 % of excess thrust).
 
 Oscillating (``oscillating``, flagged: the flight flies to its end and keeps its metrics):
 every ``OSC_EVERY_S`` the last ``OSC_WINDOW_S`` of the thrust and tilt commands and of the
@@ -49,6 +51,7 @@ from quadmfc.scenario import Scenario
 TAKEOFF_HEIGHT_M = 0.05  # above the resting height: airborne
 THROUGH_FLOOR_M = 0.02  # below the resting height: the floor did not hold (crashed)
 NO_TAKEOFF_S = 5.0  # after the reference asks to climb, still on the floor: no take-off
+NO_TAKEOFF_MIN_S = 1.0  # a flight that ends sooner after the climb was asked: too short to say
 
 # --- the oscillation detector (a limit cycle, or a growing or non-decaying oscillation) ------
 OSC_WINDOW_S = 5.0  # each look at the signals covers this much of the flight
@@ -369,7 +372,9 @@ class Monitor:
         """Each flight's status at the end of a flight of ``duration`` s: the flights still on
         the floor that were asked to climb end ``no_takeoff``; the flagged ones ``oscillating``."""
         n_ticks = int(round(duration * self.s.rates.position_hz))
-        if self._climb_tick is not None and self._climb_tick < n_ticks and not self._all_airborne:
+        soon = int(round(NO_TAKEOFF_MIN_S * self.s.rates.position_hz))
+        if (self._climb_tick is not None and self._climb_tick + soon <= n_ticks
+                and not self._all_airborne):
             known = {i for i, st in enumerate(self.status) if st is not None}
             for i, (code, why) in self._no_takeoff(n_ticks - 1, known).items():
                 self.status[i] = Status(code, duration, f"{code} by the end of the flight "

@@ -545,7 +545,8 @@ def validate(s: Any, source: str, like: Scenario | None = None) -> None:
             if getattr(s, key) is not getattr(like, key):
                 from_table(cls, to_table(getattr(s, key)), source, key)
         for name, entry in s.controller.items():
-            if entry is not like.controller.get(name):
+            # a user kind's table kept as written is validated by flown(), when it flies
+            if entry is not like.controller.get(name) and is_validated(entry):
                 from_table(type(entry.params), to_table(entry.params), source,
                            f"controller.{name}")
     check(s, source)

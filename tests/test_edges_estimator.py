@@ -20,8 +20,9 @@ ALGEBRAIC = ['controller.ipd.estimator="algebraic"']
 
 @pytest.mark.parametrize("window", ["1e6", "300", "20.02"])
 def test_a_window_longer_than_the_flight_is_refused_with_the_bound(window):
-    with pytest.raises(ConfigError) as err:
-        scenario.load("hover", [*ALGEBRAIC, f"controller.ipd.window_s={window}"])
+    s = scenario.load("hover", [*ALGEBRAIC, f"controller.ipd.window_s={window}"])
+    with pytest.raises(ConfigError) as err:  # checked for the controllers that fly
+        scenario.flown(s, "ipd")
     assert err.value.key == "controller.ipd.window_s"
     assert "at most the flight's duration_s = 20 s (2000 position periods at 100 Hz)" in str(
         err.value)

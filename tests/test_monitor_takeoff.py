@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from quadmfc import metrics, scenario, sim
-from quadmfc.monitor import NO_TAKEOFF_S, Monitor
+from quadmfc.monitor import NO_TAKEOFF_MIN_S, NO_TAKEOFF_S, Monitor
 from quadmfc.vehicle import G
 
 HEAVY = ["payload.mass_kg=5", "disturbance=[]", "duration_s=7"]
@@ -46,6 +46,14 @@ def test_a_flight_shorter_than_the_wait_is_decided_at_its_end():
     st = log.status[0]
     assert st.code == "no_takeoff" and st.t_s == 2.0
     assert "by the end of the flight" in st.message and "in the 1.99 s since" in st.message
+
+
+def test_a_flight_that_ends_within_a_second_of_the_climb_is_too_short_to_say():
+    """Even 10 % of excess thrust lifts 5 cm in 0.32 s; 0.5 s of a hopeless flight is still no
+    evidence the monitor may state."""
+    assert NO_TAKEOFF_MIN_S == 1.0
+    st = sim.fly(scenario.load("hover", [*HEAVY[:2], "duration_s=0.5"]), "ipd").status[0]
+    assert st.code == "ok", st.message
 
 
 @pytest.mark.parametrize("target_z", [0.0, 0.05])
