@@ -536,7 +536,9 @@ def validate(s: Any, source: str, like: Scenario | None = None) -> None:
         raise ConfigError(source, "", f"got {type(s).__name__}, expected a Scenario "
                           "(quadmfc.load)")
     if like is None:
-        from_table(Scenario, to_table(s), source)
+        table = to_table(s)
+        _defer(table, source)  # a user kind's table is validated by flown(), when it flies
+        from_table(Scenario, table, source)
     else:
         seed = s.seed
         if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < SEED_END:
