@@ -91,16 +91,42 @@ ExportOpt = Annotated[Path | None, typer.Option(
 PlotOpt = Annotated[Path | None, typer.Option(
     "--plot", help="Draw the paper's figures for this scenario (.png or .svg).")]
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
+WithOpt = Annotated[list[Path] | None, typer.Option(
+    "--with", metavar="FRAGMENT.toml",
+    help="Merge a TOML fragment's tables into the scenario (say, a tuned [controller.NAME] from "
+         "quadmfc tune), before --set. Repeatable.")]
 
 
-def _load(name: str, sets: list[str] | None, seed: int | None):
+def _load(name: str, sets: list[str] | None, seed: int | None,
+          fragments: list[Path] | None = None):
     from quadmfc import scenario
     from quadmfc.schema import ConfigError
 
     try:
-        return scenario.load(name, sets or [], seed=seed)
+        return scenario.load(name, sets or [], seed=seed, fragments=fragments or ())
     except ConfigError as err:
         raise BadInput(str(err)) from None
+
+
+def command_inputs(names: list[str], fragments: list[Path] | None,
+                   scenarios: list) -> dict[Path, str]:
+    """Every file the command reads, by resolved path: the scenario files, the ``--with``
+    fragments, and the files of controller kinds given as ``path/file.py:Class``."""
+    from quadmfc import scenario as scenario_mod
+    from quadmfc.schema import ConfigError
+
+    out = {}
+    for name in names:
+        with contextlib.suppress(ConfigError):
+            out[scenario_mod.resolve_path(name).resolve()] = f"the scenario {name}"
+    for f in fragments or ():
+        out[Path(f).resolve()] = f"the fragment --with {f}"
+    for s in scenarios:
+        for entry in s.controller.values():
+            where = entry.kind.rpartition(":")[0]
+            if where.endswith(".py") or "/" in where or "\\" in where:
+                out[Path(where).resolve()] = f"the file of controller kind {entry.kind}"
+    return out
 
 
 def _check_controllers(scenario, names: list[str]) -> None:
@@ -117,9 +143,11 @@ def _check_controllers(scenario, names: list[str]) -> None:
         seen.add(name)
 
 
-def _check_writable(option: str, path: Path, suffixes: tuple[str, ...] = ()) -> None:
-    """Before any flying: the path has the right suffix (``suffixes``, or the option's own)
-    and its folder can take a file."""
+def _check_writable(option: str, path: Path, suffixes: tuple[str, ...] = (),
+                    inputs: dict[Path, str] | None = None) -> None:
+    """Before any flying: the path has the right suffix (``suffixes``, or the option's own),
+    is none of the command's ``inputs`` (see :func:`command_inputs`) and its folder can take
+    a file."""
     from quadmfc import export, plots
 
     suffixes = suffixes or {"--out": (".rrd",), "--json": (".json",),
@@ -129,6 +157,12 @@ def _check_writable(option: str, path: Path, suffixes: tuple[str, ...] = ()) -> 
         raise BadInput(f"{option} {path}: expected a file ending in " + " or ".join(suffixes))
     if path.is_dir():
         raise BadInput(f"{option} {path}: is a folder")
+    target = path.resolve()
+    for where, what in (inputs or {}).items():
+        if target == where or (target.exists() and where.exists()
+                               and os.path.samefile(target, where)):
+            raise BadInput(f"{option} {path}: is {what}, an input of this command; writing it "
+                           "would replace it: choose another path")
     # probe the nearest existing folder; create nothing until there is something to write
     folder = path.parent.resolve()
     while not folder.exists():
@@ -267,13 +301,13 @@ def _mujoco_log(quiet: bool) -> None:
 
 
 def _fly_and_report(name, controllers, sets, seed, out, no_record, json_path, export, plot,
-                    quiet, default_out: str) -> None:
+                    quiet, default_out: str, fragments: list[Path] | None = None) -> None:
     from quadmfc import scenario as scenario_mod
 
     try:
         if no_record and out is not None:
             raise BadInput(f"--out {out}: contradicts --no-record; give one or the other")
-        scenario = _load(name, sets, seed)
+        scenario = _load(name, sets, seed, fragments)
         _check_controllers(scenario, controllers)
         # named after the file, not the scenario's name: `run my_square.toml` keeps square's
         stem = scenario_mod.resolve_path(name).stem
@@ -281,10 +315,11 @@ def _fly_and_report(name, controllers, sets, seed, out, no_record, json_path, ex
         note = ", ".join(scenario_mod.differences(scenario, _load(name, None, None)))
         record_path = None if no_record else (out or Path("runs") / default_out.format(
             scenario=stem))
+        inputs = command_inputs([name], fragments, [scenario])
         for option, path in (("--out", record_path), ("--json", json_path),
                              ("--export", export), ("--plot", plot)):
             if path is not None:
-                _check_writable(option, path)
+                _check_writable(option, path, inputs=inputs)
     except BadInput as err:
         _fail(str(err))
 
@@ -372,7 +407,7 @@ def run(
         "--ctrl", help="The position controller (default ipd).")] = None,
     sets: SetOpt = None, seed: SeedOpt = None, out: OutOpt = None,
     no_record: NoRecordOpt = False, json_path: JsonOpt = None, export: ExportOpt = None,
-    plot: PlotOpt = None, quiet: QuietOpt = False,
+    plot: PlotOpt = None, quiet: QuietOpt = False, with_: WithOpt = None,
 ) -> None:
     """Fly one scenario with one controller: a recording, a metrics table, and more on request."""
     # a list, so that a second --ctrl is an error rather than silently the only one flown
@@ -381,7 +416,7 @@ def run(
               f"several: quadmfc compare {scenario} " + " ".join(f"--ctrl {c}" for c in ctrl))
     name = ctrl[0] if ctrl else "ipd"
     _fly_and_report(scenario, [name], sets, seed, out, no_record, json_path, export, plot,
-                    quiet, "{scenario}-" + name + ".rrd")
+                    quiet, "{scenario}-" + name + ".rrd", with_)
 
 
 @app.command()
@@ -391,17 +426,17 @@ def compare(
         "--ctrl", help="A controller to fly (repeatable); default the scenario's list.")] = None,
     sets: SetOpt = None, seed: SeedOpt = None, out: OutOpt = None,
     no_record: NoRecordOpt = False, json_path: JsonOpt = None, export: ExportOpt = None,
-    plot: PlotOpt = None, quiet: QuietOpt = False,
+    plot: PlotOpt = None, quiet: QuietOpt = False, with_: WithOpt = None,
 ) -> None:
     """Fly one scenario with several controllers: one overlaid recording, a side-by-side table."""
     controllers = ctrl
     if not controllers:
         try:
-            controllers = list(_load(scenario, sets, seed).controllers)
+            controllers = list(_load(scenario, sets, seed, with_).controllers)
         except BadInput as err:
             _fail(str(err))
     _fly_and_report(scenario, controllers, sets, seed, out, no_record, json_path, export, plot,
-                    quiet, "{scenario}-compare.rrd")
+                    quiet, "{scenario}-compare.rrd", with_)
 
 
 @app.command()
@@ -479,7 +514,7 @@ def sweep(
     json_path: JsonOpt = None, plot: PlotOpt = None,
     record_worst: Annotated[int, typer.Option(
         help="Record the K worst flights per controller.")] = 0,
-    quiet: QuietOpt = False,
+    quiet: QuietOpt = False, with_: WithOpt = None,
 ) -> None:
     """Fly a population of flights over scenario keys: one Parquet row per flight, a summary."""
     from quadmfc import sweeprun
@@ -489,7 +524,7 @@ def sweep(
     code = sweeprun.run(sweeprun.Options(
         scenario, ctrl or [], sets or [], seed, grid or [], random or [], samples, lhs, seeds,
         combine, rng_seed, metric or [], out, memory_gb, chunk_flights, backend, address,
-        json_path, plot, record_worst, quiet))
+        json_path, plot, record_worst, quiet, tuple(with_ or ())))
     if code:
         raise typer.Exit(code)
 
@@ -497,63 +532,205 @@ def sweep(
 @app.command()
 def tune(
     scenarios: Annotated[list[str], typer.Argument(
-        help="Bundled scenario names or TOML paths: the cost is their mean.")],
+        help="Bundled scenario names or TOML paths: the cost is their weighted mean.")],
     ctrl: Annotated[str, typer.Option("--ctrl", help="The controller to tune.")] = "ipd",
-    budget: Annotated[int, typer.Option(help="Flights to spend, in all.")] = 600,
+    budget_per_param: Annotated[int, typer.Option(
+        help="Flights per tuned value per CMA-ES seed (the total is printed).")] = 100,
+    cma_seeds: Annotated[int, typer.Option(
+        help="Seeds to tune from (at least 3): the fragment is the best one's, the spread over "
+             "them is printed.")] = 3,
     param: Annotated[list[str] | None, typer.Option(
         "--param", metavar="NAME[.AXIS]",
         help="A parameter (or one axis of it) to tune; default all numeric ones.")] = None,
+    tie: Annotated[str | None, typer.Option(
+        metavar="AXES",
+        help="Tune these axes of every vector parameter as one value (say xy).")] = None,
+    span: Annotated[float, typer.Option(
+        help="Search each value within [start / SPAN, start * SPAN].")] = 10.0,
+    weight: Annotated[list[str] | None, typer.Option(
+        "--weight", metavar="SCENARIO=W",
+        help="A scenario's weight in the cost (default 1 each). Repeatable.")] = None,
     effort_weight: Annotated[float, typer.Option(
         help="Weight of the control effort per second in the cost, s^4/m.")] = 0.01,
     penalty: Annotated[float, typer.Option(help="Cost of a flight that failed, m.")] = 10.0,
+    flag_penalty: Annotated[float, typer.Option(
+        help="Added to the cost of a flight flagged as oscillating, m.")] = 1.0,
     seeds: Annotated[int, typer.Option(help="Noise seeds per scenario.")] = 1,
     popsize: Annotated[int | None, typer.Option(help="CMA-ES population size.")] = None,
-    rng_seed: Annotated[int, typer.Option(help="Seed of CMA-ES.")] = 1,
-    sets: SetOpt = None,
+    rng_seed: Annotated[int, typer.Option(
+        help="The first CMA-ES seed (then +1, +2, ...).")] = 1,
+    sets: SetOpt = None, with_: WithOpt = None,
     out: Annotated[Path | None, typer.Option(
-        help="Write the tuned [controller.NAME_tuned] fragment here (.toml).")] = None,
+        help="Write the tuned [controller.NAME_tuned] fragment here (.toml); default "
+             "runs/<ctrl>_tuned.toml. Finished generations are kept in <out>.state.json "
+             "until the end: the same command run again resumes from them.")] = None,
     json_path: JsonOpt = None, plot: PlotOpt = None, quiet: QuietOpt = False,
 ) -> None:
-    """Tune a controller's parameters by CMA-ES on the mean cost over scenarios."""
+    """Tune a controller's parameters on the weighted mean cost over scenarios, from several
+    CMA-ES seeds; exit 3 if some flights ended in controller_error."""
     from quadmfc import tune as tune_mod
     from quadmfc.schema import ConfigError
 
+    out = out or Path("runs") / f"{ctrl}_tuned.toml"
+    state_path = out.parent / f"{out.name}.state.json"
     try:
-        loaded = [_load(name, sets, None) for name in scenarios]
+        loaded = [_load(name, sets, None, with_) for name in scenarios]
+        weights = _tune_weights(scenarios, loaded, weight or [])
+        cost = tune_mod.Cost(effort_weight, penalty, flag_penalty)
+        inputs = command_inputs(scenarios, with_, loaded)
         for option, path, suffixes in (("--out", out, (".toml",)), ("--json", json_path, ()),
-                                       ("--plot", plot, ())):
+                                       ("--plot", plot, ()),
+                                       ("--out", state_path, (".json",))):
             if path is not None:
-                _check_writable(option, path, suffixes)
-        show = not quiet and sys.stderr.isatty()
-        bar = (typer.progressbar(length=budget, label=f"tuning {ctrl}", file=sys.stderr,
-                                 show_eta=True) if show else contextlib.nullcontext())
-        with bar:
-            result = tune_mod.tune(
-                loaded, ctrl, budget, param or (), tune_mod.Cost(effort_weight, penalty),
-                popsize, rng_seed, seeds, progress=bar.update if show else None)
+                _check_writable(option, path, suffixes, inputs)
+        args = (loaded, ctrl, budget_per_param, param or (), cost, popsize, rng_seed, seeds,
+                cma_seeds, span, tie or "", weights)
+        _, space = tune_mod.check(loaded, ctrl, param or (), tie or "", span, cma_seeds,
+                                  rng_seed, seeds)
+        lam, generations = tune_mod.plan(len(space), len(loaded), budget_per_param, popsize,
+                                         seeds)
+        state = tune_mod.State(state_path, tune_mod.stamp(*args))
+        done = state.load()
     except (BadInput, ConfigError) as err:
         _fail(str(err))
+    per_candidate = len(loaded) * seeds
+    total = per_candidate * (1 + max(cma_seeds, 0) * generations * lam)
+    if not quiet:
+        method = "CMA-ES" if len(space) > 1 else "a 1-D grid refine (CMA-ES needs 2 values)"
+        _out(f"tuning {ctrl} on {' + '.join(s.name for s in loaded)}: {len(space)} values ("
+             + ", ".join(d.name for d in space) + f") by {method}, {cma_seeds} seeds from "
+             f"{rng_seed}, {generations} generations of {lam} x {per_candidate} flights each; "
+             f"{budget_per_param} flights per value per seed: {total} flights in all")
+        _out("cost: weighted mean over scenarios (weights " + ", ".join(
+            f"{s.name} {w:g}" for s, w in zip(loaded, weights, strict=True)) + ") of rmse_3d + "
+             f"{effort_weight:g} x effort per second, + {flag_penalty:g} m if oscillating, "
+             f"{penalty:g} m if failed")
+        if done:
+            typer.echo(f"resuming: {done} of {generations} generations from {state_path}",
+                       err=True)
+    show = not quiet and sys.stderr.isatty()
+    bar = (typer.progressbar(length=total, label=f"tuning {ctrl}", file=sys.stderr,
+                             show_eta=True) if show else contextlib.nullcontext())
+    try:
+        with bar:
+            result = tune_mod.tune(*args, progress=bar.update if show else None, state=state)
+    except ConfigError as err:
+        _fail(str(err))
+    except KeyboardInterrupt as stop:
+        kept = tune_mod.State(state_path, state.stamp).load() if state_path.exists() else 0
+        best = (f" (best cost so far {stop.best:.6g})"
+                if isinstance(stop, tune_mod.Interrupted) and stop.best is not None else "")
+        typer.echo(f"quadmfc: interrupted; {kept} of {generations} generations kept in "
+                   f"{state_path}{best}; run the same command again to continue"
+                   if kept else "quadmfc: interrupted before a generation finished; nothing "
+                   "kept", err=True)
+        raise typer.Exit(130) from None
     fragment = result.fragment()
-    what = " + ".join(scenarios)
-    outputs = []
-    if out is not None:
-        outputs.append(("--out", out, lambda: _write_text(out, fragment)))
+    outputs = [("--out", out, lambda: _write_text(out, fragment))]
     if json_path is not None:
-        outputs.append(("--json", json_path, lambda: _write_json(json_path, {
-            "controller": ctrl, "kind": result.kind, "scenarios": scenarios,
-            "cost": result.cost, "start_cost": result.start_cost, "flights": result.flights,
-            "history": [{"best": b, "median": m} for b, m in result.history],
-            "effort_weight": effort_weight, "penalty": penalty, "rng_seed": rng_seed,
-            "fragment": fragment, "versions": versions()})))
+        outputs.append(("--json", json_path, lambda: _write_json(json_path, _tune_json(
+            result, scenarios, sets, with_, param, tie, cost, popsize, lam, generations,
+            rng_seed, seeds, fragment))))
     if plot is not None:
-        outputs.append(("--plot", plot, lambda: tune_mod.figure(result, plot, what)))
+        outputs.append(("--plot", plot, lambda: tune_mod.figure(
+            result, plot, " + ".join(result.scenarios))))
     written, failed = _write_all(outputs)
     if not quiet:
+        _out(_tune_table(result))
         _out(fragment.rstrip())
         for path in written:
             _out(f"wrote {path}")
+    for w in result.warnings:
+        typer.echo(f"quadmfc: warning: {w}", err=True)
     if failed:
         raise typer.Exit(1)
+    state.remove()
+    if dict(result.statuses).get("controller_error"):
+        typer.echo(f"quadmfc: {dict(result.statuses)['controller_error']} flights ended in "
+                   "controller_error (the controller's own fault; cost --penalty)", err=True)
+        raise typer.Exit(3)
+
+
+def _tune_weights(names: list[str], loaded: list, given: list[str]) -> list[float]:
+    """``--weight SCENARIO=W`` (by the argument or the scenario's name) as one weight per
+    scenario, 1 where not given; BadInput on a bad one."""
+    import math
+
+    weights = [1.0] * len(loaded)
+    seen = set()
+    for text in given:
+        key, sep, raw = text.partition("=")
+        where = [i for i, (n, s) in enumerate(zip(names, loaded, strict=True))
+                 if key.strip() in (n, s.name)]
+        if not sep or not where:
+            raise BadInput(f"--weight {text}: expected SCENARIO=W with SCENARIO one of "
+                           + ", ".join(s.name for s in loaded))
+        try:
+            value = float(raw)
+        except ValueError:
+            value = math.nan
+        if not math.isfinite(value) or value < 0:
+            raise BadInput(f"--weight {text}: expected a finite weight >= 0")
+        if where[0] in seen:
+            raise BadInput(f"--weight {text}: {key.strip()} is given twice")
+        seen.add(where[0])
+        weights[where[0]] = value
+    return weights
+
+
+def _tune_table(result) -> str:
+    """The costs: the weighted mean and each scenario, at the start and tuned, each seed."""
+    rows = [["cost", "weight", "start", "tuned", *(f"seed {s.seed}" for s in result.seeds)]]
+    rows.append(["mean", "-", _fmt(result.start_cost), _fmt(result.cost),
+                 *(_fmt(s.cost) for s in result.seeds)])
+    for i, name in enumerate(result.scenarios):
+        rows.append([name, f"{result.weights[i]:g}", _fmt(result.start_costs[i]),
+                     _fmt(result.costs[i]), *(_fmt(s.costs[i]) for s in result.seeds)])
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
+             for r in rows]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    lo, med, hi = result.spread
+    best = min(result.seeds, key=lambda s: s.cost).seed
+    lines.append(f"over {len(result.seeds)} seeds: min {_fmt(lo)}, median {_fmt(med)}, max "
+                 f"{_fmt(hi)} (the fragment is seed {best}'s); {result.flights} flights")
+    if result.on_bound:
+        lines.append("ON A BOUND: " + ", ".join(result.on_bound) + " (widen with --span)")
+    return "\n".join(lines)
+
+
+def _tune_json(result, scenarios, sets, fragments, param, tie, cost, popsize, lam,
+               generations, rng_seed, seeds, fragment) -> dict[str, Any]:
+    import dataclasses
+
+    from quadmfc.schema import to_table
+
+    def by_scenario(values) -> dict[str, Any]:
+        return dict(zip(result.scenarios, values, strict=True))
+
+    lo, med, hi = result.spread
+    return {
+        "controller": result.controller, "kind": result.kind, "scenarios": scenarios,
+        "set": sets or [], "with": [str(f) for f in fragments or ()], "param": param or [],
+        "tie": tie or "", "dims": list(result.dims), "method": result.method,
+        "span": result.span, "weights": by_scenario(result.weights),
+        "cost_terms": {**dataclasses.asdict(cost), "formula": (
+            "weighted mean over scenarios of the mean over noise seeds of: rmse_3d + "
+            "effort_weight * control_effort_3d / duration_s (+ flag_penalty if oscillating); "
+            "penalty if failed")},
+        "budget_per_param": result.budget_per_param, "popsize": popsize, "population": lam,
+        "generations": generations, "cma_seeds": [s.seed for s in result.seeds],
+        "rng_seed": rng_seed, "noise_seeds": seeds, "flights": result.flights,
+        "start_cost": result.start_cost, "start_costs": by_scenario(result.start_costs),
+        "cost": result.cost, "costs": by_scenario(result.costs),
+        "spread": {"min": lo, "median": med, "max": hi},
+        "per_seed": [{"seed": s.seed, "cost": s.cost, "costs": by_scenario(s.costs),
+                      "failed": by_scenario(s.failed), "flagged": by_scenario(s.flagged),
+                      "params": to_table(s.params),
+                      "history": [{"best": b, "median": m} for b, m in s.history]}
+                     for s in result.seeds],
+        "on_bound": list(result.on_bound), "warnings": list(result.warnings),
+        "statuses": dict(result.statuses), "fragment": fragment, "versions": versions()}
 
 
 @app.command()

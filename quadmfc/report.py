@@ -49,7 +49,7 @@ class Plan:
     """How much to fly: ``quick`` checks the machinery; the full plan is the report."""
 
     duration_s: float | None  # None: each scenario's own
-    budget: int  # tuning flights per controller
+    budget: int  # tuning flights per tuned value per CMA-ES seed
     seeds: int  # sweep seeds per point
     points: int  # sweep points per axis
     sweep_duration_s: float
@@ -58,9 +58,9 @@ class Plan:
     @classmethod
     def of(cls, quick: bool) -> "Plan":
         if quick:
-            return cls(duration_s=4.0, budget=16, seeds=1, points=3, sweep_duration_s=4.0,
+            return cls(duration_s=4.0, budget=2, seeds=1, points=3, sweep_duration_s=4.0,
                        popsize=4)
-        return cls(duration_s=None, budget=600, seeds=10, points=7, sweep_duration_s=20.0,
+        return cls(duration_s=None, budget=100, seeds=10, points=7, sweep_duration_s=20.0,
                    popsize=None)
 
 
@@ -215,7 +215,8 @@ def _tuning(page: Page, plan: Plan, progress: Callable[[str], None]) -> dict[str
     page.text(f"Each controller's numeric parameters were tuned by CMA-ES on the mean over "
               f"{', '.join(TUNING_SET)} of RMSE + {cost.effort_weight} x control effort per "
               f"second, {cost.penalty} m for a failed flight, with a budget of {plan.budget} "
-              "flights each and CMA-ES seed 1.")
+              f"flights per tuned value per CMA-ES seed, {tune.MIN_SEEDS} seeds from 1 (the "
+              "best seed's gains kept).")
     out, rows = {}, [["controller", "cost at stated gains", "cost tuned", "flights"]]
     for name in scenarios[0].controllers:
         progress(f"tuning {name}")
@@ -228,7 +229,7 @@ def _tuning(page: Page, plan: Plan, progress: Callable[[str], None]) -> dict[str
             tune.figure(result, page.folder / fig, " + ".join(TUNING_SET))
             page.figure(fig, f"tuning {name} on {' + '.join(TUNING_SET)}: best and median "
                         f"cost per generation. Reproduce: quadmfc tune {' '.join(TUNING_SET)} "
-                        f"--ctrl {name} --budget {plan.budget} --effort-weight "
+                        f"--ctrl {name} --budget-per-param {plan.budget} --effort-weight "
                         f"{cost.effort_weight}")
     page.table(rows)
     best = min(out.values(), key=lambda r: r.cost)

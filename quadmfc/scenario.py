@@ -264,34 +264,100 @@ def apply_overrides(table: dict[str, Any], overrides: Iterable[tuple[str, Any]])
         node[last] = value
 
 
-def load(name_or_path: str, overrides: Iterable[str] = (), seed: int | None = None) -> Scenario:
-    """Read, override and validate a scenario; ConfigError names the file, key and expectation."""
+def load(name_or_path: str, overrides: Iterable[str] = (), seed: int | None = None,
+         fragments: Iterable[str | Path] = ()) -> Scenario:
+    """Read, override and validate a scenario; ConfigError names the file, key and expectation.
+    ``fragments`` (``--with``) are TOML files merged into the scenario's table (see
+    :func:`merge`), in order, before the overrides."""
     path = resolve_path(name_or_path)
     try:
         data = path.read_bytes()
     except OSError as err:
         raise ConfigError(str(path), "", f"cannot read: {err.strerror or err}") from None
-    return parse(data, path, overrides, seed)
+    return parse(data, path, overrides, seed, [read_fragment(f) for f in fragments])
 
 
-def parse(data: bytes, path: Path, overrides: Iterable[str] = (),
-          seed: int | None = None) -> Scenario:
-    """The scenario in a file's bytes (UTF-8, a byte order mark allowed), as read from ``path``
-    (which errors name, and which names a scenario without a ``name``); ``load`` without the
-    reading."""
+def _read_toml(data: bytes, path: Path) -> dict[str, Any]:
     try:
-        table = tomllib.loads(data.decode("utf-8-sig"))
+        return tomllib.loads(data.decode("utf-8-sig"))
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(str(path), "", f"TOML syntax error: {err}") from None
     except UnicodeDecodeError as err:
         raise ConfigError(str(path), "", f"cannot read: {err}") from None
+
+
+def read_fragment(path: str | Path) -> tuple[Path, dict[str, Any]]:
+    """A ``--with`` fragment: (its path, its table); ConfigError naming it if it cannot be read,
+    is not TOML or holds a key that cannot be merged (a dotted one, or a ``[sweep]`` table)."""
+    path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"--with {path}", "", "is a folder, not a TOML fragment")
+    try:
+        data = path.read_bytes()
+    except OSError as err:
+        raise ConfigError(f"--with {path}", "", f"cannot read: {err.strerror or err}") from None
+    table = _read_toml(data, path)
+    if "sweep" in table:
+        raise ConfigError(f"--with {path}", "sweep", "a fragment holds scenario keys; a "
+                          "[sweep] table belongs in the scenario's file")
+    for key in flatten(table):
+        if any("." in part for part in key):
+            raise ConfigError(f"--with {path}", ".".join(key), "a key with a dot in it cannot be "
+                              "merged; rename it")
+    return path, table
+
+
+def flatten(table: dict[str, Any], prefix: tuple[str, ...] = ()) -> dict[tuple[str, ...], Any]:
+    """Every leaf of a table (a value that is not a non-empty table) by its key path."""
+    out = {}
+    for k, v in table.items():
+        if isinstance(v, dict) and v:
+            out.update(flatten(v, (*prefix, k)))
+        else:
+            out[(*prefix, k)] = v
+    return out
+
+
+def merge(table: dict[str, Any], fragment: dict[str, Any], source: str) -> None:
+    """Merge a fragment's table into a scenario's: tables merge key by key (so a fragment's
+    ``[controller.pd_tuned]`` joins the scenario's controllers), any other value replaces the
+    scenario's. ConfigError (naming ``source``) where a fragment's table meets a value."""
+    for key, value in flatten(fragment).items():
+        node = table
+        for i, part in enumerate(key[:-1]):
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(source, ".".join(key), f"{'.'.join(key[:i + 1])} is not a "
+                                  "table in the scenario")
+        node[key[-1]] = value
+
+
+def fragment_overrides(fragment: dict[str, Any]) -> list[str]:
+    """A fragment as ``--set`` overrides (``key.sub=value``) that merge the same way."""
+    from quadmfc.schema import value_text
+
+    return [f"{'.'.join(k)}={value_text(v)}" for k, v in flatten(fragment).items()]
+
+
+def parse(data: bytes, path: Path, overrides: Iterable[str] = (),
+          seed: int | None = None,
+          fragments: Iterable[tuple[Path, dict[str, Any]]] = ()) -> Scenario:
+    """The scenario in a file's bytes (UTF-8, a byte order mark allowed), as read from ``path``
+    (which errors name, and which names a scenario without a ``name``), with ``fragments``
+    (from :func:`read_fragment`) merged; ``load`` without the reading."""
+    table = _read_toml(data, path)
     table.setdefault("name", re.sub(r"[^\w.-]", "_", path.stem).lstrip(".-")[:100] or "scenario")
     table.pop("sweep", None)  # a sweep's definition: `quadmfc sweep` reads it, flights do not
+    fragments = list(fragments)
+    for where, fragment in fragments:
+        merge(table, fragment, f"--with {where}")
     parsed = [parse_override(o) for o in overrides]
     apply_overrides(table, parsed)
     if seed is not None:
         table["seed"] = seed
-    flags = [flag for flag, used in (("--set", parsed), ("--seed", seed is not None)) if used]
+    flags = [flag for flag, used in (
+        (" and ".join(f"--with {p}" for p, _ in fragments), fragments), ("--set", parsed),
+        ("--seed", seed is not None)) if used]
     source = f"{path} (with {' and '.join(flags)})" if flags else str(path)
     scenario = from_table(Scenario, table, source)
     check(scenario, source)
@@ -347,14 +413,8 @@ def differences(s: Scenario, base: Scenario) -> list[str]:
     syntax, dotted keys in file order: what a figure or recording must say was flown."""
     from quadmfc.schema import to_table, value_text
 
-    def flat(table: dict, prefix: str = "") -> dict[str, Any]:
-        out = {}
-        for k, v in table.items():
-            if isinstance(v, dict) and v:
-                out.update(flat(v, f"{prefix}{k}."))
-            else:
-                out[f"{prefix}{k}"] = v
-        return out
+    def flat(table: dict) -> dict[str, Any]:
+        return {".".join(k): v for k, v in flatten(table).items()}
 
     a, b = flat(to_table(s)), flat(to_table(base))
     return [f"{k}={value_text(v)}" for k, v in a.items() if k != "name" and b.get(k) != v]

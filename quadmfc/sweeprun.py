@@ -44,12 +44,13 @@ class Options:
     plot: Path | None
     record_worst: int
     quiet: bool
+    fragments: tuple[Path, ...] = ()  # --with: merged into the scenario (as --set overrides)
 
 
 def definition(o: Options) -> tuple[sweep.Definition, scenario_mod.Scenario]:
     """The sweep's definition from the options and the file's ``[sweep]`` table; ConfigError
     on bad input."""
-    base = scenario_mod.load(o.scenario, o.sets, seed=o.seed)
+    base = scenario_mod.load(o.scenario, o.sets, seed=o.seed, fragments=o.fragments)
     path = scenario_mod.resolve_path(o.scenario)
     text = path.read_text(encoding="utf-8-sig")
     table = tomllib.loads(text).get("sweep", {})
@@ -82,7 +83,10 @@ def definition(o: Options) -> tuple[sweep.Definition, scenario_mod.Scenario]:
     if len(set(controllers)) != len(controllers):
         raise ConfigError("--ctrl", "", "a controller is given twice")
     # --seed sets the scenario's seed; the sweep's own seeds count from it
-    sets = (*o.sets, *([f"seed={o.seed}"] if o.seed is not None else []))
+    # the fragments as overrides, so that the definition (and a worker elsewhere) holds them
+    merged = [x for f in o.fragments
+              for x in scenario_mod.fragment_overrides(scenario_mod.read_fragment(f)[1])]
+    sets = (*merged, *o.sets, *([f"seed={o.seed}"] if o.seed is not None else []))
     d = sweep.Definition(scenario=o.scenario, scenario_text=text, sets=sets,
                          controllers=controllers, axes=tuple(axes.values()), **kw)
     return d, base
@@ -108,16 +112,17 @@ def _progress(total: int, show: bool):
 
 def run(o: Options) -> int:
     """The command; returns the exit code."""
-    from quadmfc.cli import BadInput, _check_writable, _write_json
+    from quadmfc.cli import BadInput, _check_writable, _write_json, command_inputs
 
     try:
         d, base = definition(o)
         out = o.out or Path("runs") / f"{Path(o.scenario).stem}-sweep.parquet"
-        _check_writable("--out", out, (".parquet",))
+        inputs = command_inputs([o.scenario], list(o.fragments), [base])
+        _check_writable("--out", out, (".parquet",), inputs)
         for option, p, suffixes in (("--json", o.json_path, (".json",)),
                                     ("--plot", o.plot, (".png", ".svg"))):
             if p is not None:
-                _check_writable(option, p, suffixes)
+                _check_writable(option, p, suffixes, inputs)
         import tempfile
 
         with tempfile.TemporaryDirectory(prefix="quadmfc-sweep-") as folder:
