@@ -578,6 +578,9 @@ def tune(
         weights = _tune_weights(scenarios, loaded, weight or [])
         cost = tune_mod.Cost(effort_weight, penalty, flag_penalty)
         inputs = command_inputs(scenarios, with_, loaded)
+        if json_path is not None and json_path.resolve() == state_path.resolve():
+            raise BadInput(f"--json {json_path}: is the state file of --out {out}; choose "
+                           "another path")
         for option, path, suffixes in (("--out", out, (".toml",)), ("--json", json_path, ()),
                                        ("--plot", plot, ()),
                                        ("--out", state_path, (".json",))):
@@ -675,6 +678,8 @@ def _tune_weights(names: list[str], loaded: list, given: list[str]) -> list[floa
             raise BadInput(f"--weight {text}: {key.strip()} is given twice")
         seen.add(where[0])
         weights[where[0]] = value
+    if not any(weights):
+        raise BadInput("--weight: every weight is 0; expected at least one above 0")
     return weights
 
 

@@ -374,8 +374,8 @@ def check(scenarios: Sequence[Scenario], controller: str, params: Sequence[str] 
     if (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0
             or seed + cma_seeds > SEED_LIMIT):
         raise ConfigError("--rng-seed", str(seed), f"expected an integer in [0, "
-                          f"{SEED_LIMIT - cma_seeds}] (the seeds {seed}..{seed}+{cma_seeds - 1} "
-                          "must be below 2^32)")
+                          f"{SEED_LIMIT - cma_seeds}]: the {cma_seeds} seeds from it must be "
+                          "below 2^32")
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise ConfigError("--seeds", str(seeds), "expected an integer >= 1 (noise seeds per "
                           "scenario)")
@@ -477,8 +477,9 @@ def tune(scenarios: Sequence[Scenario], controller: str, budget_per_param: int =
     if progress is not None:
         progress(per_candidate)
     opts = [_optimizer(len(space), bound, lam, seed + k, generations) for k in range(cma_seeds)]
-    # per seed: the best weighted cost so far, its x, and (its generation's costs, its row)
-    best = [(math.inf, np.zeros(len(space)), None) for _ in opts]
+    # per seed: the best weighted cost so far, its x, and (its generation's costs, its row);
+    # the start until a candidate does better, so a tuning never returns worse than it began
+    best = [(float(weighted(start_c)[0]), np.zeros(len(space)), (start_c, 0)) for _ in opts]
     history: list[list[tuple[float, float]]] = [[] for _ in opts]
     for g in range(generations):
         xs = [o.ask() for o in opts]
@@ -500,8 +501,8 @@ def tune(scenarios: Sequence[Scenario], controller: str, budget_per_param: int =
                             [_with(start, space, x) for xk in xs for x in xk], cost, seeds,
                             counts)
             except KeyboardInterrupt:
-                so_far = [b[0] for b in best if math.isfinite(b[0])]
-                raise Interrupted(g, generations, min(so_far) if so_far else None) from None
+                raise Interrupted(g, generations, min(b[0] for b in best) if g else None
+                                  ) from None
             statuses.update(counts)
             flown = [Candidates(every.cost[k * lam:(k + 1) * lam],
                                 every.failed[k * lam:(k + 1) * lam],
