@@ -716,7 +716,9 @@ def _tune_json(result, scenarios, sets, fragments, param, tie, cost, popsize, la
     lo, med, hi = result.spread
     return {
         "controller": result.controller, "kind": result.kind, "scenarios": scenarios,
-        "set": sets or [], "with": [str(f) for f in fragments or ()], "param": param or [],
+        "set": sets or [], "param": param or [],
+        "with": [{"path": str(f), "text": Path(f).read_text(encoding="utf-8-sig")}
+                 for f in fragments or ()],
         "tie": tie or "", "dims": list(result.dims), "method": result.method,
         "span": result.span, "weights": by_scenario(result.weights),
         "cost_terms": {**dataclasses.asdict(cost), "formula": (
