@@ -645,7 +645,10 @@ def tune(
             _out(f"wrote {path}")
     for w in result.warnings:
         typer.echo(f"quadmfc: warning: {w}", err=True)
-    if failed:
+    if state.error is not None:
+        _error(f"{state_path}: cannot write: {state.error.strerror or state.error} (the "
+               "finished generations could not be kept for a resume)")
+    if failed or state.error is not None:
         raise typer.Exit(1)
     state.remove()
     if dict(result.statuses).get("controller_error"):

@@ -58,8 +58,8 @@ class Plan:
     @classmethod
     def of(cls, quick: bool) -> "Plan":
         if quick:
-            return cls(duration_s=4.0, budget=2, seeds=1, points=3, sweep_duration_s=4.0,
-                       popsize=4)
+            return cls(duration_s=4.0, budget=1, seeds=1, points=3, sweep_duration_s=4.0,
+                       popsize=3)
         return cls(duration_s=None, budget=100, seeds=10, points=7, sweep_duration_s=20.0,
                    popsize=None)
 

@@ -325,6 +325,7 @@ class State:
     def __init__(self, path: Path, stamp: dict[str, Any]):
         self.path, self.stamp = Path(path), stamp
         self.data: dict[str, Any] = {"stamp": stamp, "start": None, "generations": []}
+        self.error: OSError | None = None  # the first failed write: nothing kept after it
 
     def load(self) -> int:
         """Read the file, if any; the number of finished generations in it. ConfigError if it
@@ -344,10 +345,17 @@ class State:
         return len(data["generations"])
 
     def save(self) -> None:
+        """Write the file; a failed write (a full disk) is kept in ``error`` and the tuning
+        goes on without a state (the file left holds what was kept before)."""
         from quadmfc.outfile import replacing
 
-        with replacing(self.path) as tmp:
-            tmp.write_text(json.dumps(self.data, allow_nan=False), encoding="utf-8")
+        if self.error is not None:
+            return
+        try:
+            with replacing(self.path) as tmp:
+                tmp.write_text(json.dumps(self.data), encoding="utf-8")
+        except OSError as err:
+            self.error = err
 
     def remove(self) -> None:
         self.path.unlink(missing_ok=True)

@@ -1,7 +1,9 @@
 """quadmfc tune under hostile input, Ctrl-C and kill -9; its fragment used as it is (--with);
 no command writes over one of its own inputs."""
 
+import dataclasses
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -209,3 +211,53 @@ def test_sweep_takes_the_fragment_too(tmp_path):
     assert proc.returncode == 0, proc.stderr
     d = json.loads((tmp_path / "s.json").read_text())["definition"]
     assert "controller.pd_soft.kp=[1, 1, 2]" in d["sets"]
+
+
+def test_flights_ended_by_the_controller_are_exit_3_outputs_written(monkeypatch, tmp_path):
+    from quadmfc import tune
+    from quadmfc.flightlog import CONTROLLER_ERROR, Status
+
+    real = tune.sim.fly_flights
+
+    def first_raises(flights, controller):  # the first flight of each batch: the controller's
+        log = real(flights, controller)
+        return dataclasses.replace(log, status=(Status(CONTROLLER_ERROR, 0.0, "raised"),
+                                                *log.status[1:]))
+
+    monkeypatch.setattr(tune.sim, "fly_flights", first_raises)
+    proc = inproc(monkeypatch, tmp_path, "tune", "hover", *STEP, *TWO, "--budget-per-param",
+                  "2", "--out", "t.toml", "--json", "t.json")
+    assert proc.returncode == 3, proc.stderr
+    assert proc.stderr.strip().splitlines()[-1].startswith(
+        "quadmfc: 2 flights ended in controller_error")  # the start's, a generation's
+    assert json.loads((tmp_path / "t.json").read_text())["statuses"]["controller_error"] == 2
+    assert (tmp_path / "t.toml").exists()
+
+
+def test_a_full_disk_is_one_line_per_output_the_others_written(monkeypatch, tmp_path):
+    """The .json outputs (--json and the state file) on a full disk: each said in one line,
+    exit 1; the fragment is written, and the tuning ran to its end all the same."""
+    import contextlib
+    import errno
+
+    from quadmfc import outfile
+
+    real = outfile.replacing
+
+    @contextlib.contextmanager
+    def full(path):
+        with real(path) as tmp:
+            yield tmp
+            if Path(path).suffix == ".json":
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(outfile, "replacing", full)
+    proc = inproc(monkeypatch, tmp_path, "tune", "hover", *STEP, *TWO, "--budget-per-param",
+                  "2", "--out", "t.toml", "--json", "t.json", "-q")
+    assert proc.returncode == 1, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert lines == [f"quadmfc: error: --json t.json: cannot write: {os.strerror(errno.ENOSPC)}",
+                     f"quadmfc: error: t.toml.state.json: cannot write: "
+                     f"{os.strerror(errno.ENOSPC)} (the finished generations could not be kept "
+                     "for a resume)"]
+    assert (tmp_path / "t.toml").exists() and not (tmp_path / "t.json").exists()
