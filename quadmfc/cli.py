@@ -536,6 +536,8 @@ def tune(
     ctrl: Annotated[str, typer.Option("--ctrl", help="The controller to tune.")] = "ipd",
     budget_per_param: Annotated[int, typer.Option(
         help="Flights per tuned value per CMA-ES seed (the total is printed).")] = 100,
+    budget: Annotated[int | None, typer.Option(
+        hidden=True, help="Replaced by --budget-per-param.")] = None,
     cma_seeds: Annotated[int, typer.Option(
         help="Seeds to tune from (at least 3): the fragment is the best one's, the spread over "
              "them is printed.")] = 3,
@@ -571,6 +573,9 @@ def tune(
     from quadmfc import tune as tune_mod
     from quadmfc.schema import ConfigError
 
+    if budget is not None:  # the old option: its total cannot be read as the new one
+        _fail(f"--budget {budget}: the budget is now flights per tuned value per CMA-ES seed: "
+              "--budget-per-param (the total is printed)")
     out = out or Path("runs") / f"{ctrl}_tuned.toml"
     state_path = out.parent / f"{out.name}.state.json"
     try:

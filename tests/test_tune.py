@@ -69,6 +69,7 @@ def test_the_fragment_loads_and_flies(tmp_path):
     (["--param", "kp.w"], ["--param", "kp.w"]),
     (["--budget-per-param", "1"], ["--budget-per-param", "expected at least 2"]),
     (["--ctrl", "lqr"], ["--ctrl", "lqr", "unknown controller"]),
+    (["--budget", "600"], ["--budget 600", "--budget-per-param"]),
 ])
 def test_bad_tune_input_is_one_line(tmp_path, args, words):
     base = ["--ctrl", "pd"] if "--ctrl" not in args else []
