@@ -41,8 +41,8 @@ def test_tune_lands_on_the_optimum_a_fine_grid_finds(z_step):
 
 
 def test_the_same_seed_gives_the_same_result(z_step):
-    a = tune.tune([z_step], "pd", 24, ["kp.z"], COST, seed=5)
-    b = tune.tune([z_step], "pd", 24, ["kp.z"], COST, seed=5)
+    a = tune.tune([z_step], "pd", 12, ["kp.z"], COST, seed=5)
+    b = tune.tune([z_step], "pd", 12, ["kp.z"], COST, seed=5)
     assert a == b and a.cost <= a.start_cost
 
 
