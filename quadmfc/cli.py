@@ -712,7 +712,8 @@ def sweep(
 def tune(
     scenarios: Annotated[list[str], typer.Argument(
         help="Bundled scenario names or TOML paths: the cost is their weighted mean.")],
-    ctrl: Annotated[str, typer.Option("--ctrl", help="The [controller.NAME] to tune (default ipd).")] = "ipd",
+    ctrl: Annotated[str, typer.Option(
+        "--ctrl", help="The [controller.NAME] to tune (default ipd).")] = "ipd",
     budget_per_param: Annotated[int, typer.Option(
         help="Flights per tuned value per CMA-ES seed (the total is printed).")] = 100,
     budget: Annotated[int | None, typer.Option(
@@ -734,7 +735,8 @@ def tune(
     effort_weight: Annotated[float, typer.Option(
         help="Weight of the control effort per second in the cost, s^4/m (default 0.01).")
     ] = 0.01,
-    penalty: Annotated[float, typer.Option(help="Cost of a flight that failed, m (default 10).")] = 10.0,
+    penalty: Annotated[float, typer.Option(
+        help="Cost of a flight that failed, m (default 10).")] = 10.0,
     flag_penalty: Annotated[float, typer.Option(
         help="Added to the cost of a flight flagged as oscillating, m (default 1).")] = 1.0,
     seeds: Annotated[int, typer.Option(

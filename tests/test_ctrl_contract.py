@@ -71,7 +71,7 @@ def test_the_readme_example_sweeps_each_gain_as_flown_alone(readme, invoke, coun
      "s.parquet"],
     ["compare", "old.toml", "--ctrl", "pd", "--ctrl", "mine", "--json", "c.json"],
     ["run", "old.toml", "--ctrl", "mine", "--json", "c.json"],
-    ["tune", "old.toml", "--ctrl", "mine", "--budget", "4", "--json", "c.json"],
+    ["tune", "old.toml", "--ctrl", "mine", "--budget-per-param", "1", "--json", "c.json"],
 ], ids=lambda c: c[0])
 def test_a_controller_that_mixes_flights_is_refused(tmp_path, invoke, command):
     (tmp_path / "old.py").write_text(MIXING)
