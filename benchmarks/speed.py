@@ -168,13 +168,12 @@ def sweep_figures(flights: int) -> None:
         controllers=tuple(BUILTIN), seeds=seeds,
         axes=(sweep.parse_grid(f"payload.mass_kg=0:0.2:{max(1, flights // seeds)}"),))
     out = Path(tempfile.mkdtemp()) / "bench.parquet"
-    with tempfile.TemporaryDirectory() as folder:
-        all_chunks = sweep.chunks(d, sweep._Loader(d, Path(folder)),
-                                  sweep.flight_budget(sweep.DEFAULT_MEMORY_BYTES))
-    sweep.prepare(d, out, all_chunks)
+    all_chunks = sweep.plan_chunks(d, sweep.DEFAULT_MEMORY_BYTES)
+    lock = sweep.prepare(d, out, all_chunks)
     n = sum(len(c.flights) for c in all_chunks)
-    total, stepping = inside_step(lambda: sweep.run_local(d, out, all_chunks, None))
+    total, stepping = inside_step(lambda: sweep.run_local(d, out, all_chunks, all_chunks, None))
     sweep.finish(d, out, all_chunks)
+    lock.release()
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
     size = max(len(c.flights) for c in all_chunks)
     s = scenario.load("hover")

@@ -125,9 +125,15 @@ def _check_writable(option: str, path: Path, suffixes: tuple[str, ...] = ()) -> 
     suffixes = suffixes or {"--out": (".rrd",), "--json": (".json",),
                             "--export": tuple(export.FORMATS),
                             "--plot": tuple(plots.FORMATS)}[option]
+    from quadmfc.outfile import name_max
+
     if path.suffix.lower() not in suffixes:
         raise BadInput(f"{option} {path}: expected a file ending in " + " or ".join(suffixes))
-    if path.is_dir():
+    most = name_max(path.parent)
+    if len(path.name.encode()) > most:
+        raise BadInput(f"{option} {path.name[:40]}...: a name of {len(path.name.encode())} "
+                       f"bytes, more than the {most} a file name may have here")
+    if os.path.isdir(path):  # never raises, however long or strange the path
         raise BadInput(f"{option} {path}: is a folder")
     # probe the nearest existing folder; create nothing until there is something to write
     folder = path.parent.resolve()

@@ -23,7 +23,6 @@ import base64
 import dataclasses
 import html
 import json
-import tempfile
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -264,12 +263,7 @@ def _robustness(page: Page, plan: Plan, progress: Callable[[str], None]) -> None
                              controllers=tuple(controllers.BUILTIN), axes=(grid,),
                              seeds=plan.seeds, metrics=("rmse.3d",))
         out = page.folder / "data" / f"sweep-{key}.parquet"
-        with tempfile.TemporaryDirectory() as folder:
-            chunks = sweep.chunks(d, sweep._Loader(d, Path(folder)),
-                                  sweep.flight_budget(sweep.DEFAULT_MEMORY_BYTES))
-        sweep.prepare(d, out, chunks)
-        sweep.run_local(d, out, sweep.pending(d, out, chunks), None)
-        table = sweep.finish(d, out, chunks)
+        table = sweep.run(d, out)
         fig = Path(f"sweep-{key}.png")
         sweepplot.figure(table, d, page.folder / fig)
         page.heading(title, 3)

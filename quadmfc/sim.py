@@ -19,7 +19,9 @@ Each position tick k, at t[k]:
    (:mod:`quadmfc.plant`, :mod:`quadmfc.actuators`, :mod:`quadmfc.forces`).
 """
 
+import contextlib
 import math
+import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from types import MappingProxyType
@@ -39,8 +41,14 @@ from quadmfc.scenario import Scenario
 from quadmfc.schema import ConfigError
 from quadmfc.signals import LOGGED, Signal
 
-# The flight log may take at most this share of the memory available when it is allocated.
+# A batch may take at most this share of the memory available when its log is allocated.
 MEMORY_SHARE = 0.5
+# What MuJoCo's data of one flight of the batch takes, bytes (resident memory over 200 flights of
+# models/quadrotor.xml: 0.2 MB each); not counted by NumPy's arrays.
+MUJOCO_FLIGHT_BYTES = 200_000
+# The signals the [noise] table's pre-drawn noise is added to: (n, K, width) each, held for the
+# whole flight and stacked from per-flight draws (twice the size while stacking).
+_NOISED = ("meas_pos", "meas_vel", "meas_specific_force")
 
 
 class FlightInterrupted(KeyboardInterrupt):
@@ -51,31 +59,89 @@ class FlightInterrupted(KeyboardInterrupt):
         self.log = log
 
 
-def _available_memory() -> int:
-    """Bytes of memory available now (MemAvailable), or a large number if unknown."""
+def available_memory() -> int | None:
+    """Bytes this process may still allocate, or None where that cannot be told: the smaller
+    of the machine's available memory (Linux MemAvailable, else the free pages sysconf gives)
+    and the room under the process's own limits (RLIMIT_AS over its virtual size, RLIMIT_DATA
+    over its data size, as ``ulimit -v`` or ``-d`` set them)."""
+    import os
+
+    found = []
     try:
         with open("/proc/meminfo", encoding="ascii") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
+            found += [int(line.split()[1]) * 1024 for line in f
+                      if line.startswith("MemAvailable:")]
+    except (OSError, ValueError, IndexError):
         pass
-    return 1 << 62
+    if not found:
+        with contextlib.suppress(ValueError, OSError, AttributeError):  # macOS has no such name
+            found.append(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    try:
+        import resource
+    except ImportError:  # not a Unix: no process limits to read
+        return min(found) if found else None
+    used = _process_sizes()
+    for limit, now in ((resource.RLIMIT_AS, used[0]), (resource.RLIMIT_DATA, used[1])):
+        soft = resource.getrlimit(limit)[0]
+        if soft != resource.RLIM_INFINITY:
+            found.append(max(soft - now, 0))
+    return min(found) if found else None
+
+
+def _process_sizes() -> tuple[int, int]:
+    """(virtual size, data size) of this process, bytes (Linux /proc/self/statm; else the
+    peak resident size for both, which falls short of them: a limit is then only approached)."""
+    import os
+    import resource
+
+    try:
+        with open("/proc/self/statm", encoding="ascii") as f:
+            fields = f.read().split()
+        page = os.sysconf("SC_PAGE_SIZE")
+        return int(fields[0]) * page, int(fields[5]) * page
+    except (OSError, ValueError, IndexError):
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        return (peak if sys.platform == "darwin" else peak * 1024,) * 2
+
+
+def _signal_bytes(s: Signal, per: int) -> int:
+    return per * math.prod(s.shape) * (1 if s.kind == "bool" else 8)
+
+
+def batch_bytes(s: Scenario, controller: str, n: int) -> int:
+    """The memory a batch of ``n`` flights of ``s`` takes while it flies and its metrics are
+    computed, bytes, from the signal declarations (:mod:`quadmfc.signals`, and the controller's
+    ``DIAGNOSTICS``): the log (n, K, ...) per flight and (K, ...) shared, the reference sampled
+    beside the shared log, the ``[noise]`` table's pre-drawn noise, MuJoCo's data, and one
+    flight's log again for the metrics' copies (K position ticks)."""
+    ticks = int(round(s.duration_s * s.rates.position_hz))
+    signals = _signals(s, controller)
+    flight = sum(_signal_bytes(sig, ticks) for sig in signals if not sig.shared)
+    shared = sum(_signal_bytes(sig, ticks) for sig in signals if sig.shared)
+    noise = s.noise
+    if noise.position_std_m or noise.velocity_std_mps or noise.accel_std_mps2:
+        flight += 2 * sum(_signal_bytes(sig, ticks) for sig in signals if sig.name in _NOISED)
+    return 2 * shared + flight + n * (flight + MUJOCO_FLIGHT_BYTES)
+
+
+def _signals(s: Scenario, controller: str) -> tuple[Signal, ...]:
+    cls = controllers.resolve(s.controller[controller].kind)
+    return LOGGED + tuple(getattr(cls, "DIAGNOSTICS", ()))
 
 
 class Log:
     """The flight log's arrays while they fill: (n, K, ...) per flight, (K, ...) shared; NaN
-    (False) until written."""
+    (False) until written. ``need`` (bytes: :func:`batch_bytes`) is checked against
+    :func:`available_memory` first."""
 
-    def __init__(self, signals: Sequence[Signal], n: int, n_ticks: int, source: str):
+    def __init__(self, signals: Sequence[Signal], n: int, n_ticks: int, source: str, need: int):
         self.signals = tuple(signals)
-        need = sum((1 if s.shared else n) * n_ticks * math.prod(s.shape)
-                   * (1 if s.kind == "bool" else 8) for s in self.signals)
-        allowed = int(_available_memory() * MEMORY_SHARE)
-        if need > allowed:
+        available = available_memory()
+        allowed = None if available is None else int(available * MEMORY_SHARE)
+        if allowed is not None and need > allowed:
             raise ConfigError(source, "duration_s", f"{n} flight(s) of {n_ticks} position ticks "
-                              f"need {need / 2**30:.3g} GiB of flight log, more than the "
-                              f"{allowed / 2**30:.3g} GiB this machine can give")
+                              f"need {need / 2**30:.3g} GiB, more than the "
+                              f"{allowed / 2**30:.3g} GiB this process can be given")
         self.data: dict[str, np.ndarray] = {}
         for s in self.signals:
             shape = (n_ticks, *s.shape) if s.shared else (n, n_ticks, *s.shape)
@@ -162,7 +228,7 @@ def fly_flights(
     masses = np.array([f.payload.mass_kg for f in flights])
     cls = controllers.resolve(entry.kind)
     n_ticks = int(round(s.duration_s * r.position_hz))
-    log = Log(LOGGED + tuple(getattr(cls, "DIAGNOSTICS", ())), n, n_ticks, s.name)
+    log = Log(_signals(s, controller), n, n_ticks, s.name, batch_bytes(s, controller, n))
 
     models = [*forces.from_scenario(s, n, seeds), *force_models]
     plant = Plant(s, masses, bool(np.any(masses != s.payload.mass_kg)), nthread, models, rotors)

@@ -26,11 +26,11 @@ schema metadata.
 """
 
 import dataclasses
+import hashlib
 import json
 import math
 import os
 import shutil
-import tempfile
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -43,8 +43,15 @@ from quadmfc.versions import versions
 
 DISTRIBUTIONS = ("uniform", "normal", "loguniform", "choice")
 DEFAULT_MEMORY_BYTES = 1 << 30
+DEFAULT_SAMPLES = 10  # draws of the random axes when ``samples`` is not given
 PARTS_SUFFIX = ".parts"
+LOCK_NAME = "lock"
 MAX_CHUNK = 1000  # flights per batch at the most, whatever the budget
+MAX_FLIGHTS = 1_000_000  # a plan beyond this is refused before it is built (each is a row)
+# What the process holds before any flight (Python, NumPy, MuJoCo, the model: measured 0.25 to
+# 0.3 GB resident), taken off --memory-gb as a constant, so that the chunks depend only on the
+# definition and the budget, never on the process that plans them.
+BASELINE_BYTES = 300 << 20
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,6 +79,9 @@ class Definition:
     combine: str = "product"
     rng_seed: int = 0
     metrics: tuple[str, ...] = ("rmse.3d",)
+    # (path, sha256) of each controller file (kind "path/file.py:Class") the sweep flies: a
+    # resumed sweep whose file changed is another sweep
+    sources: tuple[tuple[str, str], ...] = ()
 
     def to_json(self) -> str:
         return json.dumps(dataclasses.asdict(self), sort_keys=True)
@@ -155,22 +165,41 @@ def from_table(table: dict, source: str) -> dict[str, Any]:
     for k in table:
         if k not in known:
             raise _bad(source, f"sweep.{k}", "unknown key; allowed: " + ", ".join(sorted(known)))
+    for k in ("grid", "random"):
+        if not isinstance(table.get(k, {}), dict):
+            raise _bad(source, f"sweep.{k}", f"got {table[k]!r}, expected a table of KEY = "
+                       + ("\"START:STOP:COUNT\" or [v1, v2, ...]" if k == "grid"
+                          else "\"uniform:LO:HI\" (or normal, loguniform, choice)"))
     axes = [parse_grid(f"{k}={v if isinstance(v, str) else value_text(v)}", source)
             for k, v in table.get("grid", {}).items()]
-    axes += [parse_random(f"{k}={v}", source) for k, v in table.get("random", {}).items()]
+    for k, v in table.get("random", {}).items():
+        if not isinstance(v, str):
+            raise _bad(source, f"sweep.random.{k}", f"got {v!r}, expected a string such as "
+                       "\"uniform:LO:HI\"")
+        axes.append(parse_random(f"{k}={v}", source))
     out: dict[str, Any] = {"axes": tuple(axes)}
     for k in ("samples", "seeds", "rng_seed"):
         if k in table:
-            if not isinstance(table[k], int) or isinstance(table[k], bool) or table[k] < 0:
-                raise _bad(source, f"sweep.{k}", f"got {table[k]!r}, expected an integer >= 0")
+            out[k] = whole(table[k], source, f"sweep.{k}", 0 if k == "rng_seed" else 1)
+    for k, kind in (("lhs", bool), ("combine", str)):
+        if k in table:
+            if not isinstance(table[k], kind):
+                raise _bad(source, f"sweep.{k}", f"got {table[k]!r}, expected "
+                           + ("true or false" if kind is bool else "\"product\" or \"zip\""))
             out[k] = table[k]
-    if "lhs" in table:
-        out["lhs"] = bool(table["lhs"])
-    if "combine" in table:
-        out["combine"] = table["combine"]
     if "metrics" in table:
-        out["metrics"] = tuple(table["metrics"])
+        m = table["metrics"]
+        if not isinstance(m, list) or not m or not all(isinstance(x, str) for x in m):
+            raise _bad(source, "sweep.metrics", f"got {m!r}, expected a list of \"NAME.AXIS\"")
+        out["metrics"] = tuple(m)
     return out
+
+
+def whole(v: Any, source: str, key: str, least: int) -> int:
+    """``v`` if it is an integer >= ``least`` (not a bool), else ConfigError."""
+    if not isinstance(v, int) or isinstance(v, bool) or v < least:
+        raise _bad(source, key, f"got {v!r}, expected an integer >= {least}")
+    return v
 
 
 # --- planning -----------------------------------------------------------------------------------
@@ -178,12 +207,13 @@ def from_table(table: dict, source: str) -> dict[str, Any]:
 
 @dataclasses.dataclass(frozen=True)
 class Flight:
-    """One row: its index in plan order, controller, swept values and seed."""
+    """One row: its index in plan order, controller, swept values, seed and grid point."""
 
     index: int
     controller: str
     point: tuple[tuple[str, Any], ...]
     seed: int
+    grid: int = 0  # its grid point's index in plan order (random draws are its replicates)
 
 
 def _draws(axes: Sequence[Axis], samples: int, lhs: bool, rng_seed: int) -> list[dict]:
@@ -222,7 +252,7 @@ def points(d: Definition) -> list[dict[str, Any]]:
     """The swept points, in order (without seeds)."""
     grid = [ax for ax in d.axes if ax.kind == "grid"]
     rand = [ax for ax in d.axes if ax.kind != "grid"]
-    samples = d.samples or (10 if rand else 0)
+    samples = d.samples or (DEFAULT_SAMPLES if rand else 0)
     draws = _draws(rand, samples, d.lhs, d.rng_seed)
     if d.combine == "zip":
         lengths = {len(ax.values) for ax in grid} | ({len(draws)} if rand else set())
@@ -240,37 +270,116 @@ def points(d: Definition) -> list[dict[str, Any]]:
     return [{**p, **q} for p in out for q in draws]
 
 
+def size(d: Definition) -> tuple[int, int]:
+    """(points, flights) of the plan, by arithmetic alone (nothing is built)."""
+    grid = [len(ax.values) for ax in d.axes if ax.kind == "grid"]
+    rand = any(ax.kind != "grid" for ax in d.axes)
+    draws = [d.samples or DEFAULT_SAMPLES] if rand else []
+    lengths = [*grid, *draws]
+    n = max(lengths, default=1) if d.combine == "zip" else math.prod(lengths)
+    return n, n * d.seeds * len(d.controllers)
+
+
+def check_size(d: Definition) -> None:
+    """ConfigError if the plan has more than :data:`MAX_FLIGHTS` flights or a seed past
+    2^63 - 1, found before anything is built."""
+    n, flights = size(d)
+    if flights > MAX_FLIGHTS:
+        raise _bad("sweep", "plan", f"{n} point(s) x {d.seeds} seed(s) x {len(d.controllers)} "
+                   f"controller(s) = {flights} flights, more than the {MAX_FLIGHTS} one sweep "
+                   "may plan; split it into several sweeps")
+    firsts = [v for ax in d.axes if ax.key == "seed" for v in (*ax.values, *ax.args)]
+    for v in firsts:
+        if not isinstance(v, int) or isinstance(v, bool) or v < 0:
+            raise _bad("seed", "", f"got {v!r} on the seed axis, expected integers >= 0")
+    base = scenario.parse(d.scenario_text.encode(), _path(d), d.sets).seed
+    top = max(firsts or [base]) + d.seeds - 1
+    if top >= scenario.SEED_END:
+        raise _bad("--seed", "", f"seed {max(firsts or [base])} + {d.seeds - 1} (--seeds "
+                   f"{d.seeds}) = {top}, past the largest seed 2^63 - 1")
+
+
 def plan(d: Definition, base: scenario.Scenario) -> list[Flight]:
-    """Every flight of the sweep, in plan order: controller, point, seed."""
+    """Every flight of the sweep, in plan order: controller, point, seed. A point's seeds are
+    its own ``seed`` (a swept key, else the scenario's) + 0 .. ``seeds`` - 1."""
+    check_size(d)
     pts = points(d)
+    grid = any(ax.kind == "grid" for ax in d.axes)
+    draws = len(pts) // _grid_points(d) if d.combine == "product" else 1
     out = []
     for c in d.controllers:
-        for p in pts:
+        for i, p in enumerate(pts):
+            first = int(p.get("seed", base.seed))
+            g = i // draws if grid else 0
             for j in range(d.seeds):
-                out.append(Flight(len(out), c, tuple(p.items()), base.seed + j))
+                out.append(Flight(len(out), c, tuple(p.items()), first + j, g))
     return out
 
 
-class _Loader:
-    """Scenarios of points, each loaded and validated once (from the file's own text)."""
+def _grid_points(d: Definition) -> int:
+    return math.prod(len(ax.values) for ax in d.axes if ax.kind == "grid")
 
-    def __init__(self, d: Definition, folder: Path):
-        name = Path(d.scenario).name if d.scenario.endswith(".toml") else f"{d.scenario}.toml"
-        self.path = folder / name
-        self.path.write_text(d.scenario_text, encoding="utf-8")
+
+def _freeze(v: Any) -> Any:
+    return tuple(map(_freeze, v)) if isinstance(v, list | tuple) else v
+
+
+def _path(d: Definition) -> Path:
+    """The user's scenario path (errors name it; nothing is read from it)."""
+    if d.scenario.endswith(".toml"):
+        return Path(d.scenario)
+    return scenario.resolve_path(d.scenario)
+
+
+class Loader:
+    """Scenarios of points, each parsed and validated once from the definition's own text, as
+    read from the user's file (errors name it)."""
+
+    def __init__(self, d: Definition):
         self.d = d
+        self._data = d.scenario_text.encode("utf-8")
+        self._path = _path(d)
         self._cache: dict[tuple, scenario.Scenario] = {}
 
     def __call__(self, point: tuple[tuple[str, Any], ...]) -> scenario.Scenario:
-        if point not in self._cache:
+        key = _freeze(point)  # a vector value (a list) is a key too
+        if key not in self._cache:
             sets = [*self.d.sets, *(f"{k}={value_text(v)}" for k, v in point)]
-            s = scenario.load(str(self.path), sets)
-            self._cache[point] = dataclasses.replace(s, name=_stem(self.d.scenario))
-        return self._cache[point]
+            s = scenario.parse(self._data, self._path, sets)
+            self._cache[key] = dataclasses.replace(s, name=_stem(self.d.scenario))
+        return self._cache[key]
+
+
+def controller_files(s: scenario.Scenario, names: Sequence[str]) -> tuple[tuple[str, str], ...]:
+    """(path, sha256) of each file the controllers ``names`` of ``s`` are loaded from (a kind
+    ``path/to/file.py:Class``), for :attr:`Definition.sources`."""
+    out = []
+    for name in names:
+        where = s.controller[name].kind.rpartition(":")[0]
+        if where.endswith(".py") or "/" in where or "\\" in where:
+            out.append((where, hashlib.sha256(Path(where).read_bytes()).hexdigest()))
+    return tuple(out)
 
 
 def _stem(name: str) -> str:
     return Path(name).stem if name.endswith(".toml") else name
+
+
+def random_streams(s: scenario.Scenario) -> list[str]:
+    """The keys of ``s`` that draw from a flight's seed: the ``[noise]`` stds, the sensors'
+    white noise, random walk and dropout, the wind's turbulence. None: every seed flies the
+    same flight (a bias, a delay, a gust or a steady wind are not random)."""
+    from quadmfc.sensors import spec
+
+    out = [f"noise.{f.name}" for f in dataclasses.fields(s.noise) if getattr(s.noise, f.name)]
+    for name, suffix, _, _ in spec.SIGNALS:
+        e = spec.effects(s.sensors, name)
+        out += [f"sensors.{name}.{k}" for k, v in ((f"std_{suffix}", e.std),
+                                                  (f"random_walk_{suffix}_per_sqrt_s", e.walk),
+                                                  ("dropout_prob", e.dropout)) if v]
+    if any(s.wind.turbulence.sigma_mps):
+        out.append("wind.turbulence.sigma_mps")
+    return out
 
 
 @dataclasses.dataclass(frozen=True)
@@ -283,24 +392,35 @@ class Chunk:
     flights: tuple[Flight, ...]
 
 
-def resident_bytes() -> int:
-    """This process's resident memory now, bytes (0 if unknown)."""
+def resident_bytes() -> int | None:
+    """This process's resident memory now, bytes: /proc on Linux, else the peak resident size
+    (an upper bound); None if neither is known."""
     try:
         with open("/proc/self/statm", encoding="ascii") as f:
             return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
     except (OSError, ValueError, IndexError):
-        return 0
+        pass
+    try:
+        import resource
+        import sys
+
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        return peak if sys.platform == "darwin" else peak * 1024  # bytes there, KiB elsewhere
+    except (ImportError, OSError, ValueError):
+        return None
 
 
 def flight_budget(total_bytes: int) -> int:
     """The bytes the flights of a batch may take when the whole process may take
-    ``total_bytes``: what it holds already (the libraries, about 0.3 GB) is taken off."""
-    return max(total_bytes - resident_bytes(), 64 << 20)
+    ``total_bytes``: :data:`BASELINE_BYTES` is taken off (a constant: the chunks depend only on
+    the definition and the budget)."""
+    return max(total_bytes - BASELINE_BYTES, 0)
 
 
-def chunks(d: Definition, loader: Callable, memory_bytes: int) -> list[Chunk]:
+def chunks(d: Definition, memory_bytes: int, loader: Callable | None = None) -> list[Chunk]:
     """The plan as chunks: grouped by controller and structure, each batch's flights within
-    ``memory_bytes`` (see :func:`flight_budget`)."""
+    ``memory_bytes`` (see :func:`flight_budget`), at least one flight a batch."""
+    loader = loader or Loader(d)
     base = loader(())
     groups: dict[tuple[str, str], list[Flight]] = {}
     for f in plan(d, base):
@@ -309,7 +429,8 @@ def chunks(d: Definition, loader: Callable, memory_bytes: int) -> list[Chunk]:
     structures = list(dict.fromkeys(k[1] for k in groups))
     out = []
     for (controller, shape), flights in groups.items():
-        size = max(1, min(MAX_CHUNK, memory_bytes // flight_bytes(loader(flights[0].point))))
+        fixed, each = batch_bytes(loader(flights[0].point), controller)
+        size = max(1, min(MAX_CHUNK, (memory_bytes - fixed) // each))
         for i in range(0, len(flights), size):
             out.append(Chunk(len(out), structures.index(shape), controller,
                              tuple(flights[i : i + size])))
@@ -325,27 +446,38 @@ def rechunk(all_chunks: Sequence[Chunk], most: int) -> list[Chunk]:
     return out
 
 
-def flight_bytes(s: scenario.Scenario) -> int:
-    """A flight's memory while its chunk flies: its log (about 130 floats a tick, 8 B each),
-    its MuJoCo data (about 0.2 MB) and the metrics' copies (half the log again)."""
-    ticks = int(round(s.duration_s * s.rates.position_hz))
-    return int(ticks * 130 * 8 * 1.5) + 200_000
+def batch_bytes(s: scenario.Scenario, controller: str) -> tuple[int, int]:
+    """(fixed, per flight): a batch of n flights of ``s`` takes fixed + n * per flight bytes
+    while it flies and its metrics are computed (:func:`quadmfc.sim.batch_bytes`)."""
+    from quadmfc import sim
+
+    fixed = sim.batch_bytes(s, controller, 0)
+    return fixed, sim.batch_bytes(s, controller, 1) - fixed
 
 
 # --- flying -------------------------------------------------------------------------------------
 
 
-def _rows(chunk: Chunk, log, keys: Sequence[str]) -> list[dict[str, Any]]:
+def _rows(d: Definition, chunk: Chunk, log) -> list[dict[str, Any]]:
+    """The chunk's rows. A flight whose metrics cannot be computed keeps its row, without
+    metrics, its ``metrics_error`` saying why (the chunk and the sweep go on)."""
+    keys = [ax.key for ax in d.axes]
     out = []
     for i, f in enumerate(chunk.flights):
         st = log.status[i]
         row: dict[str, Any] = {"flight": f.index, "controller": f.controller, "kind": log.kind,
-                               "group": chunk.group, "seed": f.seed}
+                               "group": chunk.group, "point": f.grid, "seed": f.seed}
         point = dict(f.point)
         for k in keys:
             row[k] = point.get(k)
-        row.update({"status": st.code, "status_message": st.message, "end_time_s": st.t_s})
-        for name, per_axis in metrics.compute(log, i).items():
+        row.update({"status": st.code, "status_message": st.message, "end_time_s": st.t_s,
+                    "metrics_error": None})
+        try:
+            values = metrics.compute(log, i)
+        except Exception as err:  # noqa: BLE001 - one flight's metrics must not sink the rest
+            row["metrics_error"] = f"{type(err).__name__}: {err}"
+            values = {}
+        for name, per_axis in values.items():
             for axis, v in per_axis.items():
                 row[f"{name}_{axis}"] = v
         out.append(row)
@@ -357,14 +489,17 @@ def fly_chunk(d: Definition, chunk: Chunk, nthread: int | None = None,
     """Fly one chunk (anywhere: a Ray worker calls this too) and return its rows."""
     from quadmfc import sim
 
-    with tempfile.TemporaryDirectory(prefix="quadmfc-sweep-") as folder:
-        loader = _Loader(d, Path(folder))
-        flights = [dataclasses.replace(loader(f.point), seed=f.seed) for f in chunk.flights]
-        log = sim.fly_flights(flights, chunk.controller, nthread=nthread, progress=progress)
-    return _rows(chunk, log, [ax.key for ax in d.axes])
+    loader = Loader(d)
+    flights = [dataclasses.replace(loader(f.point), seed=f.seed) for f in chunk.flights]
+    log = sim.fly_flights(flights, chunk.controller, nthread=nthread, progress=progress)
+    return _rows(d, chunk, log)
 
 
 # --- output -------------------------------------------------------------------------------------
+
+
+class BackendFailed(Exception):
+    """The backend (Ray) failed or could not be reached: one line for the user."""
 
 
 def _schema(d: Definition, rows: list[dict[str, Any]]):
@@ -373,15 +508,18 @@ def _schema(d: Definition, rows: list[dict[str, Any]]):
     from quadmfc.metrics import UNITS
 
     fields = []
-    for name in rows[0]:
-        values = [r[name] for r in rows if r[name] is not None]
-        if name in ("flight", "group", "seed"):
+    names = dict.fromkeys(k for r in rows for k in r)  # a group may have metrics others lack
+    for name in names:
+        values = [r[name] for r in rows if r.get(name) is not None]
+        if name in ("flight", "group", "point", "seed"):
             tp = pa.int64()
-        elif name in ("controller", "kind", "status", "status_message") or (
+        elif name in ("controller", "kind", "status", "status_message", "metrics_error") or (
                 values and all(isinstance(v, str) for v in values)):
             tp = pa.string()
         elif values and all(isinstance(v, bool) for v in values):
             tp = pa.bool_()
+        elif values and all(isinstance(v, list) for v in values):  # a vector axis
+            tp = pa.list_(pa.float64())
         else:
             tp = pa.float64()
         unit = ""
@@ -393,17 +531,6 @@ def _schema(d: Definition, rows: list[dict[str, Any]]):
         fields.append(pa.field(name, tp, metadata={"unit": unit}))
     return pa.schema(fields, metadata={"quadmfc.sweep": d.to_json(),
                                        "quadmfc.versions": json.dumps(versions())})
-
-
-def _write_part(path: Path, d: Definition, rows: list[dict[str, Any]]) -> None:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    from quadmfc.outfile import replacing
-
-    table = pa.Table.from_pylist(rows, schema=_schema(d, rows))
-    with replacing(path) as tmp:
-        pq.write_table(table, str(tmp))
 
 
 def _parts(out: Path) -> Path:
@@ -419,127 +546,363 @@ def _stamp(d: Definition, all_chunks: Sequence[Chunk]) -> str:
                        "chunks": [[f.index for f in c.flights] for c in all_chunks]})
 
 
-def prepare(d: Definition, out: Path, all_chunks: Sequence[Chunk]) -> None:
-    """The parts folder for ``d`` cut in ``all_chunks``: new, or the same sweep's to resume;
-    else ConfigError."""
-    folder = _parts(out)
-    stamp = folder / "definition.json"
-    if folder.exists():
-        if not stamp.exists() or stamp.read_text(encoding="utf-8") != _stamp(d, all_chunks):
-            raise ConfigError(str(folder), "", "holds another sweep's partial results; remove "
-                              "it or choose another --out")
-        return
-    folder.mkdir(parents=True)
-    stamp.write_text(_stamp(d, all_chunks), encoding="utf-8")
+def sweep_id(d: Definition, all_chunks: Sequence[Chunk]) -> str:
+    """What each part records as its sweep: a hash of the definition and its chunks."""
+    return hashlib.sha256(_stamp(d, all_chunks).encode()).hexdigest()[:32]
 
 
-def pending(d: Definition, out: Path, all_chunks: Sequence[Chunk]) -> list[Chunk]:
-    """The chunks not yet written (a resumed sweep skips the others)."""
-    return [c for c in all_chunks if not _part(out, c.number).exists()]
-
-
-def finish(d: Definition, out: Path, all_chunks: Sequence[Chunk]):
-    """Join the parts into ``out`` (rows in plan order), atomically; remove the parts."""
+def _write_part(path: Path, d: Definition, all_chunks: Sequence[Chunk], chunk: Chunk,
+                rows: list[dict[str, Any]]) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     from quadmfc.outfile import replacing
 
+    schema = _schema(d, rows)
+    schema = schema.with_metadata({**schema.metadata, b"quadmfc.sweep_id":
+                                   sweep_id(d, all_chunks).encode(),
+                                   b"quadmfc.chunk": str(chunk.number).encode()})
+    table = pa.Table.from_pylist(rows, schema=schema)
+    with replacing(path) as tmp:
+        pq.write_table(table, str(tmp))
+
+
+def _held(folder: Path) -> str:
+    """What a parts folder holds, for a message: its sweep and how far it got."""
+    try:
+        stamp = json.loads((folder / "definition.json").read_text(encoding="utf-8"))
+        d = stamp["definition"]
+        done = len(list(folder.glob("chunk-*.parquet")))
+        flights = sum(len(c) for c in stamp["chunks"])
+        return (f"{done} of {len(stamp['chunks'])} chunks ({flights} flights) of a sweep of "
+                f"{d['scenario']!r} with " + ", ".join(d["controllers"])
+                + (" and " + ", ".join(d["sets"]) if d["sets"] else ""))
+    except (OSError, ValueError, KeyError, TypeError):
+        return "files that are not a quadmfc sweep's partial results"
+
+
+class Lock:
+    """The parts folder's lock: one process writes a sweep's parts at a time (flock on
+    ``<out>.parts/lock``, released when the process ends, even by ``kill -9``). Without fcntl
+    (not a Unix) there is no lock."""
+
+    def __init__(self, folder: Path):
+        self.fd: int | None = None
+        try:
+            import fcntl
+        except ImportError:
+            return
+        path = folder / LOCK_NAME
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            other = os.pread(fd, 32, 0).decode("ascii", "replace").strip() or "?"
+            os.close(fd)
+            raise ConfigError(str(folder), "", f"another quadmfc (pid {other}) is flying this "
+                              "sweep into it; wait for it to finish, or choose another "
+                              "--out") from None
+        if os.fstat(fd).st_ino != os.stat(path).st_ino:  # the other one finished meanwhile
+            os.close(fd)
+            raise ConfigError(str(folder), "", "another quadmfc has just finished this sweep "
+                              "there; run the command again to fly it anew")
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, str(os.getpid()).encode(), 0)
+        self.fd = fd
+
+    def release(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+
+
+def prepare(d: Definition, out: Path, all_chunks: Sequence[Chunk]) -> Lock:
+    """The parts folder for ``d`` cut in ``all_chunks``, locked for this process: new, or the
+    same sweep's to resume; else ConfigError saying what it holds."""
+    folder = _parts(out)
+    stamp = folder / "definition.json"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise ConfigError(str(folder), "", "is a file, not a sweep's partial results folder; "
+                          "remove it or choose another --out") from None
+    lock = Lock(folder)
+    try:
+        if stamp.exists():
+            if stamp.read_text(encoding="utf-8") != _stamp(d, all_chunks):
+                raise ConfigError(str(folder), "", f"holds {_held(folder)}, not this sweep's; "
+                                  "remove the folder to discard them, or choose another --out")
+        elif any(p.name != LOCK_NAME for p in folder.iterdir()):
+            raise ConfigError(str(folder), "", f"holds {_held(folder)}; remove the folder to "
+                              "discard them, or choose another --out")
+        else:
+            from quadmfc.outfile import replacing
+
+            with replacing(stamp) as tmp:
+                tmp.write_text(_stamp(d, all_chunks), encoding="utf-8")
+    except BaseException:
+        lock.release()
+        raise
+    return lock
+
+
+def _check_part(path: Path, d: Definition, all_chunks: Sequence[Chunk], c: Chunk) -> None:
+    """ConfigError unless ``path`` is chunk ``c`` of this very sweep, with its flights."""
+    import pyarrow.parquet as pq
+
+    if not path.is_file():
+        raise ConfigError(str(path), "", f"is not a file; remove it to fly chunk {c.number} "
+                          "again")
+    try:
+        meta = pq.read_schema(str(path)).metadata or {}
+    except (OSError, ValueError) as err:  # pyarrow's ArrowInvalid is a ValueError
+        raise ConfigError(str(path), "", f"cannot be read ({err}); remove it to fly chunk "
+                          f"{c.number} again") from None
+    held = meta.get(b"quadmfc.chunk", b"?").decode("ascii", "replace")
+    if meta.get(b"quadmfc.sweep_id", b"").decode("ascii", "replace") != sweep_id(d, all_chunks):
+        raise ConfigError(str(path), "", f"holds chunk {held} of another sweep, not chunk "
+                          f"{c.number} of this one; remove it to fly that chunk again")
+    if held != str(c.number):
+        raise ConfigError(str(path), "", f"holds chunk {held} of this sweep, not chunk "
+                          f"{c.number}; remove it to fly chunk {c.number} again")
+
+
+def pending(d: Definition, out: Path, all_chunks: Sequence[Chunk]) -> list[Chunk]:
+    """The chunks not yet written (a resumed sweep skips the others, each checked to be its
+    own chunk: else ConfigError naming the file)."""
+    todo = []
+    for c in all_chunks:
+        part = _part(out, c.number)
+        if os.path.lexists(part):
+            _check_part(part, d, all_chunks, c)
+        else:
+            todo.append(c)
+    return todo
+
+
+def join(d: Definition, out: Path, all_chunks: Sequence[Chunk]):
+    """The parts as one table, rows in plan order; ConfigError if a part is not its chunk or
+    a flight is missing or twice."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
     rows = []
     for c in all_chunks:
-        rows += pq.read_table(_part(out, c.number)).to_pylist()
+        part = _part(out, c.number)
+        _check_part(part, d, all_chunks, c)
+        mine = pq.read_table(str(part)).to_pylist()
+        if [r["flight"] for r in mine] != [f.index for f in c.flights]:
+            raise ConfigError(str(part), "", f"does not hold the flights of chunk {c.number}; "
+                              "remove it to fly that chunk again")
+        rows += mine
     rows.sort(key=lambda r: r["flight"])
-    table = pa.Table.from_pylist(rows, schema=_schema(d, rows))
+    return pa.Table.from_pylist(rows, schema=_schema(d, rows))
+
+
+def finish(d: Definition, out: Path, all_chunks: Sequence[Chunk], table=None):
+    """Write the joined parts (``table``, else :func:`join`) into ``out`` atomically; then
+    remove the parts. An OSError leaves the parts as they were."""
+    import pyarrow.parquet as pq
+
+    from quadmfc.outfile import replacing
+
+    table = join(d, out, all_chunks) if table is None else table
     with replacing(out) as tmp:
         pq.write_table(table, str(tmp))
     shutil.rmtree(_parts(out))
     return table
 
 
-def run_local(d: Definition, out: Path, todo: Sequence[Chunk], nthread: int | None,
-              progress: Callable[[int], None] | None = None) -> None:
+def run_local(d: Definition, out: Path, all_chunks: Sequence[Chunk], todo: Sequence[Chunk],
+              nthread: int | None, progress: Callable[[int], None] | None = None) -> None:
     """Fly the chunks in this process, one Batch at a time, each written when done."""
     for c in todo:
-        _write_part(_part(out, c.number), d, fly_chunk(d, c, nthread))
+        _write_part(_part(out, c.number), d, all_chunks, c, fly_chunk(d, c, nthread))
         if progress is not None:
             progress(len(c.flights))
 
 
-def run_ray(d: Definition, out: Path, todo: Sequence[Chunk], address: str | None,
-            progress: Callable[[int], None] | None = None) -> None:
-    """Fly the chunks as Ray tasks (retried by Ray on failure); the driver writes each chunk's
-    rows once, as they arrive."""
+RAY_CONNECT_TIMEOUT_S = 10.0
+
+
+def _reachable(address: str) -> None:
+    """BackendFailed unless ``host:port`` takes a TCP connection within
+    :data:`RAY_CONNECT_TIMEOUT_S` (Ray itself would retry for ever, loudly)."""
+    import socket
+
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not port.isdigit() or not host:
+        raise ConfigError("--address", address, "expected HOST:PORT (or auto)")
+    try:
+        socket.create_connection((host, int(port)), timeout=RAY_CONNECT_TIMEOUT_S).close()
+    except (OSError, OverflowError) as err:
+        raise BackendFailed(f"--address {address}: cannot reach a Ray cluster there "
+                            f"({getattr(err, 'strerror', None) or err}) within "
+                            f"{RAY_CONNECT_TIMEOUT_S:g} s") from None
+
+
+def connect_ray(address: str | None) -> Any:
+    """Ray, connected to ``address`` (default RAY_ADDRESS, else a local Ray); ConfigError
+    without Ray, BackendFailed if the cluster cannot be reached."""
+    address = address or os.environ.get("RAY_ADDRESS") or None
+    if address not in (None, "auto", "local"):
+        _reachable(address)
     try:
         import ray
     except ImportError:
         raise ConfigError("--backend ray", "", "needs Ray: pip install \"quadmfc[ray]\"") from None
-    address = address or os.environ.get("RAY_ADDRESS") or None
     if not ray.is_initialized():
-        ray.init(address=address, include_dashboard=False, log_to_driver=False,
-                 configure_logging=False)
+        try:
+            ray.init(address=address, include_dashboard=False, log_to_driver=False,
+                     configure_logging=False)
+        except Exception as err:  # noqa: BLE001 - Ray raises many kinds; the user needs one line
+            raise BackendFailed(f"--backend ray: cannot start or join Ray: "
+                                f"{str(err).strip().splitlines()[0] if str(err) else err!r}"
+                                ) from None
+    return ray
+
+
+def run_ray(d: Definition, out: Path, all_chunks: Sequence[Chunk], todo: Sequence[Chunk],
+            address: str | None, progress: Callable[[int], None] | None = None) -> None:
+    """Fly the chunks as Ray tasks (retried by Ray on failure); the driver writes each chunk's
+    rows once, as they arrive. Ray failing (its raylet killed, say) is BackendFailed, the
+    chunks written so far kept."""
+    ray = connect_ray(address)
     task = ray.remote(max_retries=3)(fly_chunk)
-    running = {task.remote(d, c, 1): c for c in todo}
-    while running:
-        done, _ = ray.wait(list(running), num_returns=1)
-        c = running.pop(done[0])
-        part = _part(out, c.number)
-        if not part.exists():  # never written twice
-            _write_part(part, d, ray.get(done[0]))
-        if progress is not None:
-            progress(len(c.flights))
+    try:
+        running = {task.remote(d, c, 1): c for c in todo}
+        while running:
+            done, _ = ray.wait(list(running), num_returns=1)
+            c = running.pop(done[0])
+            part = _part(out, c.number)
+            if not part.exists():  # never written twice
+                _write_part(part, d, all_chunks, c, ray.get(done[0]))
+            if progress is not None:
+                progress(len(c.flights))
+    except (OSError, KeyboardInterrupt, ConfigError):
+        raise
+    except Exception as err:  # noqa: BLE001 - a Ray failure, of one of its many kinds
+        first = str(err).strip().splitlines()[0] if str(err).strip() else repr(err)
+        raise BackendFailed(f"--backend ray: {type(err).__name__}: {first}") from None
+
+
+def run(d: Definition, out: Path, backend: str = "local",
+        memory_bytes: int = DEFAULT_MEMORY_BYTES, chunk_flights: int | None = None,
+        address: str | None = None, progress: Callable[[int], None] | None = None):
+    """Plan, fly (``local`` or ``ray``) and join the sweep into ``out``, resuming its parts if
+    any; returns the table. The CLI, the report and the benchmark all fly this way."""
+    all_chunks = plan_chunks(d, memory_bytes, chunk_flights)
+    lock = prepare(d, out, all_chunks)
+    try:
+        todo = pending(d, out, all_chunks)
+        if backend == "ray":
+            run_ray(d, out, all_chunks, todo, address, progress)
+        else:
+            run_local(d, out, all_chunks, todo, None, progress)
+        return finish(d, out, all_chunks)
+    finally:
+        lock.release()
+
+
+def plan_chunks(d: Definition, memory_bytes: int, chunk_flights: int | None = None,
+                loader: Callable | None = None) -> list[Chunk]:
+    """The chunks of ``d`` for a process of ``memory_bytes`` (see :func:`flight_budget`), cut
+    to ``chunk_flights`` flights at most if given: they depend on these alone."""
+    out = chunks(d, flight_budget(memory_bytes), loader)
+    return rechunk(out, chunk_flights) if chunk_flights else out
 
 
 # --- summary ------------------------------------------------------------------------------------
 
 
-def summary(table, metric_names: Sequence[str], resamples: int = 1000,
-            rng_seed: int = 0) -> list[dict[str, Any]]:
-    """Per controller and group: count, failure rate, and per metric (``name.axis``) mean with a
-    95 % bootstrap interval (``resamples`` resamples of the flights), median, p95 and worst
-    (the value of largest magnitude: a signed error's worst is its largest deviation) over the
-    flights that flew the whole scenario."""
+def replicates(d: Definition) -> str:
+    """What a summary entry's flights are replicates of its grid point over."""
+    rand = [ax.key for ax in d.axes if ax.kind != "grid"]
+    what = [f"{d.seeds} seeds"] if d.seeds > 1 or not rand else []
+    if rand:
+        what.append(f"{d.samples or DEFAULT_SAMPLES} random draws of " + ", ".join(rand))
+    return " x ".join(what)
+
+
+def _law(ax: Axis) -> str:
+    return f"random {ax.kind}:" + (",".join(map(value_text, ax.args)) if ax.kind == "choice"
+                                   else ":".join(f"{a:g}" for a in ax.args))
+
+
+def summary(table, metric_names: Sequence[str], resamples: int = 1000, rng_seed: int = 0,
+            identical_seeds: bool = False) -> list[dict[str, Any]]:
+    """One entry per controller and grid point, in plan order: ``point`` (every swept key: a
+    grid key its value, a random key its law), ``replicates`` (what the entry's flights
+    replicate: seeds, random draws), ``count``, ``failure_rate`` (flights that did not fly the
+    whole scenario), ``flagged_rate`` (flew it in a sustained oscillation: their metrics count)
+    and per metric (``name.axis``) :func:`stats` over the flights that flew the whole scenario.
+    ``identical_seeds``: the scenario has no random stream, so its seeds fly the same flight
+    (said in ``replicates``). The definition is read from the table's metadata."""
+    from quadmfc.flightlog import Status
+
+    d = json.loads(table.schema.metadata[b"quadmfc.sweep"])
+    axes = [Axis(a["key"], a["kind"], tuple(a["values"]), tuple(a["args"])) for a in d["axes"]]
+    defn = Definition(**{**d, "axes": tuple(axes), "sets": tuple(d["sets"]),
+                         "controllers": tuple(d["controllers"]), "metrics": tuple(d["metrics"])})
+    what = replicates(defn)
+    if identical_seeds and defn.seeds > 1:
+        what += " (the scenario has no random stream: its seeds fly identical flights)"
+    grid = [ax.key for ax in axes if ax.kind == "grid"]
+    laws = {ax.key: _law(ax) for ax in axes if ax.kind != "grid"}
     rows = table.to_pylist()
-    groups = sorted({r["group"] for r in rows})
+    entries: dict[tuple[str, int], list[dict]] = {}
+    for r in rows:
+        entries.setdefault((r["controller"], r["point"]), []).append(r)
     out = []
-    for c in dict.fromkeys(r["controller"] for r in rows):
-        for g in groups:
-            mine = [r for r in rows if r["controller"] == c and r["group"] == g]
-            if not mine:
-                continue
-            ok = [r for r in mine if r["status"] == "ok"]
-            entry: dict[str, Any] = {"controller": c, "group": g, "count": len(mine),
-                                     "failure_rate": 1 - len(ok) / len(mine)}
-            for m in metric_names:
-                col = m.replace(".", "_")
-                v = np.array([r[col] for r in ok if r.get(col) is not None], dtype=float)
-                entry[m] = stats(v, resamples, rng_seed)
-            out.append(entry)
+    for (c, _), mine in entries.items():
+        status = [Status(r["status"], 0.0, "") for r in mine]
+        done = [r for r, st in zip(mine, status, strict=True) if st.completed]
+        flagged = sum(st.flagged for st in status)
+        entry: dict[str, Any] = {
+            "controller": c, "point": {**{k: mine[0][k] for k in grid}, **laws},
+            "replicates": what, "count": len(mine),
+            "failure_rate": 1 - len(done) / len(mine), "flagged_rate": flagged / len(mine)}
+        for m in metric_names:
+            col = m.replace(".", "_")
+            v = np.array([r[col] for r in done if r.get(col) is not None], dtype=float)
+            entry[m] = stats(v, resamples, rng_seed)
+        out.append(entry)
     return out
 
 
-def stats(v: np.ndarray, resamples: int = 1000, rng_seed: int = 0) -> dict[str, float | None]:
-    """Mean with its 95 % bootstrap interval (``resamples`` resamples), median, p95 and worst
-    (the value of largest magnitude) of ``v``; all None for no values."""
+def stats(v: np.ndarray, resamples: int = 1000, rng_seed: int = 0) -> dict[str, Any]:
+    """``n`` values, their mean with its 95 % bootstrap interval (``resamples`` resamples; None
+    from fewer than 2 values, ``ci_note`` says so), median, p95 and worst (the value of largest
+    magnitude) of ``v``; all None for no values."""
+    keys = ("mean", "ci_low", "ci_high", "median", "p95", "worst")
     if v.size == 0:
-        return {k: None for k in ("mean", "ci_low", "ci_high", "median", "p95", "worst")}
+        return {"n": 0, **{k: None for k in keys}, "ci_note": "no values"}
+    out: dict[str, Any] = {"n": int(v.size), "mean": float(v.mean()), "ci_low": None,
+                           "ci_high": None, "median": float(np.median(v)),
+                           "p95": float(np.quantile(v, 0.95)),
+                           "worst": float(v[np.argmax(np.abs(v))]), "ci_note": None}
+    if v.size < 2:
+        out["ci_note"] = "one replicate: no interval"
+        return out
     rng = np.random.default_rng(rng_seed)
     means = v[rng.integers(0, v.size, (resamples, v.size))].mean(axis=1)
     lo, hi = np.quantile(means, [0.025, 0.975])
-    return {"mean": float(v.mean()), "ci_low": float(lo), "ci_high": float(hi),
-            "median": float(np.median(v)), "p95": float(np.quantile(v, 0.95)),
-            "worst": float(v[np.argmax(np.abs(v))])}
+    out["ci_low"], out["ci_high"] = float(lo), float(hi)
+    return out
 
 
 def worst(table, metric: str, k: int) -> dict[str, list[int]]:
-    """Per controller, the ``k`` worst flights' indices: failures first, then the largest
-    magnitude of ``metric`` (``name.axis``)."""
+    """Per controller, the ``k`` worst flights' indices: those that did not fly the whole
+    scenario first, then the flagged, then the largest magnitude of ``metric`` (``name.axis``)."""
+    from quadmfc.flightlog import Status
+
     col = metric.replace(".", "_")
     out: dict[str, list[int]] = {}
     rows = table.to_pylist()
     for c in dict.fromkeys(r["controller"] for r in rows):
         mine = [r for r in rows if r["controller"] == c]
-        mine.sort(key=lambda r: (r["status"] == "ok", -(abs(r[col]) if r[col] is not None
-                                                         else math.inf)))
+        mine.sort(key=lambda r: (Status(r["status"], 0.0, "").completed, r["status"] == "ok",
+                                 -(abs(r[col]) if r.get(col) is not None else math.inf)))
         out[c] = [r["flight"] for r in mine[:k]]
     return out
 
@@ -548,10 +911,9 @@ def iter_flights(d: Definition, indices: Sequence[int]) -> Iterator:
     """Fly the flights of ``indices`` alone, each a full :class:`FlightLog` (for recordings)."""
     from quadmfc import sim
 
-    with tempfile.TemporaryDirectory(prefix="quadmfc-sweep-") as folder:
-        loader = _Loader(d, Path(folder))
-        flights = {f.index: f for f in plan(d, loader(()))}
-        for i in indices:
-            f = flights[i]
-            yield f, sim.fly_flights([dataclasses.replace(loader(f.point), seed=f.seed)],
-                                     f.controller)
+    loader = Loader(d)
+    flights = {f.index: f for f in plan(d, loader(()))}
+    for i in indices:
+        f = flights[i]
+        yield f, sim.fly_flights([dataclasses.replace(loader(f.point), seed=f.seed)],
+                                 f.controller)

@@ -1,10 +1,13 @@
 """``quadmfc sweep``: from the command line's options to a sweep's file, summary and figures.
 
 The work is :mod:`quadmfc.sweep`'s; this module checks the input (one line, exit 2), shows the
-progress (flights per second, ETA) on a terminal, and writes what was asked.
+progress (flights per second, ETA) on a terminal, and writes what was asked: every output is
+tried, one that fails is one line and exit 1 (the flights' chunks stay in ``<out>.parts`` when
+the sweep's own file cannot be written: the same command joins them again).
 """
 
 import json
+import math
 import sys
 import time
 import tomllib
@@ -19,6 +22,8 @@ from quadmfc import sweep
 from quadmfc.metrics import AXES, UNITS
 from quadmfc.schema import ConfigError
 from quadmfc.versions import versions
+
+MAX_MEMORY_GB = 1 << 20  # a budget beyond a pebibyte is a typo
 
 
 @dataclass(frozen=True)
@@ -46,9 +51,40 @@ class Options:
     quiet: bool
 
 
+def _check_options(o: Options) -> None:
+    """The numeric options' ranges; ConfigError naming the option."""
+    for option, value, least in (("--samples", o.samples, 1), ("--seeds", o.seeds, 1),
+                                 ("--rng-seed", o.rng_seed, 0),
+                                 ("--chunk-flights", o.chunk_flights, 1),
+                                 ("--record-worst", o.record_worst, 0)):
+        if value is not None:
+            sweep.whole(value, option, "", least)
+    baseline = sweep.BASELINE_BYTES / 2**30
+    if not (math.isfinite(o.memory_gb) and baseline < o.memory_gb <= MAX_MEMORY_GB):
+        raise ConfigError("--memory-gb", "", f"got {o.memory_gb!r}, expected a number of GB "
+                          f"above the {baseline:.2g} GB the process needs before any flight "
+                          f"and at most {MAX_MEMORY_GB}")
+
+
+def _axes(kw_axes: tuple, o: Options) -> dict[str, sweep.Axis]:
+    """The file's axes, each replaced by a --grid or --random of the same key; a key given twice
+    on the command line is ConfigError."""
+    axes = {ax.key: ax for ax in kw_axes}
+    given: set[str] = set()
+    for option, parse, texts in (("--grid", sweep.parse_grid, o.grid),
+                                 ("--random", sweep.parse_random, o.random)):
+        for ax in map(parse, texts):
+            if ax.key in given:
+                raise ConfigError(option, ax.key, "is swept twice; give each key once")
+            given.add(ax.key)
+            axes[ax.key] = ax
+    return axes
+
+
 def definition(o: Options) -> tuple[sweep.Definition, scenario_mod.Scenario]:
     """The sweep's definition from the options and the file's ``[sweep]`` table; ConfigError
     on bad input."""
+    _check_options(o)
     base = scenario_mod.load(o.scenario, o.sets, seed=o.seed)
     path = scenario_mod.resolve_path(o.scenario)
     text = path.read_text(encoding="utf-8-sig")
@@ -56,9 +92,7 @@ def definition(o: Options) -> tuple[sweep.Definition, scenario_mod.Scenario]:
     if not isinstance(table, dict):
         raise ConfigError(str(path), "sweep", "expected a table")
     kw = sweep.from_table(table, str(path))
-    axes = {ax.key: ax for ax in kw.pop("axes")}
-    axes.update({ax.key: ax for ax in map(sweep.parse_grid, o.grid)})
-    axes.update({ax.key: ax for ax in map(sweep.parse_random, o.random)})
+    axes = _axes(kw.pop("axes"), o)
     for key, value in (("samples", o.samples), ("seeds", o.seeds), ("combine", o.combine),
                        ("rng_seed", o.rng_seed)):
         if value is not None:
@@ -72,8 +106,8 @@ def definition(o: Options) -> tuple[sweep.Definition, scenario_mod.Scenario]:
         if name not in UNITS or axis not in AXES:
             raise ConfigError("--metric", m, "expected NAME.AXIS with NAME one of "
                               + ", ".join(UNITS) + " and AXIS one of " + ", ".join(AXES))
-    if kw.get("seeds", 1) < 1:
-        raise ConfigError("--seeds", "", "expected at least 1")
+    if kw.get("samples") and all(ax.kind == "grid" for ax in axes.values()):
+        raise ConfigError("--samples", "", "there is no random axis to draw (--random)")
     controllers = tuple(o.controllers or base.controllers)
     for c in controllers:
         if c not in base.controller:
@@ -84,7 +118,9 @@ def definition(o: Options) -> tuple[sweep.Definition, scenario_mod.Scenario]:
     # --seed sets the scenario's seed; the sweep's own seeds count from it
     sets = (*o.sets, *([f"seed={o.seed}"] if o.seed is not None else []))
     d = sweep.Definition(scenario=o.scenario, scenario_text=text, sets=sets,
-                         controllers=controllers, axes=tuple(axes.values()), **kw)
+                         controllers=controllers, axes=tuple(axes.values()),
+                         sources=sweep.controller_files(base, controllers), **kw)
+    sweep.check_size(d)
     return d, base
 
 
@@ -106,70 +142,190 @@ def _progress(total: int, show: bool):
     return bar, update
 
 
+def _warn(message: str) -> None:
+    typer.echo(f"quadmfc: warning: {message}", err=True)
+
+
+def _check_memory(all_chunks: list, loader, memory_bytes: int) -> None:
+    """Refuse (ConfigError) a plan whose largest batch this process cannot hold: under its
+    limits (ulimit) and the machine's free memory, or over --memory-gb with what the process
+    holds already. The chunks are never cut anew for that: they depend on the definition."""
+    from quadmfc import sim
+
+    need = max(sim.batch_bytes(loader(c.flights[0].point), c.controller, len(c.flights))
+               for c in all_chunks)
+    held = sweep.resident_bytes()
+    if held is not None and held + need > memory_bytes:
+        raise ConfigError("--memory-gb", "", f"{memory_bytes / 2**30:.3g} GB cannot hold this "
+                          f"process ({held / 2**30:.3g} GB now) and its largest batch "
+                          f"({need / 2**30:.3g} GB); give more, or fewer --chunk-flights")
+    available = sim.available_memory()
+    if available is None:
+        _warn("this system does not say how much memory is free: the memory guard is off")
+    elif need > available * sim.MEMORY_SHARE:
+        raise ConfigError("--memory-gb", "", f"the largest batch needs {need / 2**30:.3g} GB, "
+                          f"more than the {available * sim.MEMORY_SHARE / 2**30:.3g} GB this "
+                          "process can be given (its limits, the free memory); give less, or "
+                          "fewer --chunk-flights")
+
+
+def _outputs(o: Options, d: sweep.Definition, out: Path) -> list[tuple[str, Path]]:
+    """(option, path) of each file the command writes, checked before anything is flown."""
+    from quadmfc.cli import _check_writable
+    from quadmfc.outfile import name_max
+
+    _check_writable("--out", out, (".parquet",))
+    parts = out.name + sweep.PARTS_SUFFIX
+    if len(parts.encode()) > name_max(out.parent):
+        raise ConfigError("--out", str(out), f"too long a name: its partial results' folder "
+                          f"{parts} would be {len(parts.encode())} bytes, more than the "
+                          f"{name_max(out.parent)} a name may have here")
+    found = [(option, p) for option, p in (("--json", o.json_path), ("--plot", o.plot))
+             if p is not None]
+    if o.record_worst:
+        found.append(("--record-worst", _worst_path(o)))
+    for option, p in found:
+        _check_writable(option, p, {"--json": (".json",), "--plot": (".png", ".svg"),
+                                    "--record-worst": (".rrd",)}[option])
+    return found
+
+
+def _worst_path(o: Options) -> Path:
+    return Path("runs") / f"{Path(o.scenario).stem}-sweep-worst.rrd"
+
+
+def _identical_seeds(d: sweep.Definition, loader) -> bool:
+    """True if the sweep has several seeds a point but no point draws from them."""
+    return d.seeds > 1 and not any(sweep.random_streams(loader(tuple(p.items())))
+                                   for p in sweep.points(d))
+
+
 def run(o: Options) -> int:
     """The command; returns the exit code."""
-    from quadmfc.cli import BadInput, _check_writable, _write_json
+    from quadmfc.cli import BadInput
 
     try:
-        d, base = definition(o)
+        d, _ = definition(o)
         out = o.out or Path("runs") / f"{Path(o.scenario).stem}-sweep.parquet"
-        _check_writable("--out", out, (".parquet",))
-        for option, p, suffixes in (("--json", o.json_path, (".json",)),
-                                    ("--plot", o.plot, (".png", ".svg"))):
-            if p is not None:
-                _check_writable(option, p, suffixes)
-        import tempfile
-
-        with tempfile.TemporaryDirectory(prefix="quadmfc-sweep-") as folder:
-            loader = sweep._Loader(d, Path(folder))
-            budget = sweep.flight_budget(int(o.memory_gb * 2**30))
-            all_chunks = sweep.chunks(d, loader, budget)
-        if o.chunk_flights:
-            all_chunks = sweep.rechunk(all_chunks, o.chunk_flights)
-        sweep.prepare(d, out, all_chunks)
+        _outputs(o, d, out)
+        loader = sweep.Loader(d)
+        memory_bytes = int(o.memory_gb * 2**30)
+        all_chunks = sweep.plan_chunks(d, memory_bytes, o.chunk_flights, loader)
+        _check_memory(all_chunks, loader, memory_bytes)
+        if o.backend == "ray":
+            sweep.connect_ray(o.address)
+        identical = _identical_seeds(d, loader)
+        lock = sweep.prepare(d, out, all_chunks)
     except (ConfigError, BadInput) as err:
         typer.echo(f"quadmfc: error: {err}", err=True)
         return 2
+    except sweep.BackendFailed as err:
+        typer.echo(f"quadmfc: error: {err}", err=True)
+        return 1
+    if identical:
+        # flown as asked: rows are always the flights they name, whatever a plug-in draws
+        _warn(f"{d.scenario} has no random stream (noise, sensor noise, turbulence): its "
+              f"{d.seeds} seeds per point fly identical flights; flying them as asked "
+              "(--seeds 1 gives the same numbers)")
+    try:
+        return _fly_and_write(o, d, out, all_chunks, identical)
+    finally:
+        lock.release()
+
+
+def _fly(o: Options, d: sweep.Definition, out: Path, all_chunks: list) -> None:
+    """Fly the chunks not yet in the parts folder, each written there when done."""
+    parts = f"{out}{sweep.PARTS_SUFFIX}"
     todo = sweep.pending(d, out, all_chunks)
     total = sum(len(c.flights) for c in all_chunks)
     left = sum(len(c.flights) for c in todo)
     if not o.quiet and left < total:
-        typer.echo(f"resuming: {total - left} of {total} flights already in {out}.parts",
-                   err=True)
+        typer.echo(f"resuming: {total - left} of {total} flights already in {parts}", err=True)
     bar, progress = _progress(left, not o.quiet and sys.stderr.isatty())
     try:
         if bar is not None:
             bar.__enter__()
         if o.backend == "ray":
-            sweep.run_ray(d, out, todo, o.address, progress)
+            sweep.run_ray(d, out, all_chunks, todo, o.address, progress)
         else:
-            sweep.run_local(d, out, todo, None, progress)
-    except KeyboardInterrupt:
-        done = len(all_chunks) - len(sweep.pending(d, out, all_chunks))
-        typer.echo(f"quadmfc: interrupted; {done} of {len(all_chunks)} chunks are in "
-                   f"{out}.parts; run the same command again to continue", err=True)
-        return 130
-    except ConfigError as err:
-        typer.echo(f"quadmfc: error: {err}", err=True)
-        return 2
+            sweep.run_local(d, out, all_chunks, todo, None, progress)
     finally:
         if bar is not None:
             bar.__exit__(None, None, None)
-    table = sweep.finish(d, out, all_chunks)
-    stats = sweep.summary(table, d.metrics)
-    if not o.quiet:
-        typer.echo(text(stats, d.metrics))
-        typer.echo(f"wrote {out} ({table.num_rows} flights)")
-    if o.json_path is not None:
-        _write_json(o.json_path, {"definition": json.loads(d.to_json()), "summary": stats,
-                                  "file": str(out), "versions": versions()})
-    if o.plot is not None:
-        from quadmfc import sweepplot
 
-        sweepplot.figure(table, d, o.plot)
+
+def _kept(d: sweep.Definition, out: Path, all_chunks: list) -> str:
+    done = len(all_chunks) - len(sweep.pending(d, out, all_chunks))
+    return (f"{done} of {len(all_chunks)} chunks are in {out}{sweep.PARTS_SUFFIX}; run the same "
+            "command again to continue")
+
+
+def _fly_and_write(o: Options, d: sweep.Definition, out: Path, all_chunks: list,
+                   identical: bool) -> int:
+    from quadmfc.cli import WriteFailed, _error, _out, _write_all, _write_json
+
+    try:
+        _fly(o, d, out, all_chunks)
+    except KeyboardInterrupt:
+        typer.echo(f"quadmfc: interrupted; {_kept(d, out, all_chunks)}", err=True)
+        return 130
+    except ConfigError as err:
+        _error(str(err))
+        return 2
+    except OSError as err:
+        _error(f"--out {out}: cannot write a chunk: {err.strerror or err}; "
+               + _kept(d, out, all_chunks))
+        return 1
+    except sweep.BackendFailed as err:
+        _error(f"{err}; {_kept(d, out, all_chunks)}")
+        return 1
+    except MemoryError:
+        _error(f"--memory-gb {o.memory_gb:g}: out of memory flying a chunk; give less, or "
+               f"fewer --chunk-flights; {_kept(d, out, all_chunks)}")
+        return 2
+    try:
+        table = sweep.join(d, out, all_chunks)
+    except ConfigError as err:
+        _error(str(err))
+        return 2
+    stats = sweep.summary(table, d.metrics, identical_seeds=identical)
+    failed = False
+    try:
+        sweep.finish(d, out, all_chunks, table)
+    except OSError as err:
+        _error(f"--out {out}: cannot write: {err.strerror or err}; the flights stay in "
+               f"{out}{sweep.PARTS_SUFFIX}: run the same command again to write it")
+        failed = True
+    lost = [r for r in table.to_pylist() if r["metrics_error"] is not None]
+    if lost:
+        _warn(f"the metrics of {len(lost)} flight(s) could not be computed (flight "
+              f"{lost[0]['flight']}: {lost[0]['metrics_error']}); their rows have none")
+    outputs = []
+    if o.json_path is not None:
+        outputs.append(("--json", o.json_path, lambda: _write_json(o.json_path, {
+            "definition": json.loads(d.to_json()), "summary": stats,
+            "file": str(out), "versions": versions()})))
+    if o.plot is not None:
+        def figure() -> None:
+            from quadmfc import sweepplot
+
+            sweepplot.figure(table, d, o.plot)
+
+        outputs.append(("--plot", o.plot, figure))
     if o.record_worst:
-        _record_worst(d, table, o)
-    return 0
+        outputs.append(("--record-worst", _worst_path(o), lambda: _record_worst(d, table, o)))
+    written, bad = _write_all(outputs)
+    if not o.quiet:
+        try:
+            _out(text(stats, d.metrics))
+            if not failed:
+                _out(f"wrote {out} ({table.num_rows} flights)")
+            for path in written:
+                _out(f"wrote {path}")
+        except WriteFailed as err:
+            _error(str(err))
+            failed = True
+    return 1 if failed or bad else 0
 
 
 def _record_worst(d: sweep.Definition, table: Any, o: Options) -> None:
@@ -181,32 +337,41 @@ def _record_worst(d: sweep.Definition, table: Any, o: Options) -> None:
     for controller, indices in sweep.worst(table, d.metrics[0], o.record_worst).items():
         for f, log in sweep.iter_flights(d, indices):
             logs.append(replace(log, controller=f"{controller}_flight{f.index}"))
-    path = Path("runs") / f"{Path(o.scenario).stem}-sweep-worst.rrd"
-    recording.write(logs, path, title=f"{d.scenario}: the {o.record_worst} worst flights per "
-                    f"controller by {d.metrics[0]}")
-    if not o.quiet:
-        typer.echo(f"wrote {path}")
+    recording.write(logs, _worst_path(o), title=f"{d.scenario}: the {o.record_worst} worst "
+                    f"flights per controller by {d.metrics[0]}")
 
 
 def _fmt(v: float | None) -> str:
     return "-" if v is None else f"{v:.4g}"
 
 
+def _point(p: dict[str, Any]) -> str:
+    return ", ".join(f"{k}={v}" for k, v in p.items()) or "-"
+
+
 def text(stats: list[dict[str, Any]], metric_names) -> str:
-    """The summary as a table: a row per controller (and group) and metric."""
-    rows = [["controller", "group", "flights", "failed", "metric", "mean [95 % CI]", "median",
-             "p95", "worst"]]
+    """The summary as a table: a row per controller, grid point and metric, under a line
+    saying what the replicates of a point are."""
+    rows = [["controller", "point", "flights", "failed", "flagged", "metric", "mean [95 % CI]",
+             "median", "p95", "worst"]]
     for s in stats:
         for m in metric_names:
             st = s[m]
-            ci = "-" if st["mean"] is None else (
-                f"{_fmt(st['mean'])} [{_fmt(st['ci_low'])}, {_fmt(st['ci_high'])}]")
+            if st["mean"] is None:
+                ci = "-"
+            elif st["ci_low"] is None:
+                ci = f"{_fmt(st['mean'])} [{st['ci_note']}]"
+            else:
+                ci = f"{_fmt(st['mean'])} [{_fmt(st['ci_low'])}, {_fmt(st['ci_high'])}]"
             unit = UNITS[m.partition(".")[0]]
-            rows.append([s["controller"], str(s["group"]), str(s["count"]),
-                         f"{100 * s['failure_rate']:.1f} %", f"{m} ({unit})" if unit else m,
-                         ci, _fmt(st["median"]), _fmt(st["p95"]), _fmt(st["worst"])])
+            rows.append([s["controller"], _point(s["point"]), str(s["count"]),
+                         f"{100 * s['failure_rate']:.1f} %", f"{100 * s['flagged_rate']:.1f} %",
+                         f"{m} ({unit})" if unit else m, ci, _fmt(st["median"]),
+                         _fmt(st["p95"]), _fmt(st["worst"])])
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
              for r in rows]
     lines.insert(1, "  ".join("-" * w for w in widths))
+    if stats:
+        lines.insert(0, f"each point's flights: {stats[0]['replicates']}")
     return "\n".join(lines)

@@ -96,8 +96,13 @@ def test_the_rows_are_the_plan(payload_sweep):
     definition = json.loads(table.schema.metadata[b"quadmfc.sweep"])
     assert definition["controllers"] == ["pd", "pid"]
     summary = json.loads((folder / "s.json").read_text())["summary"]
-    assert [(s["controller"], s["count"], s["failure_rate"]) for s in summary] == [
-        ("pd", 10, 0.0), ("pid", 10, 0.0)]
+    # one entry per controller and grid point; its count the point's seeds
+    assert [(s["controller"], s["point"], s["count"], s["failure_rate"], s["flagged_rate"])
+            for s in summary] == [(c, {"payload.mass_kg": m}, 2, 0.0, 0.0)
+                                  for c in ("pd", "pid") for m in (0.0, 0.05, 0.1, 0.15, 0.2)]
+    # hover without noise: the seeds are said to fly identical flights
+    assert {s["replicates"] for s in summary} == {
+        "2 seeds (the scenario has no random stream: its seeds fly identical flights)"}
     assert (folder / "s.png").read_bytes()[:4] == b"\x89PNG"
     assert not (folder / "runs" / "hover-sweep.parquet.parts").exists()
 
@@ -138,13 +143,14 @@ def test_a_structural_key_splits_the_sweep_into_groups(tmp_path):
         (50, 0), (50, 0), (100, 1), (100, 1)]
 
 
-def test_chunks_follow_the_memory_budget(tmp_path):
+def test_chunks_follow_the_memory_budget():
     d = definition(axes=(sweep.parse_grid("payload.mass_kg=0:0.3:7"),), seeds=3,
                    scenario_text=scenario.resolve_path("hover").read_text())
-    loader = sweep._Loader(d, tmp_path)
-    one = sweep.flight_bytes(loader(()))
-    assert [len(c.flights) for c in sweep.chunks(d, loader, 8 * one)] == [8, 8, 5]
-    assert [len(c.flights) for c in sweep.chunks(d, loader, 1 << 40)] == [21]
+    loader = sweep.Loader(d)
+    fixed, each = sweep.batch_bytes(loader(()), "pd")
+    assert [len(c.flights) for c in sweep.chunks(d, fixed + 8 * each)] == [8, 8, 5]
+    assert [len(c.flights) for c in sweep.chunks(d, fixed + 8 * each - 1)] == [7, 7, 7]
+    assert [len(c.flights) for c in sweep.chunks(d, 1 << 40)] == [21]
 
 
 def test_resume_after_a_kill_gives_the_same_file(tmp_path):
