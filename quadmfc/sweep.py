@@ -123,6 +123,9 @@ def parse_grid(text: str, source: str = "--grid") -> Axis:
     if count < 1 or (count == 1 and start != stop):
         raise _bad(source, key, f"got {raw!r}: an empty range (COUNT must be >= 1, and 1 only "
                    "when START = STOP)")
+    if count > MAX_FLIGHTS:  # refused before the values are made
+        raise _bad(source, key, f"got COUNT {count}, more than the {MAX_FLIGHTS} flights one "
+                   "sweep may plan")
     # 12 significant digits: 0:0.3:4 gives 0.1, not linspace's 0.10000000000000002
     values = [float(f"{v:.12g}") for v in np.linspace(start, stop, count)]
     whole = all(p.strip().lstrip("+-").isdigit() for p in parts[:2])
@@ -287,7 +290,8 @@ def check_size(d: Definition) -> None:
     if flights > MAX_FLIGHTS:
         raise _bad("sweep", "plan", f"{n} point(s) x {d.seeds} seed(s) x {len(d.controllers)} "
                    f"controller(s) = {flights} flights, more than the {MAX_FLIGHTS} one sweep "
-                   "may plan; split it into several sweeps")
+                   "may plan (--grid, --random, --samples, --seeds, --ctrl and the [sweep] "
+                   "table make it); split it into several sweeps")
     firsts = [v for ax in d.axes if ax.key == "seed" for v in (*ax.values, *ax.args)]
     for v in firsts:
         if not isinstance(v, int) or isinstance(v, bool) or v < 0:
@@ -818,7 +822,7 @@ def plan_chunks(d: Definition, memory_bytes: int, chunk_flights: int | None = No
 def replicates(d: Definition) -> str:
     """What a summary entry's flights are replicates of its grid point over."""
     rand = [ax.key for ax in d.axes if ax.kind != "grid"]
-    what = [f"{d.seeds} seeds"] if d.seeds > 1 or not rand else []
+    what = [f"{d.seeds} seed" + "s" * (d.seeds > 1)] if d.seeds > 1 or not rand else []
     if rand:
         what.append(f"{d.samples or DEFAULT_SAMPLES} random draws of " + ", ".join(rand))
     return " x ".join(what)

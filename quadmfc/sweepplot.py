@@ -3,8 +3,11 @@
 A panel per (metric, swept numeric key): the median over the flights at each value of the key
 (grid values; random draws in ten bins of equal count), a band from the 5th to the 95th
 percentile, and a cross at the top of the panel for every value where flights failed (their
-count beside it). A sweep over seeds alone gets the empirical distribution (ECDF) of each
-metric per controller instead. Colours are the controllers' own, as in recordings. Only
+count beside it). A line is one controller at one value of each other grid key (a line style
+each, named in the legend): grid points are never pooled, only their replicates (seeds, random
+draws), as in the summary. The median and band are over the flights that flew the whole
+scenario (ok or flagged). A sweep over seeds alone gets the empirical distribution (ECDF) of
+each metric per controller instead. Colours are the controllers' own, as in recordings. Only
 matplotlib's Agg canvas is used.
 """
 
@@ -19,6 +22,7 @@ from quadmfc.metrics import UNITS
 from quadmfc.plots import save
 
 BINS = 10
+STYLES = ("-", "--", ":", "-.")  # one per value of the other grid keys
 
 
 def _numeric_keys(d, rows) -> list[str]:
@@ -60,10 +64,18 @@ def build(table: Any, d) -> Any:
             ax = fig.add_subplot(grid[i, j], label=f"{m}|{keys[j] if keys else 'ecdf'}")
             for c, color in zip(controllers, colors, strict=True):
                 mine = [r for r in rows if r["controller"] == c]
-                if keys:
-                    _against(ax, mine, keys[j], col, c, color)
-                else:
+                if not keys:
                     _ecdf(ax, mine, col, c, color)
+                    continue
+                others = [ax_.key for ax_ in d.axes if ax_.kind == "grid" and ax_.key != keys[j]]
+                lines: dict[str, list] = {}
+                for r in mine:
+                    lines.setdefault(", ".join(f"{k}={r[k]}" for k in others), []).append(r)
+                for n_line, (where, line) in enumerate(lines.items()):
+                    _against(ax, line, keys[j], col, f"{c} ({where})" if where else c, color,
+                             STYLES[n_line % len(STYLES)])
+                if others:  # the lines differ per panel: each names its own
+                    ax.legend(fontsize=7, frameon=False)
             if keys:
                 ax.set_xlabel(keys[j])
                 ax.set_ylabel(label)
@@ -71,9 +83,10 @@ def build(table: Any, d) -> Any:
                 ax.set_xlabel(label)
                 ax.set_ylabel("fraction of flights")
             ax.grid(True, alpha=0.3)
-    handles, labels = fig.axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 6),
-               frameon=False)
+    if len([ax for ax in d.axes if ax.kind == "grid"]) < 2:
+        handles, labels = fig.axes[0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 6),
+                   frameon=False)
     n = len(rows)
     what = f"Sweep of {d.scenario!r}: {n} flights"
     if d.sets:
@@ -84,10 +97,17 @@ def build(table: Any, d) -> Any:
     return fig
 
 
-def _against(ax: Any, rows: list, key: str, col: str, name: str, color: tuple) -> None:
+def _completed(rows: list) -> np.ndarray:
+    from quadmfc.flightlog import Status
+
+    return np.array([Status(r["status"], 0.0, "").completed for r in rows])
+
+
+def _against(ax: Any, rows: list, key: str, col: str, name: str, color: tuple,
+             linestyle: str) -> None:
     x = np.array([r[key] for r in rows], dtype=float)
-    y = np.array([np.nan if r[col] is None else r[col] for r in rows], dtype=float)
-    ok = np.array([r["status"] == "ok" for r in rows])
+    y = np.array([np.nan if r.get(col) is None else r[col] for r in rows], dtype=float)
+    ok = _completed(rows)
     centers, med, lo, hi, failed = [], [], [], [], []
     for b in _bins(x):
         centers.append(float(np.median(x[b])))
@@ -96,7 +116,8 @@ def _against(ax: Any, rows: list, key: str, col: str, name: str, color: tuple) -
         lo.append(np.quantile(good, 0.05) if good.size else np.nan)
         hi.append(np.quantile(good, 0.95) if good.size else np.nan)
         failed.append(int((~ok[b]).sum()))
-    ax.plot(centers, med, color=color, marker="o", markersize=3, linewidth=1.4, label=name)
+    ax.plot(centers, med, color=color, marker="o", markersize=3, linewidth=1.4, label=name,
+            linestyle=linestyle)
     ax.fill_between(centers, lo, hi, color=color, alpha=0.2, linewidth=0)
     top = ax.get_xaxis_transform()
     for cx, nf in zip(centers, failed, strict=True):
@@ -108,8 +129,10 @@ def _against(ax: Any, rows: list, key: str, col: str, name: str, color: tuple) -
 
 
 def _ecdf(ax: Any, rows: list, col: str, name: str, color: tuple) -> None:
-    y = np.sort([r[col] for r in rows if r["status"] == "ok" and r[col] is not None])
-    failed = sum(r["status"] != "ok" for r in rows)
+    ok = _completed(rows)
+    y = np.sort([r[col] for r, good in zip(rows, ok, strict=True)
+                 if good and r.get(col) is not None])
+    failed = int((~ok).sum())
     if y.size:
         ax.step(y, np.arange(1, y.size + 1) / len(rows), where="post", color=color,
                 label=f"{name} ({failed} failed)" if failed else name)

@@ -216,12 +216,9 @@ def run(o: Options) -> int:
             sweep.connect_ray(o.address)
         identical = _identical_seeds(d, loader)
         lock = sweep.prepare(d, out, all_chunks)
-    except (ConfigError, BadInput) as err:
+    except (ConfigError, BadInput, sweep.BackendFailed) as err:  # nothing flown or written
         typer.echo(f"quadmfc: error: {err}", err=True)
         return 2
-    except sweep.BackendFailed as err:
-        typer.echo(f"quadmfc: error: {err}", err=True)
-        return 1
     if identical:
         # flown as asked: rows are always the flights they name, whatever a plug-in draws
         _warn(f"{d.scenario} has no random stream (noise, sensor noise, turbulence): its "
