@@ -465,7 +465,7 @@ def batch_bytes(s: scenario.Scenario, controller: str) -> tuple[int, int]:
 def _rows(d: Definition, chunk: Chunk, log) -> list[dict[str, Any]]:
     """The chunk's rows. A flight whose metrics cannot be computed keeps its row, without
     metrics, its ``metrics_error`` saying why (the chunk and the sweep go on)."""
-    keys = [ax.key for ax in d.axes]
+    keys = [ax.key for ax in d.axes if ax.key != "seed"]  # a seed axis: its seeds are flown
     out = []
     for i, f in enumerate(chunk.flights):
         st = log.status[i]
