@@ -46,6 +46,11 @@ MEMORY_SHARE = 0.5
 # What MuJoCo's data of one flight of the batch takes, bytes (resident memory over 200 flights of
 # models/quadrotor.xml: 0.2 MB each); not counted by NumPy's arrays.
 MUJOCO_FLIGHT_BYTES = 200_000
+# What a batch allocates whatever its length, bytes (tracemalloc over batches of 1 to 12 flights
+# of 0.5 to 2 s): its own objects (the model's arrays, the stages) about 0.15 MB, and each
+# flight's state (controller, monitor, sensors) about 6 kB.
+BATCH_OBJECT_BYTES = 150_000
+FLIGHT_OBJECT_BYTES = 6_000
 # The signals the [noise] table's pre-drawn noise is added to: (n, K, width) each, held for the
 # whole flight and stacked from per-flight draws (twice the size while stacking).
 _NOISED = ("meas_pos", "meas_vel", "meas_specific_force")
@@ -112,16 +117,19 @@ def batch_bytes(s: Scenario, controller: str, n: int) -> int:
     """The memory a batch of ``n`` flights of ``s`` takes while it flies and its metrics are
     computed, bytes, from the signal declarations (:mod:`quadmfc.signals`, and the controller's
     ``DIAGNOSTICS``): the log (n, K, ...) per flight and (K, ...) shared, the reference sampled
-    beside the shared log, the ``[noise]`` table's pre-drawn noise, MuJoCo's data, and one
-    flight's log again for the metrics' copies (K position ticks)."""
+    beside the shared log, the ``[noise]`` table's pre-drawn noise, MuJoCo's data, the objects
+    of the batch and of each flight, and one flight's log again for the metrics' copies (K
+    position ticks)."""
     ticks = int(round(s.duration_s * s.rates.position_hz))
     signals = _signals(s, controller)
-    flight = sum(_signal_bytes(sig, ticks) for sig in signals if not sig.shared)
+    log = sum(_signal_bytes(sig, ticks) for sig in signals if not sig.shared)
     shared = sum(_signal_bytes(sig, ticks) for sig in signals if sig.shared)
-    noise = s.noise
-    if noise.position_std_m or noise.velocity_std_mps or noise.accel_std_mps2:
-        flight += 2 * sum(_signal_bytes(sig, ticks) for sig in signals if sig.name in _NOISED)
-    return 2 * shared + flight + n * (flight + MUJOCO_FLIGHT_BYTES)
+    q = s.noise
+    noise = (sum(_signal_bytes(sig, ticks) for sig in signals if sig.name in _NOISED)
+             if q.position_std_m or q.velocity_std_mps or q.accel_std_mps2 else 0)
+    # the peak: the noise while it is stacked (twice), or later beside the metrics' copies
+    return (BATCH_OBJECT_BYTES + 2 * shared + n * (log + FLIGHT_OBJECT_BYTES + MUJOCO_FLIGHT_BYTES)
+            + max(2 * n * noise, n * noise + log))
 
 
 def _signals(s: Scenario, controller: str) -> tuple[Signal, ...]:
