@@ -597,7 +597,12 @@ class Lock:
         except ImportError:
             return
         path = folder / LOCK_NAME
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        finished = ConfigError(str(folder), "", "another quadmfc has just finished this sweep "
+                               "and removed the folder; run the command again if need be")
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        except FileNotFoundError:  # the other one removed the folder meanwhile
+            raise finished from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -606,10 +611,13 @@ class Lock:
             raise ConfigError(str(folder), "", f"another quadmfc (pid {other}) is flying this "
                               "sweep into it; wait for it to finish, or choose another "
                               "--out") from None
-        if os.fstat(fd).st_ino != os.stat(path).st_ino:  # the other one finished meanwhile
+        try:
+            same = os.fstat(fd).st_ino == os.stat(path).st_ino
+        except FileNotFoundError:
+            same = False
+        if not same:  # locked a file the other one has removed since
             os.close(fd)
-            raise ConfigError(str(folder), "", "another quadmfc has just finished this sweep "
-                              "there; run the command again to fly it anew")
+            raise finished
         os.ftruncate(fd, 0)
         os.pwrite(fd, str(os.getpid()).encode(), 0)
         self.fd = fd

@@ -81,8 +81,7 @@ def test_an_error_in_a_point_names_the_users_file(tmp_path):
     code, _, lines = sweep(tmp_path, "h.toml", *QUIET, "--grid", "rates.position_hz=[100, 7]")
     assert code == 2
     line = one_line(lines, "h.toml", "rates.position_hz")
-    assert "quadmfc-sweep-" not in line and str(tmp_path / "h.toml") not in line or True
-    assert "quadmfc-sweep-" not in line
+    assert "quadmfc-sweep-" not in line  # no deleted temporary file
 
 
 def test_vector_valued_axes_fly(tmp_path):
@@ -344,3 +343,17 @@ def test_without_proc_the_guard_falls_back_or_says_it_is_off(monkeypatch):
     held = sweep_mod.resident_bytes()  # the peak resident size: an upper bound
     assert held is None or held > 50 << 20
     assert math.isfinite(sim.batch_bytes(scenario.load("hover"), "pd", 1))
+
+
+def test_two_identical_sweeps_at_once_give_one_file_and_no_traceback(tmp_path):
+    args = [sys.executable, "-m", "quadmfc", "sweep", "hover", *THREE, "--out", "s.parquet"]
+    procs = [subprocess.Popen(args, cwd=tmp_path, stderr=subprocess.PIPE, text=True)
+             for _ in range(2)]
+    results = [(p.wait(timeout=120), p.stderr.read()) for p in procs]
+    for code, err in results:
+        assert "Traceback" not in err
+        assert code == 0 or (code == 2 and len(err.strip().splitlines()) == 1
+                             and "s.parquet.parts" in err), err
+    assert 0 in [code for code, _ in results]
+    assert pq.read_table(tmp_path / "s.parquet").num_rows == 3
+    assert not (tmp_path / "s.parquet.parts").exists()
