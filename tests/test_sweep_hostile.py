@@ -9,6 +9,7 @@ import resource
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pyarrow.parquet as pq
@@ -357,3 +358,41 @@ def test_two_identical_sweeps_at_once_give_one_file_and_no_traceback(tmp_path):
     assert 0 in [code for code, _ in results]
     assert pq.read_table(tmp_path / "s.parquet").num_rows == 3
     assert not (tmp_path / "s.parquet.parts").exists()
+
+
+@pytest.mark.slow
+def test_a_killed_raylet_is_one_line_and_the_sweep_resumes(tmp_path):
+    """kill -9 of the local raylet mid-sweep: one line on stderr (Ray's own report of it goes
+    to stdout, from a thread of Ray's), exit 1, the chunks so far kept; the same command on
+    the local backend then finishes it with the rows a local sweep gives."""
+    pytest.importorskip("ray")
+    psutil = pytest.importorskip("psutil")
+    args = ["sweep", "hover", *QUIET, "--set", "duration_s=2", "--grid",
+            "payload.mass_kg=0:0.2:12", "--chunk-flights", "1", "-q"]
+    env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
+    # Ray notices a dead node after its missed health checks: seconds, not half a minute
+    env.update(RAY_health_check_period_ms="200", RAY_health_check_failure_threshold="2",
+               RAY_health_check_initial_delay_ms="0")
+    proc = subprocess.Popen([sys.executable, "-m", "quadmfc", *args, "--backend", "ray",
+                             "--out", "s.parquet"], cwd=tmp_path, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    parts = tmp_path / "s.parquet.parts"
+    deadline = time.monotonic() + 120
+    while not list(parts.glob("chunk-*")) and proc.poll() is None:
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    raylets = [c for c in psutil.Process(proc.pid).children(recursive=True)
+               if c.name() == "raylet"]
+    assert raylets
+    for r in raylets:
+        r.kill()
+    assert proc.wait(timeout=120) == 1
+    one_line(proc.stderr.read().strip().splitlines(), "--backend ray", "s.parquet.parts",
+             "run the same command again")
+    kept = len(list(parts.glob("chunk-*")))
+    assert 0 < kept < 12
+    code, _, lines = sweep(tmp_path, "hover", *args[2:], "--out", "s.parquet")
+    assert code == 0
+    assert sweep(tmp_path, "hover", *args[2:], "--out", "local.parquet")[0] == 0
+    assert (pq.read_table(tmp_path / "s.parquet").to_pylist()
+            == pq.read_table(tmp_path / "local.parquet").to_pylist())
