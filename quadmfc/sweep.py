@@ -9,20 +9,27 @@ A sweep is defined by :class:`Definition`: the scenario (a bundled name or a fil
 - ``random``: ``KEY=uniform:LO:HI``, ``normal:MEAN:STD``, ``loguniform:LO:HI`` or
   ``choice:A,B,...``, ``samples`` draws of all random keys jointly, independent or by Latin
   hypercube (``lhs``), from the sweep's own ``rng_seed``;
-- ``seeds``: each point flown with seeds ``scenario.seed + 0 .. seeds - 1``.
+- ``seeds``: each point flown with seeds ``seed + 0 .. seeds - 1``, from the point's own
+  ``seed`` when it is a swept key, else the scenario's.
 
 Grid axes and the random draws combine as a product (``combine = "product"``) or are zipped
 (``"zip"``: every axis the same length); seeds multiply either way. Every flight is one row, in
 plan order: controller, then point, then seed.
 
+A plan is sized by arithmetic before it is built and refused past :data:`MAX_FLIGHTS`.
 Flights that differ only in per-flight keys (:mod:`quadmfc.population`) fly in one
 ``mujoco.batch.Batch``; the others split into groups automatically. Each group runs in chunks
-sized to the memory budget, and each finished chunk is written to ``<out>.parts/`` at once, so a
-rerun of the same sweep after a crash or Ctrl-C continues from the last complete chunk and
-gives the same file. The file holds a row per flight with every swept key (named as the key,
-units in the name), the seed, the status, the end time and every metric per axis
-(``<metric>_<axis>``, unit in the field's metadata), and the definition and versions in its
-schema metadata.
+sized to the memory budget (from the definition and the budget alone: never from the process
+that plans them, so a resumed sweep is cut the same way), and each finished chunk is written
+to ``<out>.parts/`` at once, stamped with its sweep and chunk number, so a rerun of the same
+sweep after a crash, ``kill -9`` or Ctrl-C continues from the last complete chunk and gives the
+same file. A part that is not its chunk of this sweep is refused, never merged; one process at
+a time writes a parts folder (a lock). The file holds a row per flight with every swept key
+(named as the key, units in the name), the seed, the status, the end time and every metric per axis
+(``<metric>_<axis>``, unit in the field's metadata; ``metrics_error`` says why a flight has
+none), its grid point's index (``point``), and the definition and versions in its schema
+metadata. The summary (:func:`summary`) has an entry per controller and grid point: its
+replicates are its seeds and random draws, never other grid points.
 """
 
 import dataclasses

@@ -195,9 +195,11 @@ def _worst_path(o: Options) -> Path:
 
 
 def _identical_seeds(d: sweep.Definition, loader) -> bool:
-    """True if the sweep has several seeds a point but no point draws from them."""
-    return d.seeds > 1 and not any(sweep.random_streams(loader(tuple(p.items())))
-                                   for p in sweep.points(d))
+    """True if the sweep flies several seeds (``seeds``, a seed axis) but no point draws from
+    them."""
+    seeded = d.seeds > 1 or any(ax.key == "seed" for ax in d.axes)
+    return seeded and not any(sweep.random_streams(loader(tuple(p.items())))
+                              for p in sweep.points(d))
 
 
 def run(o: Options) -> int:
@@ -222,8 +224,9 @@ def run(o: Options) -> int:
     if identical:
         # flown as asked: rows are always the flights they name, whatever a plug-in draws
         _warn(f"{d.scenario} has no random stream (noise, sensor noise, turbulence): its "
-              f"{d.seeds} seeds per point fly identical flights; flying them as asked "
-              "(--seeds 1 gives the same numbers)")
+              + (f"{d.seeds} seeds per point" if d.seeds > 1 else "seed axis's seeds")
+              + " fly identical flights; flying them as asked (one seed gives the same "
+              "numbers)")
     try:
         return _fly_and_write(o, d, out, all_chunks, identical)
     finally:
