@@ -148,7 +148,8 @@ class Log:
         allowed = None if available is None else int(available * MEMORY_SHARE)
         if allowed is not None and need > allowed:
             raise ConfigError(source, "duration_s", f"{n} flight(s) of {n_ticks} position ticks "
-                              f"need {need / 2**30:.3g} GiB, more than the "
+                              f"need {need / 2**30:.3g} GiB of flight log and working "
+                              "memory, more than the "
                               f"{allowed / 2**30:.3g} GiB this process can be given")
         self.data: dict[str, np.ndarray] = {}
         for s in self.signals:
