@@ -585,8 +585,9 @@ def _held(folder: Path) -> str:
         d = stamp["definition"]
         done = len(list(folder.glob("chunk-*.parquet")))
         flights = sum(len(c) for c in stamp["chunks"])
+        over = ", ".join(a["key"] for a in d["axes"]) or "seeds"
         return (f"{done} of {len(stamp['chunks'])} chunks ({flights} flights) of a sweep of "
-                f"{d['scenario']!r} with " + ", ".join(d["controllers"])
+                f"{d['scenario']!r} over {over} with " + ", ".join(d["controllers"])
                 + (" and " + ", ".join(d["sets"]) if d["sets"] else ""))
     except (OSError, ValueError, KeyError, TypeError):
         return "files that are not a quadmfc sweep's partial results"
