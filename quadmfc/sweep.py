@@ -55,6 +55,9 @@ PARTS_SUFFIX = ".parts"
 LOCK_NAME = "lock"
 MAX_CHUNK = 1000  # flights per batch at the most, whatever the budget
 MAX_FLIGHTS = 1_000_000  # a plan beyond this is refused before it is built (each is a row)
+# Each point's scenario is parsed and checked before anything flies (about 2 ms each): beyond
+# this many points, planning alone would take minutes
+MAX_POINTS = 100_000
 # What the process holds before any flight (Python, NumPy, MuJoCo, the model: measured 0.25 to
 # 0.3 GB resident), taken off --memory-gb as a constant, so that the chunks depend only on the
 # definition and the budget, never on the process that plans them.
@@ -294,6 +297,9 @@ def check_size(d: Definition) -> None:
     """ConfigError if the plan has more than :data:`MAX_FLIGHTS` flights or a seed past
     2^63 - 1, found before anything is built."""
     n, flights = size(d)
+    if n > MAX_POINTS:
+        raise _bad("sweep", "plan", f"{n} points, more than the {MAX_POINTS} one sweep may plan "
+                   "(each is checked before flying); split it into several sweeps")
     if flights > MAX_FLIGHTS:
         raise _bad("sweep", "plan", f"{n} point(s) x {d.seeds} seed(s) x {len(d.controllers)} "
                    f"controller(s) = {flights} flights, more than the {MAX_FLIGHTS} one sweep "
@@ -434,9 +440,12 @@ def chunks(d: Definition, memory_bytes: int, loader: Callable | None = None) -> 
     loader = loader or Loader(d)
     base = loader(())
     groups: dict[tuple[str, str], list[Flight]] = {}
+    shapes: dict[Any, str] = {}  # per point, not per flight: a point has many seeds
     for f in plan(d, base):
-        s = loader(f.point)
-        groups.setdefault((f.controller, population.structure(s)), []).append(f)
+        key = _freeze(f.point)
+        if key not in shapes:
+            shapes[key] = population.structure(loader(f.point))
+        groups.setdefault((f.controller, shapes[key]), []).append(f)
     structures = list(dict.fromkeys(k[1] for k in groups))
     out = []
     for (controller, shape), flights in groups.items():
