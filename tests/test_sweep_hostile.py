@@ -398,3 +398,30 @@ def test_a_killed_raylet_is_one_line_and_the_sweep_resumes(tmp_path):
     assert sweep(tmp_path, "hover", *args[2:], "--out", "local.parquet")[0] == 0
     assert (pq.read_table(tmp_path / "s.parquet").to_pylist()
             == pq.read_table(tmp_path / "local.parquet").to_pylist())
+
+
+@pytest.mark.slow
+def test_a_killed_ray_worker_is_retried_without_losing_or_duplicating_rows(tmp_path):
+    pytest.importorskip("ray")
+    psutil = pytest.importorskip("psutil")
+    args = ["sweep", "hover", *QUIET, "--set", "duration_s=3", "--grid",
+            "payload.mass_kg=0:0.2:8", "--chunk-flights", "1", "-q"]
+    env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
+    proc = subprocess.Popen([sys.executable, "-m", "quadmfc", *args, "--backend", "ray",
+                             "--out", "s.parquet"], cwd=tmp_path, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    killed = 0
+    while not killed and proc.poll() is None:  # a worker while it flies a chunk
+        assert time.monotonic() < deadline
+        for c in psutil.Process(proc.pid).children(recursive=True):
+            with contextlib.suppress(psutil.Error):
+                if "fly_chunk" in " ".join(c.cmdline()) or "fly_chunk" in c.name():
+                    c.kill()
+                    killed += 1
+        time.sleep(0.05)
+    assert killed
+    assert proc.wait(timeout=180) == 0, proc.stderr.read()
+    assert sweep(tmp_path, "hover", *args[2:], "--out", "local.parquet")[0] == 0
+    assert (pq.read_table(tmp_path / "s.parquet").to_pylist()
+            == pq.read_table(tmp_path / "local.parquet").to_pylist())
