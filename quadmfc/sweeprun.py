@@ -3,7 +3,9 @@
 The work is :mod:`quadmfc.sweep`'s; this module checks the input (one line, exit 2), shows the
 progress (flights per second, ETA) on a terminal, and writes what was asked: every output is
 tried, one that fails is one line and exit 1 (the flights' chunks stay in ``<out>.parts`` when
-the sweep's own file cannot be written: the same command joins them again).
+the sweep's own file cannot be written: the same command joins them again). Flights ended by
+their controller's own fault (``controller_error``) are one line and exit 3, every output
+written.
 """
 
 import json
@@ -19,6 +21,7 @@ import typer
 
 from quadmfc import scenario as scenario_mod
 from quadmfc import sweep
+from quadmfc.flightlog import CONTROLLER_ERROR
 from quadmfc.metrics import AXES, UNITS
 from quadmfc.schema import ConfigError
 from quadmfc.versions import versions
@@ -296,7 +299,13 @@ def _fly_and_write(o: Options, d: sweep.Definition, out: Path, all_chunks: list,
         _error(f"--out {out}: cannot write: {err.strerror or err}; the flights stay in "
                f"{out}{sweep.PARTS_SUFFIX}: run the same command again to write it")
         failed = True
-    lost = [r for r in table.to_pylist() if r["metrics_error"] is not None]
+    rows = table.to_pylist()
+    faulty = [r for r in rows if r["status"] == CONTROLLER_ERROR]
+    if faulty:
+        typer.echo(f"quadmfc: {len(faulty)} flight(s) ended by the controller's own fault "
+                   f"({CONTROLLER_ERROR}; flight {faulty[0]['flight']}: "
+                   f"{faulty[0]['status_message']})", err=True)
+    lost = [r for r in rows if r["metrics_error"] is not None]
     if lost:
         _warn(f"the metrics of {len(lost)} flight(s) could not be computed (flight "
               f"{lost[0]['flight']}: {lost[0]['metrics_error']}); their rows have none")
@@ -325,7 +334,7 @@ def _fly_and_write(o: Options, d: sweep.Definition, out: Path, all_chunks: list,
         except WriteFailed as err:
             _error(str(err))
             failed = True
-    return 1 if failed or bad else 0
+    return 1 if failed or bad else 3 if faulty else 0
 
 
 def _record_worst(d: sweep.Definition, table: Any, o: Options) -> None:

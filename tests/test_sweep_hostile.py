@@ -425,3 +425,27 @@ def test_a_killed_ray_worker_is_retried_without_losing_or_duplicating_rows(tmp_p
     assert sweep(tmp_path, "hover", *args[2:], "--out", "local.parquet")[0] == 0
     assert (pq.read_table(tmp_path / "s.parquet").to_pylist()
             == pq.read_table(tmp_path / "local.parquet").to_pylist())
+
+
+def test_a_controller_error_is_exit_3_with_every_output_written(tmp_path, monkeypatch):
+    import dataclasses
+
+    from quadmfc.flightlog import CONTROLLER_ERROR, Status
+
+    real = sim.fly_flights
+
+    def fly_flights(flights, controller, **kw):  # the flight of payload 0.1: its controller
+        log = real(flights, controller, **kw)  # raised (as the monitor will say)
+        status = tuple(Status(CONTROLLER_ERROR, 0.1, "pd raised ValueError") if
+                       f.payload.mass_kg == 0.1 else st for f, st in
+                       zip(flights, log.status, strict=True))
+        return dataclasses.replace(log, status=status)
+
+    monkeypatch.setattr(sim, "fly_flights", fly_flights)
+    code, _, lines = sweep(tmp_path, "hover", *THREE, "--out", "s.parquet", "--json", "s.json")
+    assert code == 3
+    assert lines == ["quadmfc: 1 flight(s) ended by the controller's own fault "
+                     "(controller_error; flight 1: pd raised ValueError)"]
+    assert (tmp_path / "s.parquet").is_file() and (tmp_path / "s.json").is_file()
+    rows = pq.read_table(tmp_path / "s.parquet").to_pylist()
+    assert [r["status"] for r in rows] == ["ok", CONTROLLER_ERROR, "ok"]
