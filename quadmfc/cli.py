@@ -256,13 +256,18 @@ def _check_writable(option: str, path: Path, suffixes: tuple[str, ...] = (),
     is none of the command's ``inputs`` (see :func:`command_inputs`) and its folder can take
     a file."""
     from quadmfc import export, plots
+    from quadmfc.outfile import name_max
 
     suffixes = suffixes or {"--out": (".rrd",), "--json": (".json",),
                             "--export": tuple(export.FORMATS),
                             "--plot": tuple(plots.FORMATS)}[option]
     if path.suffix.lower() not in suffixes:
         raise BadInput(f"{option} {path}: expected a file ending in " + " or ".join(suffixes))
-    if path.is_dir():
+    most = name_max(path.parent)
+    if len(path.name.encode()) > most:
+        raise BadInput(f"{option} {path.name[:40]}...: a name of {len(path.name.encode())} "
+                       f"bytes, more than the {most} a file name may have here")
+    if os.path.isdir(path):  # never raises, however long or strange the path
         raise BadInput(f"{option} {path}: is a folder")
     target = path.resolve()
     for where, what in (inputs or {}).items():

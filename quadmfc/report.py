@@ -379,17 +379,12 @@ def _robustness(page: Page, plan: Plan, progress: Callable[[str], None], title: 
                          controllers=tuple(controllers.BUILTIN), axes=(grid,),
                          seeds=plan.seeds, metrics=("rmse.3d",))
     out = page.folder / _sweep_data(key)
-    with tempfile.TemporaryDirectory() as folder:
-        chunks = sweep.chunks(d, sweep._Loader(d, Path(folder)),
-                              sweep.flight_budget(sweep.DEFAULT_MEMORY_BYTES))
     with _writing(out):
         try:
-            sweep.prepare(d, out, chunks)
-        except ConfigError:
+            table = sweep.run(d, out)
+        except ConfigError:  # partial results of another plan: the report's own, flown again
             _fresh_parts(out)
-            sweep.prepare(d, out, chunks)
-        sweep.run_local(d, out, sweep.pending(d, out, chunks), None)
-        table = sweep.finish(d, out, chunks)
+            table = sweep.run(d, out)
     page.heading(title, 3)
     page.figure(Path(f"sweep-{key}.png"), f"{name} with {', '.join(sets)}, {key} over "
                 f"{grid.values}, {plan.seeds} seed(s) per point, every controller. Reproduce: "
