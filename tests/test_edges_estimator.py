@@ -1,7 +1,6 @@
 """The iPD's algebraic window at the edges: bounded by the flight, its memory counted, its
 ring buffer exact over many wraps."""
 
-import math
 import subprocess
 import sys
 import types
@@ -11,9 +10,7 @@ import pytest
 
 from quadmfc import scenario, sim
 from quadmfc.controllers.estimators import Algebraic
-from quadmfc.controllers.ipd import IPD
 from quadmfc.schema import ConfigError
-from quadmfc.signals import LOGGED
 
 ALGEBRAIC = ['controller.ipd.estimator="algebraic"']
 
@@ -44,17 +41,19 @@ def test_the_window_as_long_as_the_flight_is_allowed():
 
 
 def test_the_estimators_memory_is_counted_with_the_log(monkeypatch):
-    """Room for the log of one 10 s iPD flight and half its 10 s window's three (1001, 3)
-    arrays: the finite-difference iPD flies, the algebraic one is refused."""
+    """The algebraic window's three (1001, 3) float arrays of a 10 s window count in a batch's
+    memory (``sim.batch_bytes``): with room between the two figures, the finite-difference iPD
+    flies and the algebraic one is refused."""
     sets = ["duration_s=10", "controller.ipd.window_s=10"]
-    signals = LOGGED + IPD.DIAGNOSTICS
-    log_bytes = sum(1000 * math.prod(g.shape) * (1 if g.kind == "bool" else 8) for g in signals)
-    window_bytes = 3 * 1001 * 3 * 8
-    monkeypatch.setattr(sim, "_available_memory",
-                        lambda: int(2 * (log_bytes + window_bytes / 2)))
-    sim.fly(scenario.load("hover", sets), "ipd")
-    with pytest.raises(ConfigError, match="flight log and controller state"):
-        sim.fly(scenario.load("hover", [*ALGEBRAIC, *sets]), "ipd")
+    fd = scenario.flown(scenario.load("hover", sets), "ipd")
+    alg = scenario.flown(scenario.load("hover", [*ALGEBRAIC, *sets]), "ipd")
+    need_fd, need_alg = sim.batch_bytes(fd, "ipd", 1), sim.batch_bytes(alg, "ipd", 1)
+    assert need_alg - need_fd >= 3 * 1001 * 3 * 8
+    room = (need_fd + need_alg) / 2
+    monkeypatch.setattr(sim, "available_memory", lambda: int(room / sim.MEMORY_SHARE))
+    sim.fly(fd, "ipd")
+    with pytest.raises(ConfigError, match="flight log and working memory"):
+        sim.fly(alg, "ipd")
 
 
 def test_the_ring_buffer_is_exact_for_a_quadratic_over_many_wraps():

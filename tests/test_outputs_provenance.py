@@ -134,7 +134,7 @@ def test_sweep_figure_dashes_the_variant():
 
     class D:  # what sweepplot reads of a sweep's definition
         scenario, sets, metrics = "hover", (), ("rmse.3d",)
-        axes = (type("A", (), {"key": "k"})(),)
+        axes = (type("A", (), {"key": "k", "kind": "grid"})(),)
 
     rows = [{"controller": c, "k": k, "rmse_3d": 0.1 * k, "status": "ok"}
             for c in ("pd", "pd_tuned") for k in (1.0, 2.0)]
