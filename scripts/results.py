@@ -5,6 +5,8 @@ reference.
     python scripts/results.py            # print them
     python scripts/results.py --write    # put them into README.md
     python scripts/results.py --check    # exit 1 if README.md differs from what flies today
+
+The tests check one scenario at a time (:func:`check_scenario`), so that they run in parallel.
 """
 
 import argparse
@@ -51,32 +53,69 @@ def fmt(v: float | None, status: Status) -> str:
     return f"{v:.3g}" + (f" {FLAGGED_MARK}" if status.flagged else "")
 
 
-def table() -> str:
-    cache, names = {}, []
+def columns() -> list[str]:
+    """The table's controllers, in the order the scenarios name them."""
+    names: list[str] = []
     for name in dict.fromkeys(r[0] for r in ROWS):
-        s = scenario.load(name)
-        names = list(dict.fromkeys([*names, *s.controllers]))
-        cache[name] = {}
-        for c in s.controllers:
-            log = sim.fly(s, c)
-            cache[name][c] = (metrics.compute(log), log.status[0])
-    lines = ["| scenario | measure | " + " | ".join(f"`{c}`" for c in names) + " | paper Fig. |",
-             "|---|---|" + "---|" * len(names) + "---|"]
-    for name, metric, axis, text, fig in ROWS:
+        names = list(dict.fromkeys([*names, *scenario.load(name).controllers]))
+    return names
+
+
+def fly(name: str) -> dict[str, tuple[dict, Status]]:
+    """Scenario ``name`` flown by each of its controllers: their metrics and status."""
+    s = scenario.load(name)
+    out = {}
+    for c in s.controllers:
+        log = sim.fly(s, c)
+        out[c] = (metrics.compute(log), log.status[0])
+    return out
+
+
+def lines(name: str, flown: dict[str, tuple[dict, Status]], names: list[str]) -> list[str]:
+    """The table's rows of scenario ``name``."""
+    out = []
+    for row_name, metric, axis, text, fig in ROWS:
+        if row_name != name:
+            continue
         cells = []
         for c in names:
-            m, status = cache[name].get(c, ({metric: {axis: None}},
-                                            Status("not flown", 0.0, "")))
+            m, status = flown.get(c, ({metric: {axis: None}}, Status("not flown", 0.0, "")))
             cells.append(fmt(m[metric][axis], status))
-        lines.append(f"| `{name}` | {text} | " + " | ".join(cells) + f" | {fig} |")
+        out.append(f"| `{name}` | {text} | " + " | ".join(cells) + f" | {fig} |")
+    return out
+
+
+def table() -> str:
+    names = columns()
+    cache = {name: fly(name) for name in dict.fromkeys(r[0] for r in ROWS)}
+    out = ["| scenario | measure | " + " | ".join(f"`{c}`" for c in names) + " | paper Fig. |",
+           "|---|---|" + "---|" * len(names) + "---|"]
+    for name, flown in cache.items():
+        out += lines(name, flown, names)
     if any(st.flagged for flown in cache.values() for _, st in flown.values()):
-        lines += ["", FLAGGED_NOTE]
-    return "\n".join(lines)
+        out += ["", FLAGGED_NOTE]
+    return "\n".join(out)
+
+
+def check_scenario(name: str) -> list[str]:
+    """What is stale in the README's results of scenario ``name`` alone (flying only it): its
+    rows, and the flagged note if one of its flights is flagged; empty if current."""
+    flown = fly(name)
+    block = readme.block("results").splitlines()
+    now = [line for line in block if line.startswith(f"| `{name}` |")]
+    stale = [f"row: {line}" for line in lines(name, flown, columns()) if line not in now]
+    stale += [f"gone: {line}" for line in now if line not in lines(name, flown, columns())]
+    if any(st.flagged for _, st in flown.values()) and FLAGGED_NOTE not in block:
+        stale.append("the flagged note")
+    return stale
+
+
+def blocks_without_flying() -> dict[str, str]:
+    return {"scenario": "```toml\n" + scenario.dump(scenario.load("hover")) + "```"}
 
 
 def blocks() -> dict[str, str]:
-    return {"results": table(),
-            "scenario": "```toml\n" + scenario.dump(scenario.load("hover")) + "```"}
+    return {"results": table(), **blocks_without_flying()}
 
 
 def main() -> int:

@@ -1,7 +1,6 @@
 """The README's generated blocks are what the code flies today, and its commands exist."""
 
 import re
-import subprocess
 import sys
 from pathlib import Path
 
@@ -10,11 +9,24 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
+sys.path.insert(0, str(ROOT))
+from scripts import readme, results  # noqa: E402
+
+
 @pytest.mark.slow
-def test_generated_blocks_are_current():
-    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "results.py"), "--check"],
-                          capture_output=True, text=True, cwd=ROOT)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
+@pytest.mark.parametrize("name", list(dict.fromkeys(r[0] for r in results.ROWS)))
+def test_the_results_table_is_what_flies_today(name):
+    """One scenario a test, so that the suite's workers share the flying."""
+    stale = results.check_scenario(name)
+    assert not stale, f"README.md's results of {name} are stale (python scripts/results.py " \
+        f"--write): {stale}"
+
+
+def test_the_results_table_has_its_header_and_the_scenario_block_is_current():
+    names = results.columns()
+    header = "| scenario | measure | " + " | ".join(f"`{c}`" for c in names) + " | paper Fig. |"
+    assert readme.block("results").splitlines()[0] == header
+    assert readme.block("scenario") == results.blocks_without_flying()["scenario"].strip()
 
 
 def test_readme_opens_with_the_two_commands():
