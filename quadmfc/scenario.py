@@ -5,13 +5,25 @@ Every field has a default; a scenario file states only what differs. Units are i
 stem in ``scenarios/``; any other TOML file by its path, which ends in ``.toml`` or holds a
 folder separator. A file may start with a UTF-8 byte order mark. ``--set key=value`` overrides
 apply dotted keys to the table before validation, values parsed as TOML.
+
+A ``[controller.NAME]`` table of a kind that is not built in (a file, an import path, an
+installed entry point) is kept as written, not validated, when the scenario is loaded: its
+validation would import, so execute, the kind's code. Its params are then an
+:class:`Unvalidated` (the keys as given); :func:`flown` validates the table of a controller
+about to fly (``sim.fly_flights`` calls it), with the checks that depend on the loop rates
+(INDI's filter cutoff), so that neither a file nor a rate check of a controller that does not
+fly can stop another from flying.
 """
 
+import dataclasses
+import keyword
+import math
 import os
 import re
 import tomllib
+import warnings
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -23,6 +35,7 @@ from quadmfc.forces.aero import Aero
 from quadmfc.forces.wind import Wind
 from quadmfc.resources import scenarios_dir
 from quadmfc.schema import (
+    ENTRY_NAME,
     ConfigError,
     Variant,
     Variants,
@@ -31,6 +44,7 @@ from quadmfc.schema import (
     non_negative,
     param,
     positive,
+    to_table,
     to_toml,
 )
 from quadmfc.sensors import spec as sensors_spec
@@ -155,14 +169,126 @@ def _controller_params(kind: str) -> type:
 
 
 def _default_controllers() -> Mapping[str, Variant]:
-    """Every controller known by name, with its default parameters."""
+    """Every controller known by name: the built-ins with their default parameters, the
+    installed entry points not loaded (:class:`Unvalidated`, validated if they fly)."""
     out = {}
     for kind in controllers_mod.available():
-        try:
-            out[kind] = Variant(kind, _controller_params(kind)())
-        except controllers_mod.UnknownKind:
-            continue  # a broken entry point of some installed package: not ours to fail on
+        out[kind] = (Variant(kind, _controller_params(kind)()) if kind in controllers_mod.BUILTIN
+                     else Variant(kind, unvalidated(kind, {}, "an installed plug-in",
+                                                    f"controller.{kind}")))
     return MappingProxyType(out)
+
+
+class Unvalidated:
+    """The params of a ``[controller.NAME]`` table of a kind that is not built in, as written:
+    a frozen dataclass whose fields are the table's keys (lists as tuples). ``source`` and
+    ``where`` say where it was read, for :func:`flown`'s errors."""
+
+    source: str = ""
+    where: str = ""
+
+    def _items(self) -> tuple:
+        return tuple((f.name, getattr(self, f.name)) for f in dataclasses.fields(self))
+
+    # equal when the tables are, whatever the file they were read from
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Unvalidated) and self._items() == other._items()
+
+    def __hash__(self) -> int:
+        return hash(repr(self._items()))
+
+
+def _frozen_value(v: Any) -> Any:
+    if isinstance(v, list):
+        return tuple(_frozen_value(x) for x in v)
+    if isinstance(v, dict):
+        return MappingProxyType({k: _frozen_value(x) for k, x in v.items()})
+    return v
+
+
+def unvalidated(kind: str, table: Mapping[str, Any], source: str, where: str) -> Unvalidated:
+    """The table of a ``kind`` that is not built in, kept as written (see :class:`Unvalidated`);
+    ConfigError for a key that cannot be a parameter's name."""
+    for key in table:
+        if not key.isidentifier() or keyword.iskeyword(key) or key.startswith("__"):
+            raise ConfigError(source, f"{where}.{key}" if key else where,
+                              "expected a parameter name (letters, digits and _)")
+    cls = dataclasses.make_dataclass(
+        "Unvalidated", [(k, Any, dataclasses.field(default=_frozen_value(v)))
+                        for k, v in table.items()], bases=(Unvalidated,), frozen=True, eq=False)
+    cls.source, cls.where = source, where
+    return cls()
+
+
+def _defer(table: dict[str, Any], source: str) -> dict[str, Variant]:
+    """Take out of a scenario's table the ``[controller.NAME]`` tables of kinds that are not
+    built in, as :class:`Unvalidated` entries by name (a malformed one stays for
+    ``from_table`` to say what is wrong)."""
+    tables = table.get("controller")
+    if not isinstance(tables, dict):
+        return {}
+    out = {}
+    for name, entry in list(tables.items()):
+        if not (ENTRY_NAME.fullmatch(name) and isinstance(entry, dict)):
+            continue
+        kind = entry.get("kind", name)
+        # a name that no entry point has is a typo, said now (finding it imports nothing)
+        if (isinstance(kind, str) and kind not in controllers_mod.BUILTIN
+                and (":" in kind or kind in controllers_mod.available())):
+            rest = {k: v for k, v in entry.items() if k != "kind"}
+            out[name] = Variant(kind, unvalidated(kind, rest, source, f"controller.{name}"))
+            del tables[name]
+    return out
+
+
+def is_validated(entry: Variant) -> bool:
+    """False for a ``[controller.NAME]`` kept as written (see :class:`Unvalidated`)."""
+    return not isinstance(entry.params, Unvalidated)
+
+
+def validate_params(cls: type, table: Mapping[str, Any], source: str, where: str) -> Any:
+    """A controller class's ``Params`` from a ``[controller.NAME]`` table (without ``kind``);
+    ConfigError for a bad table, and for a ``Params`` that cannot take one (not a dataclass of
+    :func:`quadmfc.schema.param` fields with defaults, or one that raises)."""
+    try:
+        if not dataclasses.is_dataclass(cls.Params):
+            raise TypeError(f"{cls.Params!r} is not a dataclass")
+        return from_table(cls.Params, dict(table), source, where)
+    except ConfigError:
+        raise
+    except controllers_mod.CONTAINED as err:
+        raise ConfigError(source, where, f"{getattr(cls, '__name__', cls)}.Params cannot take "
+                          f"this table: {controllers_mod.error_summary(err)} (Params must be a "
+                          "frozen dataclass of quadmfc.schema.param fields, each with a "
+                          "default)") from None
+
+
+def flown(s: "Scenario", name: str, source: str | None = None) -> "Scenario":
+    """``s`` with its ``[controller.NAME]`` ready to fly: its table validated against the
+    kind's ``Params`` if it was kept as written (this imports the kind), and the checks that
+    depend on the loop rates. ConfigError names the file (or ``source``), key and expectation.
+    """
+    entry = s.controller[name]
+    where = f"controller.{name}"
+    if not is_validated(entry):
+        origin = entry.params.source
+        try:
+            cls = controllers_mod.resolve(entry.kind)
+        except controllers_mod.UnknownKind as err:
+            raise ConfigError(origin, f"{where}.kind", str(err)) from None
+        entry = Variant(entry.kind, validate_params(cls, to_table(entry.params), origin, where))
+        s = replace(s, controller=MappingProxyType({**s.controller, name: entry}))
+    # a controller whose parameters depend on the loop rate checks them itself
+    check_rates = getattr(entry.params, "check_rates", None)
+    problem = check_rates(s.rates) if check_rates is not None else None
+    # ... and one whose parameters depend on the flight's duration (the iPD's window)
+    check_duration = getattr(entry.params, "check_duration", None)
+    if problem is None and check_duration is not None:
+        problem = check_duration(s.duration_s, s.rates)
+    if problem is not None:
+        key, message = problem
+        raise ConfigError(source or f"scenario {s.name!r}", f"{where}.{key}", message)
+    return s
 
 
 CONTROLLERS = Variants(
@@ -264,36 +390,125 @@ def apply_overrides(table: dict[str, Any], overrides: Iterable[tuple[str, Any]])
         node[last] = value
 
 
-def load(name_or_path: str, overrides: Iterable[str] = (), seed: int | None = None) -> Scenario:
-    """Read, override and validate a scenario; ConfigError names the file, key and expectation."""
+def load(name_or_path: str, overrides: Iterable[str] = (), seed: int | None = None,
+         fragments: Iterable[str | Path] = ()) -> Scenario:
+    """Read, override and validate a scenario; ConfigError names the file, key and expectation.
+    ``overrides`` is a list of ``"key=value"`` strings (``--set``'s), ``seed`` an integer,
+    ``fragments`` (``--with``) TOML files merged into the scenario's table (see :func:`merge`),
+    in order, before the overrides."""
+    if not isinstance(name_or_path, str | os.PathLike):
+        raise ConfigError("load", "name_or_path", f"got {type(name_or_path).__name__}, expected "
+                          "a bundled scenario's name or a TOML path")
+    name_or_path = os.fspath(name_or_path)
+    if isinstance(overrides, str | bytes | Mapping) or not isinstance(overrides, Iterable):
+        raise ConfigError("load", "overrides", f"got a {type(overrides).__name__}, expected a "
+                          "list of \"key=value\" strings, e.g. [\"duration_s=10\"]")
+    overrides = list(overrides)
+    for i, o in enumerate(overrides):
+        if not isinstance(o, str):
+            raise ConfigError("load", f"overrides[{i}]", f"got {type(o).__name__} {o!r}, "
+                              "expected a \"key=value\" string")
     path = resolve_path(name_or_path)
     try:
         data = path.read_bytes()
     except OSError as err:
         raise ConfigError(str(path), "", f"cannot read: {err.strerror or err}") from None
-    return parse(data, path, overrides, seed)
+    return parse(data, path, overrides, seed, [read_fragment(f) for f in fragments])
 
 
-def parse(data: bytes, path: Path, overrides: Iterable[str] = (),
-          seed: int | None = None) -> Scenario:
-    """The scenario in a file's bytes (UTF-8, a byte order mark allowed), as read from ``path``
-    (which errors name, and which names a scenario without a ``name``); ``load`` without the
-    reading."""
+def _read_toml(data: bytes, path: Path) -> dict[str, Any]:
     try:
-        table = tomllib.loads(data.decode("utf-8-sig"))
+        return tomllib.loads(data.decode("utf-8-sig"))
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(str(path), "", f"TOML syntax error: {err}") from None
     except UnicodeDecodeError as err:
         raise ConfigError(str(path), "", f"cannot read: {err}") from None
+
+
+def read_fragment(path: str | Path) -> tuple[Path, dict[str, Any]]:
+    """A ``--with`` fragment: (its path, its table); ConfigError naming it if it cannot be read,
+    is not TOML or holds a key that cannot be merged (a dotted one, or a ``[sweep]`` table)."""
+    path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"--with {path}", "", "is a folder, not a TOML fragment")
+    try:
+        data = path.read_bytes()
+    except OSError as err:
+        raise ConfigError(f"--with {path}", "", f"cannot read: {err.strerror or err}") from None
+    table = _read_toml(data, path)
+    if "sweep" in table:
+        raise ConfigError(f"--with {path}", "sweep", "a fragment holds scenario keys; a "
+                          "[sweep] table belongs in the scenario's file")
+    for key in flatten(table):
+        if any("." in part for part in key):
+            raise ConfigError(f"--with {path}", ".".join(key), "a key with a dot in it cannot be "
+                              "merged; rename it")
+    return path, table
+
+
+def flatten(table: dict[str, Any], prefix: tuple[str, ...] = ()) -> dict[tuple[str, ...], Any]:
+    """Every leaf of a table (a value that is not a non-empty table) by its key path."""
+    out = {}
+    for k, v in table.items():
+        if isinstance(v, dict) and v:
+            out.update(flatten(v, (*prefix, k)))
+        else:
+            out[(*prefix, k)] = v
+    return out
+
+
+def merge(table: dict[str, Any], fragment: dict[str, Any], source: str) -> None:
+    """Merge a fragment's table into a scenario's: tables merge key by key (so a fragment's
+    ``[controller.pd_tuned]`` joins the scenario's controllers), any other value replaces the
+    scenario's. ConfigError (naming ``source``) where a fragment's table meets a value."""
+    for key, value in flatten(fragment).items():
+        node = table
+        for i, part in enumerate(key[:-1]):
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(source, ".".join(key), f"{'.'.join(key[:i + 1])} is not a "
+                                  "table in the scenario")
+        node[key[-1]] = value
+
+
+def fragment_overrides(fragment: dict[str, Any]) -> list[str]:
+    """A fragment as ``--set`` overrides (``key.sub=value``) that merge the same way."""
+    from quadmfc.schema import value_text
+
+    return [f"{'.'.join(k)}={value_text(v)}" for k, v in flatten(fragment).items()]
+
+
+def parse(data: bytes, path: Path, overrides: Iterable[str] = (),
+          seed: int | None = None,
+          fragments: Iterable[tuple[Path, dict[str, Any]]] = ()) -> Scenario:
+    """The scenario in a file's bytes (UTF-8, a byte order mark allowed), as read from ``path``
+    (which errors name, and which names a scenario without a ``name``), with ``fragments``
+    (from :func:`read_fragment`) merged; ``load`` without the reading."""
+    table = _read_toml(data, path)
     table.setdefault("name", re.sub(r"[^\w.-]", "_", path.stem).lstrip(".-")[:100] or "scenario")
     table.pop("sweep", None)  # a sweep's definition: `quadmfc sweep` reads it, flights do not
+    fragments = list(fragments)
+    for where, fragment in fragments:
+        merge(table, fragment, f"--with {where}")
     parsed = [parse_override(o) for o in overrides]
     apply_overrides(table, parsed)
     if seed is not None:
         table["seed"] = seed
-    flags = [flag for flag, used in (("--set", parsed), ("--seed", seed is not None)) if used]
+    flags = [flag for flag, used in (
+        (" and ".join(f"--with {p}" for p, _ in fragments), fragments), ("--set", parsed),
+        ("--seed", seed is not None)) if used]
     source = f"{path} (with {' and '.join(flags)})" if flags else str(path)
+    tables = table.get("controller")
+    named = list(tables) if isinstance(tables, dict) else []
+    deferred = _defer(table, source)
     scenario = from_table(Scenario, table, source)
+    if deferred:
+        # in from_table's order: the defaults, then the file's other tables as written
+        merged = {**scenario.controller, **deferred}
+        defaults = list(CONTROLLERS.defaults())
+        order = defaults + [n for n in named if n not in defaults]
+        scenario = replace(scenario, controller=MappingProxyType(
+            {n: merged[n] for n in order if n in merged}))
     check(scenario, source)
     return scenario
 
@@ -327,19 +542,82 @@ def check(s: Scenario, source: str) -> None:
         if name not in s.controller:
             raise ConfigError(source, "controllers", f"got {name!r}, expected names of "
                               "[controller.NAME] tables: " + ", ".join(s.controller))
-    for name, entry in s.controller.items():
-        # a controller whose parameters depend on the loop rate checks them itself
-        params = entry.params
-        problem = params.check_rates(r) if hasattr(params, "check_rates") else None
-        if problem is not None:
-            key, message = problem
-            raise ConfigError(source, f"controller.{name}.{key}", message)
+    # the controllers' own checks of the rates: flown(), for the controllers that fly
     sensors_spec.check(s, source)
     for i, d in enumerate(s.disturbance):
         if d.duration_s < r.sim_dt:
             raise ConfigError(source, f"disturbance[{i}].duration_s",
                               f"got {d.duration_s}, expected at least one physics step "
                               f"({r.sim_dt} s)")
+    plausible(s, source)
+
+
+# Plausibility bounds, relative to the vehicle's own mass m and weight m g (read from its compiled
+# model, so that they follow the airframe): beyond them an input is a typo, not an experiment.
+PAYLOAD_MAX = 10.0  # a payload of at most 10 m
+FORCE_MAX = 100.0  # a disturbance force of at most 100 m g
+NOMINAL_MASS_RANGE = (0.1, 10.0)  # the mass the controllers believe in, within [0.1, 10] m
+
+
+class LiftWarning(UserWarning):
+    """A payload heavier than the rotors can lift: the flight will not take off."""
+
+
+def plausible(s: Scenario, source: str) -> None:
+    """Masses and forces within the bounds above, relative to the vehicle; a payload that the
+    rotors cannot lift (beyond 4 thrust_max / g - m) is a legitimate experiment, warned of once
+    (a :class:`LiftWarning`)."""
+    from quadmfc import vehicle  # the model, compiled once, only when a scenario is checked
+
+    v = vehicle.default()
+    m, weight = v.mass_kg, v.mass_kg * vehicle.G
+    if s.payload.mass_kg > PAYLOAD_MAX * m:
+        raise ConfigError(source, "payload.mass_kg", f"got {s.payload.mass_kg:g}, expected at "
+                          f"most {PAYLOAD_MAX:g}x the vehicle's mass, {PAYLOAD_MAX * m:.4g} kg")
+    low, high = NOMINAL_MASS_RANGE
+    if not low * m <= s.limits.nominal_mass_kg <= high * m:
+        raise ConfigError(source, "limits.nominal_mass_kg",
+                          f"got {s.limits.nominal_mass_kg:g}, expected within [{low:g}, {high:g}]x "
+                          f"the vehicle's mass, [{low * m:.4g}, {high * m:.4g}] kg")
+    for i, d in enumerate(s.disturbance):
+        if math.hypot(*d.force_n) > FORCE_MAX * weight:
+            raise ConfigError(source, f"disturbance[{i}].force_n",
+                              f"got {math.hypot(*d.force_n):.4g} N, expected at most "
+                              f"{FORCE_MAX:g}x the vehicle's weight, {FORCE_MAX * weight:.4g} N")
+    lift = 4 * v.thrust_max_n / vehicle.G - m
+    if s.payload.mass_kg > lift:
+        # no number of this flight in the text: Python says it once, for every such payload
+        warnings.warn(LiftWarning(
+            f"payload.mass_kg: a payload beyond {lift:.4g} kg (4 x thrust_max / g - the "
+            f"vehicle's mass) is more than the rotors can lift: such flights cannot take off"),
+            stacklevel=2)
+
+
+def validate(s: Any, source: str, like: Scenario | None = None) -> None:
+    """Validate a scenario built in Python (``dataclasses.replace`` skips what a file goes
+    through): every field's own check and :func:`check`. With ``like``, a validated scenario
+    that ``s`` differs from only in per-flight keys (:mod:`quadmfc.population`; a batch's first
+    flight), the fields ``s`` shares with it (the same objects) are not checked again."""
+    if not isinstance(s, Scenario):
+        raise ConfigError(source, "", f"got {type(s).__name__}, expected a Scenario "
+                          "(quadmfc.load)")
+    if like is None:
+        table = to_table(s)
+        _defer(table, source)  # a user kind's table is validated by flown(), when it flies
+        from_table(Scenario, table, source)
+    else:
+        seed = s.seed
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < SEED_END:
+            raise ConfigError(source, "seed", f"got {seed!r}, expected an integer in [0, 2^63)")
+        for key, cls in (("payload", Payload), ("limits", Limits)):
+            if getattr(s, key) is not getattr(like, key):
+                from_table(cls, to_table(getattr(s, key)), source, key)
+        for name, entry in s.controller.items():
+            # a user kind's table kept as written is validated by flown(), when it flies
+            if entry is not like.controller.get(name) and is_validated(entry):
+                from_table(type(entry.params), to_table(entry.params), source,
+                           f"controller.{name}")
+    check(s, source)
 
 
 def differences(s: Scenario, base: Scenario) -> list[str]:
@@ -347,14 +625,8 @@ def differences(s: Scenario, base: Scenario) -> list[str]:
     syntax, dotted keys in file order: what a figure or recording must say was flown."""
     from quadmfc.schema import to_table, value_text
 
-    def flat(table: dict, prefix: str = "") -> dict[str, Any]:
-        out = {}
-        for k, v in table.items():
-            if isinstance(v, dict) and v:
-                out.update(flat(v, f"{prefix}{k}."))
-            else:
-                out[f"{prefix}{k}"] = v
-        return out
+    def flat(table: dict) -> dict[str, Any]:
+        return {".".join(k): v for k, v in flatten(table).items()}
 
     a, b = flat(to_table(s)), flat(to_table(base))
     return [f"{k}={value_text(v)}" for k, v in a.items() if k != "name" and b.get(k) != v]

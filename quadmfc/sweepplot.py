@@ -3,9 +3,14 @@
 A panel per (metric, swept numeric key): the median over the flights at each value of the key
 (grid values; random draws in ten bins of equal count), a band from the 5th to the 95th
 percentile, and a cross at the top of the panel for every value where flights failed (their
-count beside it). A sweep over seeds alone gets the empirical distribution (ECDF) of each
-metric per controller instead. Colours are the controllers' own, as in recordings. Only
-matplotlib's Agg canvas is used.
+count beside it). A line is one controller at one value of each other grid key (a line style
+each, named in the legend): grid points are never pooled, only their replicates (seeds, random
+draws), as in the summary. The median and band are over the flights that flew the whole
+scenario (ok or flagged). A sweep over seeds alone gets the empirical distribution (ECDF) of
+each metric per controller instead. Colours are the controllers' own, as in recordings; a tuned
+variant (``pd_tuned``) is dashed in its controller's colour (where the lines of other grid
+values do not take the line styles). A sweep with ``--set`` overrides marks every legend entry
+with a dagger, explained in the legend's title. Only matplotlib's Agg canvas is used.
 """
 
 import textwrap
@@ -16,9 +21,10 @@ import numpy as np
 
 from quadmfc import style
 from quadmfc.metrics import UNITS
-from quadmfc.plots import save
+from quadmfc.plots import line_styles, save
 
 BINS = 10
+STYLES = ("-", "--", ":", "-.")  # one per value of the other grid keys
 
 
 def _numeric_keys(d, rows) -> list[str]:
@@ -47,7 +53,7 @@ def build(table: Any, d) -> Any:
     rows = table.to_pylist()
     keys = _numeric_keys(d, rows)
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
-    colors = [tuple(c / 255 for c in rgb) for rgb in style.colors(controllers)]
+    styles = line_styles(controllers)
     ncols = max(1, len(keys))
     fig = Figure(figsize=(4.8 * ncols + 1, 3.4 * len(d.metrics) + 1.2), layout="constrained")
     FigureCanvasAgg(fig)
@@ -58,12 +64,21 @@ def build(table: Any, d) -> Any:
         label = f"{m} [{unit}]" if unit else m
         for j in range(ncols):
             ax = fig.add_subplot(grid[i, j], label=f"{m}|{keys[j] if keys else 'ecdf'}")
-            for c, color in zip(controllers, colors, strict=True):
+            for c, st in zip(controllers, styles, strict=True):
                 mine = [r for r in rows if r["controller"] == c]
-                if keys:
-                    _against(ax, mine, keys[j], col, c, color)
-                else:
-                    _ecdf(ax, mine, col, c, color)
+                if not keys:
+                    _ecdf(ax, mine, col, c, st)
+                    continue
+                others = [ax_.key for ax_ in d.axes if ax_.kind == "grid" and ax_.key != keys[j]]
+                lines: dict[str, list] = {}
+                for r in mine:
+                    lines.setdefault(", ".join(f"{k}={r[k]}" for k in others), []).append(r)
+                for n_line, (where, line) in enumerate(lines.items()):
+                    _against(ax, line, keys[j], col, f"{c} ({where})" if where else c,
+                             {**st, "linestyle": STYLES[n_line % len(STYLES)]} if others
+                             else st)
+                if others:  # the lines differ per panel: each names its own
+                    ax.legend(fontsize=7, frameon=False)
             if keys:
                 ax.set_xlabel(keys[j])
                 ax.set_ylabel(label)
@@ -71,9 +86,15 @@ def build(table: Any, d) -> Any:
                 ax.set_xlabel(label)
                 ax.set_ylabel("fraction of flights")
             ax.grid(True, alpha=0.3)
-    handles, labels = fig.axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 6),
-               frameon=False)
+    if len([ax for ax in d.axes if ax.kind == "grid"]) < 2:
+        handles, labels = fig.axes[0].get_legend_handles_labels()
+        changed = None
+        if d.sets:  # the entries say it too: a legend cropped from the figure keeps provenance
+            labels = [f"{x} {style.CHANGED}" for x in labels]
+            changed = textwrap.fill(f"{style.CHANGED} flown with " + ", ".join(d.sets),
+                                    width=int(13 * (4.8 * ncols + 1)))
+        fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 6),
+                   frameon=False, title=changed, title_fontsize=8)
     n = len(rows)
     what = f"Sweep of {d.scenario!r}: {n} flights"
     if d.sets:
@@ -84,10 +105,18 @@ def build(table: Any, d) -> Any:
     return fig
 
 
-def _against(ax: Any, rows: list, key: str, col: str, name: str, color: tuple) -> None:
+def _completed(rows: list) -> np.ndarray:
+    from quadmfc.flightlog import Status
+
+    return np.array([Status(r["status"], 0.0, "").completed for r in rows])
+
+
+def _against(ax: Any, rows: list, key: str, col: str, name: str, st: dict) -> None:
+    """One line of medians with its band: ``st`` its colour and line style."""
+    color = st["color"]
     x = np.array([r[key] for r in rows], dtype=float)
-    y = np.array([np.nan if r[col] is None else r[col] for r in rows], dtype=float)
-    ok = np.array([r["status"] == "ok" for r in rows])
+    y = np.array([np.nan if r.get(col) is None else r[col] for r in rows], dtype=float)
+    ok = _completed(rows)
     centers, med, lo, hi, failed = [], [], [], [], []
     for b in _bins(x):
         centers.append(float(np.median(x[b])))
@@ -96,7 +125,7 @@ def _against(ax: Any, rows: list, key: str, col: str, name: str, color: tuple) -
         lo.append(np.quantile(good, 0.05) if good.size else np.nan)
         hi.append(np.quantile(good, 0.95) if good.size else np.nan)
         failed.append(int((~ok[b]).sum()))
-    ax.plot(centers, med, color=color, marker="o", markersize=3, linewidth=1.4, label=name)
+    ax.plot(centers, med, marker="o", markersize=3, linewidth=1.4, label=name, **st)
     ax.fill_between(centers, lo, hi, color=color, alpha=0.2, linewidth=0)
     top = ax.get_xaxis_transform()
     for cx, nf in zip(centers, failed, strict=True):
@@ -107,11 +136,13 @@ def _against(ax: Any, rows: list, key: str, col: str, name: str, color: tuple) -
                         textcoords="offset points", fontsize=7, color=color)
 
 
-def _ecdf(ax: Any, rows: list, col: str, name: str, color: tuple) -> None:
-    y = np.sort([r[col] for r in rows if r["status"] == "ok" and r[col] is not None])
-    failed = sum(r["status"] != "ok" for r in rows)
+def _ecdf(ax: Any, rows: list, col: str, name: str, st: dict) -> None:
+    ok = _completed(rows)
+    y = np.sort([r[col] for r, good in zip(rows, ok, strict=True)
+                 if good and r.get(col) is not None])
+    failed = int((~ok).sum())
     if y.size:
-        ax.step(y, np.arange(1, y.size + 1) / len(rows), where="post", color=color,
+        ax.step(y, np.arange(1, y.size + 1) / len(rows), where="post", **st,
                 label=f"{name} ({failed} failed)" if failed else name)
 
 

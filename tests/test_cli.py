@@ -266,13 +266,14 @@ def test_ctrl_c_while_starting_up_is_quiet(entry):
 
 
 def test_a_full_disk_fails_one_output_and_the_others_are_written(tmp_path):
+    # Parquet: a CSV export's sidecar (log.csv.json) would fail with the .json suffix too
     proc = faulty_cli(ENOSPC, ".json", "run", "hover", "--set", "duration_s=0.5", "--json",
-                      "r.json", "--export", "log.csv", cwd=tmp_path)
+                      "r.json", "--export", "log.parquet", cwd=tmp_path)
     assert proc.returncode == 1, proc.stderr
     assert proc.stderr == "quadmfc: error: --json r.json: cannot write: No space left on device\n"
-    assert "rmse" in proc.stdout and "wrote log.csv" in proc.stdout  # the table is printed
+    assert "rmse" in proc.stdout and "wrote log.parquet" in proc.stdout  # the table is printed
     assert sorted(p.name for p in tmp_path.rglob("*") if p.is_file()) == ["hover-ipd.rrd",
-                                                                            "log.csv"]
+                                                                            "log.parquet"]
 
 
 def test_a_file_size_limit_fails_the_big_outputs_and_the_run_goes_on(tmp_path):
@@ -310,8 +311,9 @@ def test_stdout_on_a_full_device_is_one_line_and_exit_1(tmp_path, args):
 
 
 def test_mujoco_warnings_go_to_stderr_or_with_quiet_nowhere_and_never_to_a_log_file(tmp_path):
+    # a force of 1e30 N is refused (beyond 100x the weight): an absurd drag coefficient is not
     unstable = ["run", "hover", "--set", "duration_s=0.5", "--no-record", "--set",
-                "disturbance=[{start_s=0.1, duration_s=0.01, force_n=[0, 0, 1e30]}]"]
+                "aero.body_drag_linear_nspm=1e30"]
     loud = cli(*unstable, cwd=tmp_path)
     assert loud.returncode == 0 and "diverged" in loud.stdout
     assert "The simulation is unstable" in loud.stderr
