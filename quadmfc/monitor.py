@@ -199,7 +199,7 @@ class Monitor:
         self._swing_until = np.full(n, np.nan)
         self._last: tuple[np.ndarray, ...] | None = None
 
-    def check(self, k: int, t: float, qpos: np.ndarray, qvel: np.ndarray, bad_qacc: np.ndarray,
+    def check(self, k: int, t: float, qpos: np.ndarray, qvel: np.ndarray, bad_state: np.ndarray,
               thrust: np.ndarray, attitude: np.ndarray) -> bool:
         """Update the status at tick ``k`` from the true state and this tick's command (thrust
         (n,) N, attitude (n,3) rad); True if some flight ended now."""
@@ -211,7 +211,7 @@ class Monitor:
         # are false); tilt past 90 degrees is qx^2 + qy^2 > 1/2 (body z . world z < 0)
         fine = ((pos * pos).sum(axis=1) <= self._far2) & np.isfinite(qvel.sum(axis=1))
         fine &= (qpos[:, 4:6] ** 2).sum(axis=1) <= 0.5
-        fine &= ~bad_qacc
+        fine &= ~bad_state
         low = pos[:, 2] < self.rest_z + 0.02
         if low.any():
             fine &= ~(self.airborne & low & (self._vz < -self.s.limits.crash_speed_mps))
@@ -225,7 +225,7 @@ class Monitor:
             self._all_airborne = bool(self.airborne.all())
         codes = {}
         for i in np.flatnonzero(~fine & self.alive):
-            codes[i] = self._reason(qpos[i], qvel[i], bool(bad_qacc[i]))
+            codes[i] = self._reason(qpos[i], qvel[i], bool(bad_state[i]))
         if k >= self._window and k % self.CHATTER_EVERY == 0:
             codes.update(self._chatter(k, codes))
         if k % self._osc_step == 0:
@@ -244,10 +244,11 @@ class Monitor:
             self.alive[i] = False
         return bool(codes)
 
-    def _reason(self, qpos: np.ndarray, qvel: np.ndarray, bad_qacc: bool) -> tuple[str, str]:
+    def _reason(self, qpos: np.ndarray, qvel: np.ndarray, bad_state: bool) -> tuple[str, str]:
         """Why flight with state ``qpos`` (7,), ``qvel`` (6,) failed ``check``."""
-        if bad_qacc or not (np.isfinite(qpos).all() and np.isfinite(qvel).all()):
-            return "diverged", "the state went non-finite (MuJoCo: bad acceleration)"
+        if bad_state or not (np.isfinite(qpos).all() and np.isfinite(qvel).all()):
+            return "diverged", ("the state went non-finite or huge (MuJoCo reset it: bad "
+                                "position, velocity or acceleration)")
         distance = float(np.linalg.norm(qpos[0:3]))
         if distance ** 2 > self._far2:
             return "diverged", (f"{distance:.1f} m from the origin, beyond "

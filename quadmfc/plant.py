@@ -83,7 +83,11 @@ class Plant:
         self._gains = (None if rotors.nominal_gain else
                        actuators_mod.Gains(rotors, b.expand("actuator_gainprm")[:, :, 0]))
         self._body = self.model.body(BODY).id
-        self._bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
+        # MuJoCo resets a flight whose position, velocity or acceleration is unusable (NaN,
+        # inf or huge) and counts it: a reset flight must never read as one that flew
+        self._bad = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS,
+                                      mujoco.mjtWarning.mjWARN_BADQVEL,
+                                      mujoco.mjtWarning.mjWARN_BADQACC)]
         self.forces = tuple(forces)
         self._force_sum = np.zeros((n, 3))  # N s of external force since the last take
         self._pushed = False  # some wrench is set in xfrc_applied
@@ -112,9 +116,10 @@ class Plant:
         """(n, 4) N: the thrust each rotor gives now, its gain times its lagged command."""
         return self.act if self._gains is None else self.act * self._gains.gain
 
-    def bad_qacc(self) -> np.ndarray:
-        """(n,) bool: MuJoCo found the acceleration unusable (and reset the simulation)."""
-        return self.batch.warning[:, self._bad_qacc, 1] > 0
+    def bad_state(self) -> np.ndarray:
+        """(n,) bool: MuJoCo found the position, velocity or acceleration unusable (and reset
+        the flight's simulation) at some step so far."""
+        return (self.batch.warning[:, self._bad, 1] > 0).any(axis=1)
 
     def step(self, t: float, thrusts: np.ndarray, ids) -> None:
         """From time ``t`` (s), command the rotor thrusts (n, 4) N and step the flights ``ids``

@@ -311,7 +311,8 @@ class Scenario:
                       "a name of letters, digits, _, - and . (not first), up to 100 characters")
     description: str = param("", "one line for `quadmfc scenarios`")
     duration_s: float = param(20.0, "flight time, s", positive, "a positive duration")
-    seed: int = param(0, "seed of the measurement noise", lambda v: 0 <= v < SEED_END,
+    seed: int = param(0, "seed of every random stream (noise, sensors, turbulence)",
+                      lambda v: 0 <= v < SEED_END,
                       "an integer in [0, 2^63)")
     controllers: tuple[str, ...] = param(
         tuple(controllers_mod.BUILTIN), "what `quadmfc compare` flies by default (names of "
@@ -535,6 +536,11 @@ def check(s: Scenario, source: str) -> None:
         raise ConfigError(source, "start.position_m",
                           f"got z = {s.start.position_m[2]}, expected z >= {REST_HEIGHT_M} (the "
                           "resting height, m) with start.on_floor = false")
+    far = s.limits.max_distance_m
+    if sum(x * x for x in s.start.position_m) > far * far:
+        raise ConfigError(source, "start.position_m",
+                          f"got {list(s.start.position_m)}, expected within "
+                          f"limits.max_distance_m = {far} m of the origin (farther is diverged)")
     if s.reference.kind == "waypoints" and not s.reference.waypoints_m:
         raise ConfigError(source, "reference.waypoints_m",
                           "expected at least one waypoint for kind = \"waypoints\"")

@@ -483,7 +483,7 @@ def _run(loop: _Loop, log: Log, mon: Monitor, traj, t: np.ndarray, s: Scenario,
         for name in diagnostics:
             d[name][:, k] = cmd.diagnostics[name]
         # 4. the monitor
-        if mon.check(k, tk, qpos, qvel, plant.bad_qacc(), cmd.thrust, cmd.attitude):
+        if mon.check(k, tk, qpos, qvel, plant.bad_state(), cmd.thrust, cmd.attitude):
             if not mon.alive.any():
                 return
             ids = np.flatnonzero(mon.alive)

@@ -55,6 +55,7 @@ from typing import Any
 import numpy as np
 
 from quadmfc import metrics, sim
+from quadmfc import scenario as scenario_mod
 from quadmfc.flightlog import FLAGGED, OK
 from quadmfc.population import _per_flight_param
 from quadmfc.scenario import SEED_END, Scenario
@@ -463,6 +464,9 @@ def tune(scenarios: Sequence[Scenario], controller: str, budget_per_param: int =
     flights per searched value; ``params`` names the fields or components to tune (default all
     numeric ones). ``progress`` is called with the flights of each generation; ``state`` keeps
     and resumes finished generations. Ctrl-C raises :class:`Interrupted`."""
+    # a user kind's table is validated as it flies (scenario.flown), before it is a start point
+    scenarios = [scenario_mod.flown(s, controller) if controller in s.controller else s
+                 for s in scenarios]
     start, space = check(scenarios, controller, params, tie, span, cma_seeds, seed, seeds)
     w = _weights(scenarios, weights)
     lam, generations = plan(len(space), len(scenarios), budget_per_param, popsize, seeds)

@@ -86,3 +86,23 @@ def test_bad_api_input_is_a_config_error_naming_it(two, kwargs, option):
     with pytest.raises(ConfigError) as err:
         tune.tune(two, "pd", 100, **kwargs)
     assert str(err.value).startswith(option)
+
+
+def test_tune_from_python_validates_a_user_kinds_table_first(tmp_path, monkeypatch):
+    """A file kind's table is kept as written until it flies; tune() validates it first, so
+    that its start point is the kind's Params, not the raw keys."""
+    from quadmfc import scenario as scenario_mod
+    from quadmfc import tune as tune_mod
+
+    (tmp_path / "mine.py").write_text(
+        "from quadmfc.controllers.pd import PD\n\nclass Mine(PD):\n    pass\n")
+    monkeypatch.chdir(tmp_path)
+    s = scenario_mod.load("hover", ["controller.mine.kind='./mine.py:Mine'",
+                                    "controller.mine.kp=[1.5, 1.5, 2.0]"])
+    assert not scenario_mod.is_validated(s.controller["mine"])
+    start, space = tune_mod.check(
+        [scenario_mod.flown(s, "mine")], "mine", ["kp.z", "kd.z"])
+    assert start.kp == (1.5, 1.5, 2.0) and [d.name for d in space] == ["kp.z", "kd.z"]
+    with pytest.raises(ConfigError, match="controller.mine.kp"):
+        tune_mod.tune([scenario_mod.load("hover", ["controller.mine.kind='./mine.py:Mine'",
+                                                   "controller.mine.kp=-1"])], "mine", 1)
