@@ -98,7 +98,9 @@ def test_a_one_value_tuning_is_a_grid_refine_from_three_seeds(tmp_path):
 
 def test_every_flight_failing_is_said_plainly(tmp_path):
     """Exit 0 (the tuning ran), a warning line on stderr, and the fragment's comment."""
-    proc = cli("tune", "hover", *STEP, *TWO, "--set", "limits.max_distance_m=0.5",
+    # every candidate climbs 5 cm within the second toward a reference 49 m up: diverged
+    proc = cli("tune", "hover", *STEP, *TWO, "--set", "reference.target_m=[0, 0, 50]",
+               "--set", "limits.max_distance_m=1.05",
                "--budget-per-param", "2", "--out", "t.toml", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "quadmfc: warning: every flight of the tuning failed" in proc.stderr
