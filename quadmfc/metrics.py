@@ -143,7 +143,7 @@ def _max_abs_error(log: FlightLog, flight: int) -> dict[str, float | None]:
 
 def _compute(log: FlightLog, flight: int) -> Metrics:
     s = log.flights[flight]
-    t, dt = log.t, s.rates.pos_dt
+    t, dt = log.t, s.rates.position_dt
     e = log.error[flight]
     norm = np.linalg.norm(e, axis=1)
     out: Metrics = {}

@@ -72,17 +72,24 @@ class Rates:
                              _rate, f"an integer in 1..{MAX_RATE_HZ}")
 
     @property
-    def sim_dt(self) -> float:
+    def physics_dt(self) -> float:
+        """The physics (MuJoCo) step, s."""
         return 1.0 / self.physics_hz
 
     @property
-    def ctrl_dt(self) -> float:
-        """The attitude loop's period, s."""
+    def attitude_dt(self) -> float:
+        """The attitude loop's (and mixer's) period, s."""
         return 1.0 / self.attitude_hz
 
     @property
-    def pos_dt(self) -> float:
+    def position_dt(self) -> float:
+        """The position loop's period, s: the flight log's sample period."""
         return 1.0 / self.position_hz
+
+    # the older names, kept for code written against them: ctrl_dt is the attitude period
+    sim_dt = physics_dt
+    ctrl_dt = attitude_dt
+    pos_dt = position_dt
 
     @property
     def substeps(self) -> int:
@@ -528,7 +535,7 @@ def check(s: Scenario, source: str) -> None:
         raise ConfigError(source, "aero.update_hz",
                           f"got {s.aero.update_hz}, expected 0 or a multiple of position_hz="
                           f"{r.position_hz} that divides attitude_hz={r.attitude_hz}")
-    if s.duration_s < r.pos_dt:
+    if s.duration_s < r.position_dt:
         raise ConfigError(source, "duration_s",
                           f"got {s.duration_s}, expected at least one position period")
     if not s.start.on_floor and s.start.position_m[2] < REST_HEIGHT_M:

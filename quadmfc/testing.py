@@ -48,7 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
-from quadmfc import __version__, controllers, scenario, sim
+from quadmfc import __version__, contracts, controllers, scenario, sim
 from quadmfc.schema import ConfigError, Variant
 from quadmfc.vehicle import G, default
 
@@ -59,16 +59,16 @@ HOVER_START = ["start.on_floor=false", "start.position_m=[0, 0, 1]", "disturbanc
                "reference.target_m=[0, 0, 1]"]
 
 
-def _setup(n: int) -> controllers.Setup:
+def _setup(n: int) -> contracts.Setup:
     v = default()
-    return controllers.Setup(n=n, dt=0.01, attitude_dt=0.002, nominal_mass_kg=v.mass_kg,
+    return contracts.Setup(n=n, dt=0.01, attitude_dt=0.002, nominal_mass_kg=v.mass_kg,
                              inertia_kgm2=v.inertia_kgm2, tilt_max_rad=0.5,
                              thrust_max_n=4 * v.thrust_max_n)
 
 
-def _at_rest(t: float, pos: np.ndarray) -> controllers.Measurement:
+def _at_rest(t: float, pos: np.ndarray) -> contracts.Measurement:
     n = len(pos)
-    return controllers.Measurement(t, pos, np.zeros((n, 3)), np.zeros((n, 3)),
+    return contracts.Measurement(t, pos, np.zeros((n, 3)), np.zeros((n, 3)),
                                    np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)), np.zeros((n, 3)),
                                    np.tile([0.0, 0.0, G], (n, 1)))
 
@@ -78,8 +78,8 @@ def _make(kind: str, n: int):
     return cls, cls(cls.Params(), _setup(n))
 
 
-def _ref(pos) -> controllers.Reference:
-    return controllers.Reference(np.asarray(pos, dtype=float), np.zeros(3), np.zeros(3), 0.0)
+def _ref(pos) -> contracts.Reference:
+    return contracts.Reference(np.asarray(pos, dtype=float), np.zeros(3), np.zeros(3), 0.0)
 
 
 def check_hover(kind: str) -> None:
@@ -240,7 +240,7 @@ class Finding:
         return self.check in ("batch", "population") and not self.raised
 
 
-def _synthetic(n: int) -> tuple[list[controllers.Measurement], list[controllers.Reference]]:
+def _synthetic(n: int) -> tuple[list[contracts.Measurement], list[contracts.Reference]]:
     """``TICKS`` measurements of ``n`` flights near a hover at 1 m, each row its own (seeded,
     so the same every time), and a reference moving along x (world ENU)."""
     from quadmfc.attitude import quat_from_euler
@@ -257,19 +257,19 @@ def _synthetic(n: int) -> tuple[list[controllers.Measurement], list[controllers.
         for a in row[1:]:
             a.flags.writeable = False
             arrays.append(a)
-        m.append(controllers.Measurement(row[0], *arrays))
-    refs = [controllers.Reference(np.array([0.05 * k * dt, 0.0, 1.0]), np.array([0.05, 0, 0]),
+        m.append(contracts.Measurement(row[0], *arrays))
+    refs = [contracts.Reference(np.array([0.05 * k * dt, 0.0, 1.0]), np.array([0.05, 0, 0]),
                                   np.zeros(3), 0.0) for k in range(TICKS)]
     return m, refs
 
 
-def _rows(meas: controllers.Measurement, i: int) -> controllers.Measurement:
+def _rows(meas: contracts.Measurement, i: int) -> contracts.Measurement:
     from dataclasses import replace
 
     return replace(meas, **{f: getattr(meas, f)[i : i + 1] for f in sim.MEASURED})
 
 
-def _drive(cls, params, setup: controllers.Setup, meas, refs) -> list[controllers.Command]:
+def _drive(cls, params, setup: contracts.Setup, meas, refs) -> list[contracts.Command]:
     """The commands of a controller built with ``params`` and ``setup``, reset at the first
     measurement with the hover thrust, then updated on each; AssertionError ``malformed:`` on
     a command of a wrong shape."""
@@ -322,7 +322,7 @@ def _in_batch(cls, params_of, setup_of, what: str) -> None:
         _compare(together, alone[i], i, what)
 
 
-def _quick_setup(n: int, mass=None, tilt=None) -> controllers.Setup:
+def _quick_setup(n: int, mass=None, tilt=None) -> contracts.Setup:
     from dataclasses import replace
 
     setup = _setup(n)

@@ -1,7 +1,8 @@
 """Position controllers: one small protocol, found by name, import path or entry point.
 
 A position controller runs at the position-loop rate over a batch of ``n`` flights and turns a
-:class:`Measurement` and a :class:`Reference` into a :class:`Command` for the attitude loop.
+:class:`Measurement` and a :class:`Reference` into a :class:`Command` for the attitude loop
+(these contracts live in :mod:`quadmfc.contracts`, importable from here too).
 Everything is an array with a leading batch dimension; world frame ENU, body z up, SI units,
 angles in rad, quaternions w x y z (MuJoCo's order).
 
@@ -35,100 +36,28 @@ import importlib.util
 import math
 import sys
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, ClassVar, Protocol
+from typing import Any
 
 import numpy as np
+
+# the data contracts, here for user code written against quadmfc.controllers
+from quadmfc.contracts import (
+    AttitudeLoop,
+    Command,
+    Measurement,
+    PositionController,
+    Reference,
+    Setup,
+)
+
+__all__ = ["AttitudeLoop", "Command", "Measurement", "PositionController", "Reference", "Setup"]
 
 ENTRY_POINT_GROUP = "quadmfc.controllers"
 # What a controller's own code may raise and still be contained: every exception and
 # SystemExit (a plug-in that calls sys.exit); KeyboardInterrupt keeps its meaning.
 CONTAINED = (Exception, SystemExit)
-_NO_DIAGNOSTICS: Mapping[str, np.ndarray] = MappingProxyType({})
-
-
-@dataclass(frozen=True)
-class Measurement:
-    """What the position loop sees at time ``t`` (s): ``pos`` (n,3) m, ``vel`` (n,3) m/s in the
-    world frame, ``euler`` (n,3) roll, pitch, yaw in rad, ``quat`` (n,4) the attitude as a MuJoCo
-    quaternion (w x y z), ``omega`` (n,3) body rates in rad/s (body frame), ``specific_force``
-    (n,3) m/s^2 the accelerometer's reading in the body frame (acceleration minus gravity:
-    (0, 0, 9.81) at rest)."""
-
-    t: float
-    pos: np.ndarray
-    vel: np.ndarray
-    euler: np.ndarray
-    quat: np.ndarray
-    omega: np.ndarray
-    specific_force: np.ndarray
-
-
-@dataclass(frozen=True)
-class Reference:
-    """The desired position (m), velocity (m/s) and acceleration (m/s^2), each (3,) or (n,3),
-    and yaw (rad)."""
-
-    pos: np.ndarray
-    vel: np.ndarray
-    acc: np.ndarray
-    yaw: float
-
-
-@dataclass(frozen=True)
-class Command:
-    """For the attitude loop: collective ``thrust`` (n,) N and ``attitude`` (n,3) desired
-    roll, pitch, yaw in rad (ZYX). ``acceleration`` (n,3) m/s^2, world, is the command as
-    applied after the limits, in one unit for every controller: x, y the horizontal acceleration
-    the desired tilt stands for; z the vertical acceleration the thrust gives a vehicle of the
-    nominal mass at the measured tilt, minus g. ``diagnostics`` holds the arrays the controller
-    declares in ``DIAGNOSTICS``."""
-
-    thrust: np.ndarray
-    attitude: np.ndarray
-    acceleration: np.ndarray
-    diagnostics: Mapping[str, np.ndarray] = field(default_factory=lambda: _NO_DIAGNOSTICS)
-
-
-@dataclass(frozen=True)
-class Setup:
-    """What every controller is built with: batch size ``n``, position-loop period ``dt`` and
-    attitude-loop period ``attitude_dt`` (s), the mass (kg) and diagonal inertia (kg m^2) it may
-    believe in, the tilt limit (rad) and the total thrust limit (N). ``nominal_mass_kg`` and
-    ``tilt_max_rad`` are a number, or an (n,) array when the flights of a batch differ (a sweep):
-    compute with them elementwise."""
-
-    n: int
-    dt: float
-    attitude_dt: float
-    nominal_mass_kg: float | np.ndarray
-    inertia_kgm2: tuple[float, float, float]
-    tilt_max_rad: float | np.ndarray
-    thrust_max_n: float
-
-
-class AttitudeLoop(Protocol):
-    """The attitude level: ``set_target(cmd)`` at the position-loop rate, ``update(quat (n,4)
-    w x y z, rates (n,3) body rad/s) -> body torques (n,3) N m`` at the attitude rate."""
-
-    def set_target(self, cmd: Command) -> None: ...
-
-    def update(self, quat: np.ndarray, rates: np.ndarray) -> np.ndarray: ...
-
-
-class PositionController(Protocol):
-    """See the module's doc for the protocol in words."""
-
-    Params: ClassVar[type]
-
-    def __init__(self, params: Any, setup: Setup) -> None: ...
-
-    def reset(self, pos: np.ndarray, vel: np.ndarray, thrust: np.ndarray) -> None:
-        """Start from position and velocity (n,3) with ``thrust`` (n,) N already applied."""
-
-    def update(self, meas: Measurement, ref: Reference) -> Command: ...
 
 
 def _builtin() -> Mapping[str, str]:

@@ -21,7 +21,7 @@ body z); controllers that read the accelerometer share :func:`measured_accelerat
 import numpy as np
 
 from quadmfc.attitude import rotate
-from quadmfc.controllers import Command, Measurement, Reference, Setup
+from quadmfc.contracts import Command, Measurement, Reference, Setup
 from quadmfc.vehicle import G
 
 E3 = np.array([0.0, 0.0, 1.0])

@@ -25,7 +25,7 @@ from typing import Protocol
 
 import numpy as np
 
-from quadmfc.controllers import Measurement
+from quadmfc.contracts import Measurement
 from quadmfc.controllers.common import measured_acceleration
 
 NAMES = ("finite_difference", "algebraic", "accelerometer")

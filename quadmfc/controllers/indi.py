@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 
 from quadmfc.attitude import rotate
-from quadmfc.controllers import Command, Measurement, Reference, Setup
+from quadmfc.contracts import Command, Measurement, Reference, Setup
 from quadmfc.controllers.common import (
     E3,
     column,
@@ -123,8 +123,8 @@ class INDI:
         self.kp = np.array(params.kp)
         self.kd = np.array(params.kd)
         self.setup = setup
-        self._accel = Butterworth2(params.filter_cutoff_hz, setup.dt, setup.n)
-        self._thrust = Butterworth2(params.filter_cutoff_hz, setup.dt, setup.n)
+        self._accel = Butterworth2(params.filter_cutoff_hz, setup.position_dt, setup.n)
+        self._thrust = Butterworth2(params.filter_cutoff_hz, setup.position_dt, setup.n)
         self._applied = np.zeros(setup.n)
         self._first = True
 

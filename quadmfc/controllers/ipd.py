@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from quadmfc.controllers import Command, Measurement, Reference, Setup
+from quadmfc.contracts import Command, Measurement, Reference, Setup
 from quadmfc.controllers.common import command, errors, tilt_factor, tilt_from_acceleration
 from quadmfc.controllers.estimators import NAMES, make, memory_bytes
 from quadmfc.schema import Vec3, all_non_negative, all_positive, param, positive
@@ -41,7 +41,7 @@ class IPDParams:
         periods = self.window_s * rates.position_hz
         if abs(periods - round(periods)) > 1e-9 or round(periods) < 2 or round(periods) % 2:
             return "window_s", (f"got {self.window_s}, expected an even number (>= 2) of "
-                                f"position periods ({rates.pos_dt} s)")
+                                f"position periods ({rates.position_dt} s)")
         return None
 
     def check_duration(self, duration_s: float, rates: Any) -> tuple[str, str] | None:
@@ -76,7 +76,8 @@ class IPD:
         self.kd = np.array(params.kd)
         self.lam = np.array(params.lam)
         self.setup = setup
-        self.estimator = make(params.estimator, self.lam, setup.dt, setup.n, params.window_s)
+        self.estimator = make(params.estimator, self.lam, setup.position_dt, setup.n,
+                              params.window_s)
         self._u = np.zeros((setup.n, 3))
 
     def reset(self, pos: np.ndarray, vel: np.ndarray, thrust: np.ndarray) -> None:

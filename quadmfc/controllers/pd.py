@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadmfc.controllers import Command, Measurement, Reference, Setup
+from quadmfc.contracts import Command, Measurement, Reference, Setup
 from quadmfc.controllers.common import (
     command,
     errors,

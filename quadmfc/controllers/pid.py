@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadmfc.controllers import Command, Measurement, Reference, Setup
+from quadmfc.contracts import Command, Measurement, Reference, Setup
 from quadmfc.controllers.common import errors
 from quadmfc.controllers.pd import PD, PDParams
 from quadmfc.schema import Vec3, all_non_negative, param
@@ -70,7 +70,7 @@ class PID(PD):
 
     def __init__(self, params: PIDParams, setup: Setup):
         super().__init__(params, setup)
-        self._ki_dt = np.array(params.ki) * setup.dt
+        self._ki_dt = np.array(params.ki) * setup.position_dt
         self._limit = np.array(params.integral_limit_mps2)
         self._integral = np.zeros((setup.n, 3))
 

@@ -203,5 +203,5 @@ def from_scenario(s, n: int, seeds: Sequence[int] | None = None) -> AirDrag | No
         rolling_moment_ns2=np.full(n, a.rolling_moment_ns2) if a.rotor_drag else None,
         linear_nspm=np.full(n, a.body_drag_linear_nspm) if a.body_drag_linear_nspm else None,
         quadratic_kgpm=np.full(n, quadratic) if quadratic else None,
-        wind=wind, tick_s=s.rates.ctrl_dt, hold=s.rates.attitude_hz // a.rate_hz(s.rates),
+        wind=wind, tick_s=s.rates.attitude_dt, hold=s.rates.attitude_hz // a.rate_hz(s.rates),
     )

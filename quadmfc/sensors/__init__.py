@@ -1,7 +1,7 @@
 """Sensors: what the position controller measures, made from the true state by effects.
 
 The loop builds the truth at each position tick as a
-:class:`~quadmfc.controllers.Measurement` and passes it through the effects in turn; each
+:class:`~quadmfc.contracts.Measurement` and passes it through the effects in turn; each
 effect is an object with one method, ``apply(k, meas) -> Measurement`` (``k`` the position tick),
 that returns the measurement it changed (with ``dataclasses.replace``). What comes out is what
 the controller sees, and the log keeps it beside the truth (``meas_pos``, ``meas_vel``).
@@ -25,7 +25,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from quadmfc.controllers import Measurement
+from quadmfc.contracts import Measurement
 
 
 class SensorEffect(Protocol):

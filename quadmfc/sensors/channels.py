@@ -17,7 +17,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from quadmfc.controllers import Measurement
+from quadmfc.contracts import Measurement
 from quadmfc.sensors import spec
 
 CHUNK = 500  # samples drawn at a time, per flight and stream
@@ -185,13 +185,13 @@ def _channels(s, seeds: Sequence[int], names: Sequence[str], period_s: float) ->
 
 def from_scenario(s, seeds: Sequence[int], n_ticks: int) -> PositionSensors | None:
     """The scenario's position-rate channels, or None if it has none."""
-    found = _channels(s, seeds, tuple(_FIELDS), s.rates.pos_dt)
+    found = _channels(s, seeds, tuple(_FIELDS), s.rates.position_dt)
     return PositionSensors({_FIELDS[k]: ch for k, ch in found.items()}) if found else None
 
 
 def attitude_from_scenario(s, seeds: Sequence[int], n_ticks: int) -> AttitudeSensors | None:
     """The scenario's attitude-rate channels, or None if it has none."""
-    found = _channels(s, seeds, spec.ATTITUDE_RATE, s.rates.ctrl_dt)
+    found = _channels(s, seeds, spec.ATTITUDE_RATE, s.rates.attitude_dt)
     if not found:
         return None
     return AttitudeSensors(found.get("attitude"), found.get("rates"))

@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from quadmfc.controllers import Measurement
+from quadmfc.contracts import Measurement
 
 
 class WhiteNoise:

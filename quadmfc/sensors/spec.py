@@ -134,8 +134,8 @@ def check(s: Any, source: str) -> None:
     for name, suffix, _, _ in SIGNALS:
         e = effects(s.sensors, name)
         fast = name in ATTITUDE_RATE
-        period, rate, hz = ((r.ctrl_dt, "attitude_hz", r.attitude_hz) if fast
-                            else (r.pos_dt, "position_hz", r.position_hz))
+        period, rate, hz = ((r.attitude_dt, "attitude_hz", r.attitude_hz) if fast
+                            else (r.position_dt, "position_hz", r.position_hz))
         if delay_steps(e.delay_s, period) is None:
             raise ConfigError(source, f"sensors.{name}.delay_s",
                               f"got {e.delay_s:g}, expected a multiple of {period:g} s at "
