@@ -11,7 +11,8 @@ import warnings
 import numpy as np
 import pytest
 
-from quadmfc import cli, metrics, scenario, sim
+from quadmfc import metrics, scenario, sim
+from quadmfc.cli import fly, tables
 from quadmfc.flightlog import Status
 
 
@@ -98,7 +99,7 @@ def test_run_and_compare_write_everything_when_the_metrics_fail(tmp_path):
     ([0.0, 1e-13], None), ([0.0, 1e-11], 0), ([5.0, 3.0, 4.0], 1),
 ])
 def test_a_star_only_beyond_round_off(vals, best):
-    assert cli._better(vals) == best
+    assert tables.better(vals) == best
 
 
 def _fake(name, status):
@@ -111,9 +112,9 @@ def test_the_table_says_until_when_and_stars_no_failed_flight():
     row = {"x": None, "y": None, "z": 0.2, "3d": 0.2}
     ms = [{"rmse": {**row}, "max_abs_error": {**row, "z": 0.5, "3d": 0.5}},
           {"rmse": {a: None for a in row}, "max_abs_error": {**row, "z": 0.1, "3d": 0.1}}]
-    text = cli._table([_fake("pd", ok), _fake("lee", crashed)], ms)
+    text = fly.table([_fake("pd", ok), _fake("lee", crashed)], ms)
     assert "0.1 until t = 1.25 s" in text and "*" not in text.split("\n\n")[0]
-    only = cli._table([_fake("pd", ok), _fake("lee", crashed)], ms, ["max_abs_error.3d"])
+    only = fly.table([_fake("pd", ok), _fake("lee", crashed)], ms, ["max_abs_error.3d"])
     body = only.split("\n\n")[0].splitlines()[2:]
     assert len(body) == 1 and body[0].split()[:3] == ["max_abs_error", "m", "3d"]
 

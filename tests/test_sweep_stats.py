@@ -12,7 +12,7 @@ from sweep_helpers import NOISY, QUIET, sweep
 
 from quadmfc import metrics, scenario, sim
 from quadmfc import sweep as sweep_mod
-from quadmfc.sweeprun import text
+from quadmfc.cli.sweeprun import text
 
 
 def test_a_seed_axis_flies_the_seeds_it_names(tmp_path):

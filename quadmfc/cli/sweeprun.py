@@ -1,4 +1,5 @@
-"""``quadmfc sweep``: from the command line's options to a sweep's file, summary and figures.
+"""``quadmfc sweep``'s work: from the command line's options to a sweep's file, summary and
+figures.
 
 The work is :mod:`quadmfc.sweep`'s; this module checks the input (one line, exit 2), shows the
 progress (flights per second, ETA) on a terminal, and writes what was asked: every output is
@@ -21,6 +22,18 @@ import typer
 
 from quadmfc import scenario as scenario_mod
 from quadmfc import sweep
+from quadmfc.cli.inputs import command_inputs
+from quadmfc.cli.io import (
+    BadInput,
+    WriteFailed,
+    check_writable,
+    echo,
+    error,
+    warn,
+    write_all,
+    write_json,
+)
+from quadmfc.cli.tables import fmt, render
 from quadmfc.flightlog import CONTROLLER_ERROR
 from quadmfc.metrics import AXES, UNITS
 from quadmfc.schema import ConfigError
@@ -149,10 +162,6 @@ def _progress(total: int, show: bool):
     return bar, update
 
 
-def _warn(message: str) -> None:
-    typer.echo(f"quadmfc: warning: {message}", err=True)
-
-
 def _check_memory(all_chunks: list, loader, memory_bytes: int) -> None:
     """Refuse (ConfigError) a plan whose largest batch this process cannot hold: under its
     limits (ulimit) and the machine's free memory, or over --memory-gb with what the process
@@ -168,7 +177,7 @@ def _check_memory(all_chunks: list, loader, memory_bytes: int) -> None:
                           f"({need / 2**30:.3g} GB); give more, or fewer --chunk-flights")
     available = sim.available_memory()
     if available is None:
-        _warn("this system does not say how much memory is free: the memory guard is off")
+        warn("this system does not say how much memory is free: the memory guard is off")
     elif need > available * sim.MEMORY_SHARE:
         raise ConfigError("--memory-gb", "", f"the largest batch needs {need / 2**30:.3g} GB, "
                           f"more than the {available * sim.MEMORY_SHARE / 2**30:.3g} GB this "
@@ -179,11 +188,10 @@ def _check_memory(all_chunks: list, loader, memory_bytes: int) -> None:
 def _outputs(o: Options, d: sweep.Definition, out: Path, base) -> list[tuple[str, Path]]:
     """(option, path) of each file the command writes, checked before anything is flown: none
     may be one of its inputs (the scenario ``base`` was loaded from, the fragments)."""
-    from quadmfc.cli import _check_writable, command_inputs
     from quadmfc.outfile import name_max
 
     inputs = command_inputs([o.scenario], list(o.fragments), [base])
-    _check_writable("--out", out, (".parquet",), inputs)
+    check_writable("--out", out, (".parquet",), inputs)
     parts = out.name + sweep.PARTS_SUFFIX
     if len(parts.encode()) > name_max(out.parent):
         raise ConfigError("--out", str(out), f"too long a name: its partial results' folder "
@@ -194,7 +202,7 @@ def _outputs(o: Options, d: sweep.Definition, out: Path, base) -> list[tuple[str
     if o.record_worst:
         found.append(("--record-worst", _worst_path(o)))
     for option, p in found:
-        _check_writable(option, p, {"--json": (".json",), "--plot": (".png", ".svg"),
+        check_writable(option, p, {"--json": (".json",), "--plot": (".png", ".svg"),
                                     "--record-worst": (".rrd",)}[option], inputs)
     return found
 
@@ -213,8 +221,6 @@ def _identical_seeds(d: sweep.Definition, loader) -> bool:
 
 def run(o: Options) -> int:
     """The command; returns the exit code."""
-    from quadmfc.cli import BadInput
-
     try:
         d, base = definition(o)
         out = o.out or Path("runs") / f"{Path(o.scenario).stem}-sweep.parquet"
@@ -232,7 +238,7 @@ def run(o: Options) -> int:
         return 2
     if identical:
         # flown as asked: rows are always the flights they name, whatever a plug-in draws
-        _warn(f"{d.scenario} has no random stream (noise, sensor noise, turbulence): its "
+        warn(f"{d.scenario} has no random stream (noise, sensor noise, turbulence): its "
               + (f"{d.seeds} seeds per point" if d.seeds > 1 else "seed axis's seeds")
               + " fly identical flights; flying them as asked (one seed gives the same "
               "numbers)")
@@ -271,38 +277,36 @@ def _kept(d: sweep.Definition, out: Path, all_chunks: list) -> str:
 
 def _fly_and_write(o: Options, d: sweep.Definition, out: Path, all_chunks: list,
                    identical: bool) -> int:
-    from quadmfc.cli import WriteFailed, _error, _out, _write_all, _write_json
-
     try:
         _fly(o, d, out, all_chunks)
     except KeyboardInterrupt:
         typer.echo(f"quadmfc: interrupted; {_kept(d, out, all_chunks)}", err=True)
         return 130
     except ConfigError as err:
-        _error(str(err))
+        error(str(err))
         return 2
     except OSError as err:
-        _error(f"--out {out}: cannot write a chunk: {err.strerror or err}; "
+        error(f"--out {out}: cannot write a chunk: {err.strerror or err}; "
                + _kept(d, out, all_chunks))
         return 1
     except sweep.BackendFailed as err:
-        _error(f"{err}; {_kept(d, out, all_chunks)}")
+        error(f"{err}; {_kept(d, out, all_chunks)}")
         return 1
     except MemoryError:
-        _error(f"--memory-gb {o.memory_gb:g}: out of memory flying a chunk; give less, or "
+        error(f"--memory-gb {o.memory_gb:g}: out of memory flying a chunk; give less, or "
                f"fewer --chunk-flights; {_kept(d, out, all_chunks)}")
         return 2
     try:
         table = sweep.join(d, out, all_chunks)
     except ConfigError as err:
-        _error(str(err))
+        error(str(err))
         return 2
     stats = sweep.summary(table, d.metrics, identical_seeds=identical)
     failed = False
     try:
         sweep.finish(d, out, all_chunks, table)
     except OSError as err:
-        _error(f"--out {out}: cannot write: {err.strerror or err}; the flights stay in "
+        error(f"--out {out}: cannot write: {err.strerror or err}; the flights stay in "
                f"{out}{sweep.PARTS_SUFFIX}: run the same command again to write it")
         failed = True
     rows = table.to_pylist()
@@ -313,11 +317,11 @@ def _fly_and_write(o: Options, d: sweep.Definition, out: Path, all_chunks: list,
                    f"{faulty[0]['status_message']})", err=True)
     lost = [r for r in rows if r["metrics_error"] is not None]
     if lost:
-        _warn(f"the metrics of {len(lost)} flight(s) could not be computed (flight "
+        warn(f"the metrics of {len(lost)} flight(s) could not be computed (flight "
               f"{lost[0]['flight']}: {lost[0]['metrics_error']}); their rows have none")
     outputs = []
     if o.json_path is not None:
-        outputs.append(("--json", o.json_path, lambda: _write_json(o.json_path, {
+        outputs.append(("--json", o.json_path, lambda: write_json(o.json_path, {
             "definition": json.loads(d.to_json()), "summary": stats,
             "file": str(out), "versions": versions()})))
     if o.plot is not None:
@@ -329,16 +333,16 @@ def _fly_and_write(o: Options, d: sweep.Definition, out: Path, all_chunks: list,
         outputs.append(("--plot", o.plot, figure))
     if o.record_worst:
         outputs.append(("--record-worst", _worst_path(o), lambda: _record_worst(d, table, o)))
-    written, bad = _write_all(outputs)
+    written, bad = write_all(outputs)
     if not o.quiet:
         try:
-            _out(text(stats, d.metrics))
+            echo(text(stats, d.metrics))
             if not failed:
-                _out(f"wrote {out} ({table.num_rows} flights)")
+                echo(f"wrote {out} ({table.num_rows} flights)")
             for path in written:
-                _out(f"wrote {path}")
+                echo(f"wrote {path}")
         except WriteFailed as err:
-            _error(str(err))
+            error(str(err))
             failed = True
     return 1 if failed or bad else 3 if faulty else 0
 
@@ -356,10 +360,6 @@ def _record_worst(d: sweep.Definition, table: Any, o: Options) -> None:
                     f"flights per controller by {d.metrics[0]}")
 
 
-def _fmt(v: float | None) -> str:
-    return "-" if v is None else f"{v:.4g}"
-
-
 def _point(p: dict[str, Any]) -> str:
     return ", ".join(f"{k}={v}" for k, v in p.items()) or "-"
 
@@ -375,18 +375,15 @@ def text(stats: list[dict[str, Any]], metric_names) -> str:
             if st["mean"] is None:
                 ci = "-"
             elif st["ci_low"] is None:
-                ci = f"{_fmt(st['mean'])} [{st['ci_note']}]"
+                ci = f"{fmt(st['mean'])} [{st['ci_note']}]"
             else:
-                ci = f"{_fmt(st['mean'])} [{_fmt(st['ci_low'])}, {_fmt(st['ci_high'])}]"
+                ci = f"{fmt(st['mean'])} [{fmt(st['ci_low'])}, {fmt(st['ci_high'])}]"
             unit = UNITS[m.partition(".")[0]]
             rows.append([s["controller"], _point(s["point"]), str(s["count"]),
                          f"{100 * s['failure_rate']:.1f} %", f"{100 * s['flagged_rate']:.1f} %",
-                         f"{m} ({unit})" if unit else m, ci, _fmt(st["median"]),
-                         _fmt(st["p95"]), _fmt(st["worst"])])
-    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
-             for r in rows]
-    lines.insert(1, "  ".join("-" * w for w in widths))
+                         f"{m} ({unit})" if unit else m, ci, fmt(st["median"]),
+                         fmt(st["p95"]), fmt(st["worst"])])
+    lines = render(rows)
     if stats:
         lines.insert(0, f"each point's flights: {stats[0]['replicates']}")
     return "\n".join(lines)
