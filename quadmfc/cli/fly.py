@@ -262,7 +262,7 @@ def run(
              f"several: quadmfc compare {scenario} " + " ".join(f"--ctrl {c}" for c in ctrl))
     name = ctrl[0] if ctrl else "ipd"
     _fly_and_report(scenario, [name], sets, seed, out, no_record, json_path, export, plot,
-                    quiet, "{scenario}-" + name + ".rrd", with_)
+                    quiet, "{scenario}-" + name + ".rrd", fragments=with_)
 
 
 @app.command()
@@ -287,4 +287,4 @@ def compare(
         except BadInput as err:
             fail(str(err))
     _fly_and_report(scenario, controllers, sets, seed, out, no_record, json_path, export, plot,
-                    quiet, "{scenario}-compare.rrd", metric, with_)
+                    quiet, "{scenario}-compare.rrd", metric, fragments=with_)
