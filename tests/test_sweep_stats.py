@@ -29,7 +29,7 @@ def test_a_seed_axis_flies_the_seeds_it_names(tmp_path):
 
 
 def _table(d: sweep_mod.Definition, rows: list[dict]) -> pa.Table:
-    return pa.Table.from_pylist(rows, schema=sweep_mod._schema(d, rows))
+    return pa.Table.from_pylist(rows, schema=sweep_mod.table_schema(d, rows))
 
 
 def _row(flight, point, mass, status, rmse, seed=0):
