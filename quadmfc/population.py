@@ -36,7 +36,9 @@ def _numeric(v: Any) -> bool:
     return isinstance(v, list | tuple) and bool(v) and all(_numeric(x) for x in v)
 
 
-def _per_flight_param(params: Any, name: str) -> bool:
+def per_flight_param(params: Any, name: str) -> bool:
+    """True if the controller parameter ``name`` of ``params`` (a ``Params`` dataclass) may
+    differ between the flights of one batch: numeric, and not declared ``per_flight=False``."""
     field = next(f for f in dataclasses.fields(params) if f.name == name)
     return field.metadata.get("per_flight", True) and _numeric(getattr(params, name))
 
@@ -45,7 +47,7 @@ def is_per_flight(s: Any, key: str) -> bool:
     """True if dotted ``key`` of scenario ``s`` may differ between flights of one batch."""
     parts = key.split(".")
     if parts[0] == "controller" and len(parts) == 3 and parts[1] in s.controller:
-        return parts[2] != "kind" and _per_flight_param(s.controller[parts[1]].params, parts[2])
+        return parts[2] != "kind" and per_flight_param(s.controller[parts[1]].params, parts[2])
     return key in PER_FLIGHT
 
 

@@ -38,6 +38,10 @@ Entities (``<c>`` is the controller name, e.g. ``pd``, ``ipd``; a repeated name 
   ``versions`` and ``flight_<c>`` (status, message, seed, payload, kind, ``params.*``).
 
 The reference is the first log's: a comparison flies one scenario.
+
+Why above 400 lines: the recording's parts (its properties, the 3D scene, the time
+series, the blueprint) all write into the one recording stream under one entity layout, and
+reading it whole is reading one recording; they are marked as sections below.
 """
 
 import platform

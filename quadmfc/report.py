@@ -29,6 +29,10 @@ figures: the old ``index.html`` and ``report.md`` are removed before anything is
 new ones are written last, so a page on disk is always the one the figures beside it were
 drawn for. Everything that can be checked before flying is (:func:`check`): a bad folder is a
 :class:`BadFolder`, a failed write a :class:`WriteError`.
+
+Why above 400 lines: the page, its sections and their resume are one document; each
+section is a function of its own but all share the :class:`Page`, the :class:`Plan` and the
+checkpoints in ``data/`` (split, each piece would import the others' private helpers).
 """
 
 import base64

@@ -13,6 +13,10 @@ validation would import, so execute, the kind's code. Its params are then an
 about to fly (``sim.fly_flights`` calls it), with the checks that depend on the loop rates
 (INDI's filter cutoff), so that neither a file nor a rate check of a controller that does not
 fly can stop another from flying.
+
+Why above 400 lines: the scenario's schema (a dataclass per table) and its loading (TOML,
+``--set``, ``--with`` fragments, validation) are one contract: loading validates against the
+schema, field by field, and the two change together.
 """
 
 import dataclasses

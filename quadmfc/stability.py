@@ -102,6 +102,9 @@ close to the mean).
 
 Everything is vectorised: lambda and h broadcast against each other (and against the plant's
 parameters), matrices carry the broadcast shape in front of their two matrix axes.
+
+Why above 400 lines: a quarter of it is the derivation above, kept beside the code that
+implements it equation by equation; the rest is the model and the flights that check it.
 """
 
 from collections.abc import Callable

@@ -34,6 +34,9 @@ status ``controller_error`` and says where. Results are cached by the kind, the 
 code (:func:`quadmfc.controllers.fingerprint`) and quadmfc's version in ``$QUADMFC_CACHE_DIR``,
 else ``$XDG_CACHE_HOME/quadmfc``, else ``~/.cache/quadmfc`` (an unwritable folder: no cache).
 ``QUADMFC_NO_CONTRACT_CHECK=1`` (or ``sim.fly(..., contract=False)``) skips the check.
+
+Why above 400 lines: the full checks and the quick contract share their synthetic
+measurements, setups and drivers, and are one public contract for users' controllers.
 """
 
 import contextlib
@@ -153,11 +156,11 @@ def _scaled(params, factor: float):
     """``params`` with every per-flight numeric field scaled by ``factor``."""
     from dataclasses import fields, replace
 
-    from quadmfc.population import _per_flight_param
+    from quadmfc.population import per_flight_param
 
     changes = {}
     for f in fields(params):
-        if _per_flight_param(params, f.name):
+        if per_flight_param(params, f.name):
             v = getattr(params, f.name)
             changes[f.name] = (tuple(x * factor for x in v) if isinstance(v, tuple)
                                else type(v)(v * factor))

@@ -41,6 +41,10 @@ on a bound: said in :attr:`Result.on_bound`, the fragment's comment and the warn
 with a larger ``span``). Deterministic for the seeds; with a :class:`State`, each finished
 generation is kept (atomically) and a rerun of the same tuning resumes from it, with the same
 result as a tuning never interrupted.
+
+Why above 400 lines: the search space, the optimiser (CMA-ES or the grid refine), the state
+kept for a resume and the result are one algorithm whose pieces are tested through
+:func:`tune` together (a resumed tuning must equal one never interrupted).
 """
 
 import dataclasses
@@ -56,7 +60,7 @@ import numpy as np
 
 from quadmfc import metrics, sim
 from quadmfc.flightlog import FLAGGED, OK
-from quadmfc.population import _per_flight_param
+from quadmfc.population import per_flight_param
 from quadmfc.scenario import SEED_END, Scenario
 from quadmfc.schema import ConfigError, Variant, to_table, to_toml
 
@@ -200,7 +204,7 @@ def _space(params: Any, names: Sequence[str], tie: str = "") -> list[Dim]:
     tied = {AXES.index(a) for a in tie}
     out = []
     for f in dataclasses.fields(params):
-        if (names and f.name not in wanted) or not _per_flight_param(params, f.name):
+        if (names and f.name not in wanted) or not per_flight_param(params, f.name):
             continue
         v = getattr(params, f.name)
         comps = wanted.get(f.name, {None})
