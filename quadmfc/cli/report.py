@@ -41,7 +41,7 @@ def report(
         fail(str(err))
     except report_mod.WriteError as err:
         error(f"{err}; the page was not written; {len(err.kept)} finished section(s) kept in "
-               f"{kept}")
+              f"{kept}")
         raise typer.Exit(1) from None
     except report_mod.Interrupted as stop:
         typer.echo(f"quadmfc: interrupted; {len(stop.kept)} finished section(s) kept in "

@@ -239,7 +239,7 @@ def run(o: Options) -> int:
     if identical:
         # flown as asked: rows are always the flights they name, whatever a plug-in draws
         warn(f"{d.scenario} has no random stream (noise, sensor noise, turbulence): its "
-              + (f"{d.seeds} seeds per point" if d.seeds > 1 else "seed axis's seeds")
+             + (f"{d.seeds} seeds per point" if d.seeds > 1 else "seed axis's seeds")
               + " fly identical flights; flying them as asked (one seed gives the same "
               "numbers)")
     try:
@@ -287,14 +287,14 @@ def _fly_and_write(o: Options, d: sweep.Definition, out: Path, all_chunks: list,
         return 2
     except OSError as err:
         error(f"--out {out}: cannot write a chunk: {err.strerror or err}; "
-               + _kept(d, out, all_chunks))
+              + _kept(d, out, all_chunks))
         return 1
     except sweep.BackendFailed as err:
         error(f"{err}; {_kept(d, out, all_chunks)}")
         return 1
     except MemoryError:
         error(f"--memory-gb {o.memory_gb:g}: out of memory flying a chunk; give less, or "
-               f"fewer --chunk-flights; {_kept(d, out, all_chunks)}")
+              f"fewer --chunk-flights; {_kept(d, out, all_chunks)}")
         return 2
     try:
         table = sweep.join(d, out, all_chunks)
@@ -307,7 +307,7 @@ def _fly_and_write(o: Options, d: sweep.Definition, out: Path, all_chunks: list,
         sweep.finish(d, out, all_chunks, table)
     except OSError as err:
         error(f"--out {out}: cannot write: {err.strerror or err}; the flights stay in "
-               f"{out}{sweep.PARTS_SUFFIX}: run the same command again to write it")
+              f"{out}{sweep.PARTS_SUFFIX}: run the same command again to write it")
         failed = True
     rows = table.to_pylist()
     faulty = [r for r in rows if r["status"] == CONTROLLER_ERROR]
@@ -318,7 +318,7 @@ def _fly_and_write(o: Options, d: sweep.Definition, out: Path, all_chunks: list,
     lost = [r for r in rows if r["metrics_error"] is not None]
     if lost:
         warn(f"the metrics of {len(lost)} flight(s) could not be computed (flight "
-              f"{lost[0]['flight']}: {lost[0]['metrics_error']}); their rows have none")
+             f"{lost[0]['flight']}: {lost[0]['metrics_error']}); their rows have none")
     outputs = []
     if o.json_path is not None:
         outputs.append(("--json", o.json_path, lambda: write_json(o.json_path, {

@@ -86,7 +86,7 @@ def tune(
     vehicle.mujoco_log(console=not quiet)
     if budget is not None:  # the old option: its total cannot be read as the new one
         fail(f"--budget {budget}: the budget is now flights per tuned value per CMA-ES seed: "
-              "--budget-per-param (the total is printed)")
+             "--budget-per-param (the total is printed)")
     out = out or Path("runs") / f"{ctrl}_tuned.toml"
     state_path = out.parent / f"{out.name}.state.json"
     try:
@@ -166,7 +166,7 @@ def tune(
         warn(w)
     if state.error is not None:
         error(f"{state_path}: cannot write: {state.error.strerror or state.error} (the "
-               "finished generations could not be kept for a resume)")
+              "finished generations could not be kept for a resume)")
     if failed or state.error is not None:
         raise typer.Exit(1)
     state.remove()
