@@ -231,3 +231,25 @@ def test_contracts_reexported():
         assert getattr(controllers, name) is getattr(contracts, name)
     # the contracts are the bottom layer: they import nothing of quadmfc
     assert not _edges("quadmfc.contracts")
+
+
+# every public name of the single-module quadmfc/sweep.py, before it became a package
+SWEEP_NAMES = (
+    "Axis", "BASELINE_BYTES", "BackendFailed", "Chunk", "DEFAULT_MEMORY_BYTES",
+    "DEFAULT_SAMPLES", "DISTRIBUTIONS", "Definition", "Flight", "LOCK_NAME", "Loader", "Lock",
+    "MAX_CHUNK", "MAX_FLIGHTS", "MAX_POINTS", "PARTS_SUFFIX", "RAY_CONNECT_TIMEOUT_S",
+    "batch_bytes", "check_size", "chunks", "connect_ray", "controller_files", "finish",
+    "flight_budget", "fly_chunk", "from_table", "iter_flights", "join", "parse_grid",
+    "parse_random", "pending", "plan", "plan_chunks", "points", "prepare", "random_streams",
+    "rechunk", "replicates", "resident_bytes", "run", "run_local", "run_ray", "size", "stats",
+    "summary", "sweep_id", "whole", "worst")
+
+
+@pytest.mark.parametrize("name", SWEEP_NAMES)
+def test_sweep_package_keeps_the_module_names(name):
+    from quadmfc import sweep
+
+    value = getattr(sweep, name)
+    # a function is the function, not a submodule shadowing it
+    assert not isinstance(value, type(sweep)), f"sweep.{name} is a module"
+    assert name in sweep.__all__
