@@ -3,13 +3,13 @@
 The Python API is in :mod:`quadmfc.api` and re-exported here, imported on first use so that
 ``quadmfc --help`` stays fast: ``load``, ``with_controller``, ``fly``, ``compare``,
 ``evaluate``, ``save_table``, ``plot``, ``record``, ``FlightLog``, ``Scenario``, ``ConfigError``,
-``FlightInterrupted``.
+``FlightInterrupted``, ``Loop`` (the step-wise closed loop that ``fly`` runs to its end).
 """
 
 __version__ = "0.1.0"
 
-_API = ("ConfigError", "FlightInterrupted", "FlightLog", "Scenario", "compare", "evaluate",
-        "fly", "load", "plot", "record", "save_table", "with_controller")
+_API = ("ConfigError", "FlightInterrupted", "FlightLog", "Loop", "Scenario", "compare",
+        "evaluate", "fly", "load", "plot", "record", "save_table", "with_controller")
 
 
 def __getattr__(name: str):

@@ -14,7 +14,9 @@
 ``fly`` flies one flight or a batch (``n``, per-flight ``seeds`` and ``payload_mass_kg``) and
 returns a :class:`~quadmfc.flightlog.FlightLog`; Ctrl-C raises
 :class:`~quadmfc.sim.FlightInterrupted` (a KeyboardInterrupt) whose ``log`` holds the flights so
-far. Bad input raises :class:`~quadmfc.schema.ConfigError` with a one-line message.
+far. :class:`~quadmfc.sim.Loop` is the same closed loop one position period per ``step()``
+(a given command or rotor thrusts instead of the controller's, for learned policies and
+viewers). Bad input raises :class:`~quadmfc.schema.ConfigError` with a one-line message.
 
 A controller kind that is not built in is checked before it flies (``fly``, ``compare`` and
 ``sim.fly_flights``): its ``[controller.NAME]`` table is validated then (not when the scenario
@@ -36,10 +38,10 @@ from quadmfc import controllers
 from quadmfc.flightlog import FlightLog
 from quadmfc.scenario import Scenario, check, load, validate, validate_params
 from quadmfc.schema import ENTRY_NAME, ConfigError, Variant
-from quadmfc.sim import FlightInterrupted, fly
+from quadmfc.sim import FlightInterrupted, Loop, fly
 
-__all__ = ["ConfigError", "FlightInterrupted", "FlightLog", "Scenario", "compare", "evaluate",
-           "fly", "load", "plot", "record", "save_table", "with_controller"]
+__all__ = ["ConfigError", "FlightInterrupted", "FlightLog", "Loop", "Scenario", "compare",
+           "evaluate", "fly", "load", "plot", "record", "save_table", "with_controller"]
 
 
 def with_controller(scenario: Scenario, name: str, kind: str | None = None,
