@@ -491,7 +491,9 @@ class Loop:
     def step(self, command: Any = None, thrusts: Any = None) -> np.ndarray:
         """One position period (``command``: None for the controller's own, a Command or a
         ``(thrust, attitude)`` pair), or with ``thrusts`` (n, 4) N one attitude period. Flights
-        that are done are not flown; returns ``done``."""
+        that are done are not flown; returns ``done``. Ctrl-C ends the flights still flying
+        ``interrupted`` and raises :class:`FlightInterrupted` with the log (the Loop is then
+        done until :meth:`reset`)."""
         if command is not None and thrusts is not None:
             raise ConfigError("Loop.step", "thrusts", "got both a command and thrusts, "
                               "expected one of them")
@@ -504,11 +506,15 @@ class Loop:
         elif command is not None:
             command = self._given_command(command)
         if not self._over:
-            with np.errstate(all="ignore"):
-                if thrusts is None:
-                    self._tick(command)
-                else:
-                    self._thrust_tick(thrusts)
+            try:
+                with np.errstate(all="ignore"):
+                    if thrusts is None:
+                        self._tick(command)
+                    else:
+                        self._thrust_tick(thrusts)
+            except KeyboardInterrupt:
+                self._interrupt()
+                raise FlightInterrupted(self.log()) from None
         return self.done
 
     def reset(self, seeds: Sequence[int] | None = None, flights: Any = None) -> None:

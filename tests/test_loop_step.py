@@ -216,3 +216,20 @@ def test_ctrl_c_in_fly_keeps_the_log_so_far(square, monkeypatch):
     assert log.status[0].code == "interrupted" and log.status[0].t_s == pytest.approx(0.19)
     assert np.isfinite(log.pos[0, :19]).all() and np.isnan(log.pos[0, 20:]).all()
     assert dataclasses.is_dataclass(log)
+
+
+def test_ctrl_c_in_a_step_ends_the_flights_interrupted_until_reset(square, monkeypatch):
+    loop = quadmfc.Loop(square, "pd")
+    loop.step()
+
+    def interrupted(*args):
+        raise KeyboardInterrupt
+
+    with monkeypatch.context() as m:
+        m.setattr(sim.Loop, "_tick", interrupted)
+        with pytest.raises(sim.FlightInterrupted) as info:
+            loop.step()
+    assert info.value.log.status[0].code == "interrupted" and loop.done.all()
+    assert np.isfinite(info.value.log.pos[0, 0]).all()
+    loop.reset()
+    assert not loop.done.any()
