@@ -17,6 +17,11 @@ Each position tick k, at t[k]:
    loop its measurement, the attitude loop and mixer turn the command into rotor thrusts and
    the plant steps the physics with the rotors' faults and the force models' wrenches
    (:mod:`quadmfc.plant`, :mod:`quadmfc.actuators`, :mod:`quadmfc.forces`).
+
+:class:`Loop` holds these stages; one :meth:`Loop.step` flies stages 3 to 5 of tick k, then
+stages 1 and 2 of tick k + 1 (so that its ``measurement`` is there to read between steps: the
+order of the operations is the same). :func:`fly` and :func:`fly_flights` step a Loop to its
+end.
 """
 
 import contextlib
