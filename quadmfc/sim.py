@@ -474,13 +474,16 @@ class Loop:
     @property
     def measurement(self) -> controllers.Measurement:
         """What the controller measures at the current tick (read-only arrays, the sensors'
-        effects applied), taken once per tick. After the last tick: the last one's."""
+        effects applied), taken once per tick. Once every flight is done: the last tick's, if
+        the flights ended within it (the monitor, a fault, Ctrl-C); a RuntimeError when their
+        duration was flown or nothing flew (there is no tick left to measure)."""
         if self._meas is None and not self._over:
             with np.errstate(all="ignore"):
                 self._sense()
         if self._meas is None:
-            raise RuntimeError("Loop.measurement: no flight flew (the controller failed "
-                               "before the first tick)")
+            raise RuntimeError("Loop.measurement: every flight is done and no tick is left to "
+                               "measure (its duration flown, or its controller failed before "
+                               "the first tick): reset() to fly again")
         return self._meas
 
     @property

@@ -49,13 +49,18 @@ def test_a_flight_of_a_batch_is_the_same_flight_alone(square):
         np.testing.assert_array_equal(together.data[name], alone.data[name], err_msg=name)
 
 
-def test_the_controllers_own_command_given_back_is_the_same_flight(square):
-    own = sim.fly(square, "pd", n=2, seeds=[1, 2])
-    loop = quadmfc.Loop(square, "pd", n=2, seeds=[1, 2])
+@pytest.mark.parametrize("controller", ["pd", "ipd"])
+def test_the_controllers_own_command_given_back_is_the_same_flight(square, controller):
+    own = sim.fly(square, controller, n=2, seeds=[1, 2])
+    names = [sig.name for sig in getattr(controllers.resolve(controller), "DIAGNOSTICS", ())]
+    loop = quadmfc.Loop(square, controller, n=2, seeds=[1, 2])
     for k in range(60):
-        loop.step(command=controllers.Command(own.thrust_cmd[:, k], own.attitude_cmd[:, k],
-                                              own.accel_cmd[:, k]))
+        loop.step(command=controllers.Command(
+            own.thrust_cmd[:, k], own.attitude_cmd[:, k], own.accel_cmd[:, k],
+            {name: own.data[name][:, k] for name in names}))
     same(loop.log(), own)
+    with pytest.raises(RuntimeError, match="no tick is left"):
+        _ = loop.measurement
 
 
 def test_a_given_thrust_and_attitude_pair_flies_and_logs_no_acceleration(square):
@@ -233,3 +238,20 @@ def test_ctrl_c_in_a_step_ends_the_flights_interrupted_until_reset(square, monke
     assert np.isfinite(info.value.log.pos[0, 0]).all()
     loop.reset()
     assert not loop.done.any()
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    ({"n": 0}, "n"), ({"n": 2.5}, "n"), ({"seeds": [1, 2]}, "seeds"),
+    ({"seeds": [float("nan")]}, "seeds[0]"), ({"payload_mass_kg": [float("inf")]},
+                                             "payload_mass_kg[0]"),
+    ({"controller": "nope"}, "controller"),
+])
+def test_a_loop_refuses_what_fly_refuses_in_one_line(square, kwargs, name):
+    with pytest.raises(ConfigError) as info:
+        quadmfc.Loop(square, **kwargs)
+    assert name in str(info.value) and "\n" not in str(info.value)
+
+
+def test_a_loop_from_flights_refuses_a_scenario_alone(square):
+    with pytest.raises(ConfigError, match="flights"):
+        sim.Loop.from_flights(square, "pd")
