@@ -238,12 +238,13 @@ def fly_flights(
 
 
 def _fly(loop: "Loop") -> FlightLog:
-    """``loop`` stepped until every flight is done (one NumPy error state for all the steps,
-    which :meth:`Loop.step` sets per step), then its log; Ctrl-C raises FlightInterrupted."""
+    """``loop`` stepped until every flight is done, then its log; Ctrl-C raises
+    FlightInterrupted (from the step, or between two)."""
     try:
-        with np.errstate(all="ignore"):
-            while not loop._over:
-                loop._tick(None)
+        while not loop._over:
+            loop.step()
+    except FlightInterrupted:
+        raise
     except KeyboardInterrupt:
         loop._interrupt()
         raise FlightInterrupted(loop.log()) from None
