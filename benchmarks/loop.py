@@ -6,8 +6,9 @@
 Run inside a git checkout: the earlier ``quadmfc/sim.py`` is read with ``git show REV:...``
 into a temporary module beside today's (the rest of the package is today's for both). Each
 case is flown ``--rounds`` times by each loop, alternating which goes first; the figure is the
-median wall time of each and their ratio (today / earlier). The two also fly the same flight,
-bit for bit: the script says so, or which signal differs.
+median wall time of each and their ratio (today / earlier), and the same of the process's CPU
+time (steadier on a loaded machine, where the wall time also counts the waits). The two also
+fly the same flights, bit for bit: the script says so, or which signal differs.
 """
 
 import argparse
@@ -52,11 +53,12 @@ def load_sim(rev: str, folder: Path):
     return module
 
 
-def timed(module, s, n: int) -> tuple[float, object]:
-    """(wall time, log) of ``n`` flights of ``s`` (iPD, seeds 0 to n - 1) by ``module.fly``."""
-    t0 = time.perf_counter()
+def timed(module, s, n: int) -> tuple[float, float, object]:
+    """(wall time, CPU time of the process, log) of ``n`` flights of ``s`` (iPD, seeds 0 to
+    n - 1) by ``module.fly``."""
+    t0, c0 = time.perf_counter(), time.process_time()
     out = module.fly(s, "ipd", n=n, seeds=list(range(n)))
-    return time.perf_counter() - t0, out
+    return time.perf_counter() - t0, time.process_time() - c0, out
 
 
 def differences(a, b) -> list[str]:
@@ -85,19 +87,24 @@ def main() -> None:
               f"{a.rounds} alternating rounds")
         for name, s, n in cases:
             times = {"loop": [], "old": []}
+            cpu = {"loop": [], "old": []}
             logs = {}
             for module in (sim, old):  # a warm-up flight each: caches, first allocations
                 timed(module, s, n)
             for i in range(a.rounds):
                 order = ("loop", "old") if i % 2 == 0 else ("old", "loop")
                 for who in order:
-                    dt, logs[who] = timed(sim if who == "loop" else old, s, n)
+                    dt, dc, logs[who] = timed(sim if who == "loop" else old, s, n)
                     times[who].append(dt)
+                    cpu[who].append(dc)
             new, before = statistics.median(times["loop"]), statistics.median(times["old"])
+            new_cpu, before_cpu = statistics.median(cpu["loop"]), statistics.median(cpu["old"])
             diff = differences(logs["loop"], logs["old"])
             same = "the same flights bit for bit" if not diff else "DIFFER in " + ", ".join(diff)
             print(f"  {name}, {s.duration_s:g} s: Loop.step {new * 1e3:8.1f} ms, "
-                  f"before {before * 1e3:8.1f} ms, ratio {new / before:.3f}; {same}")
+                  f"before {before * 1e3:8.1f} ms, ratio {new / before:.3f} (CPU time: "
+                  f"{new_cpu * 1e3:.1f} ms, {before_cpu * 1e3:.1f} ms, ratio "
+                  f"{new_cpu / before_cpu:.3f}); {same}")
 
 
 if __name__ == "__main__":
