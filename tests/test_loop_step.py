@@ -117,7 +117,8 @@ def test_more_thrust_climbs_at_the_rotors_thrust_over_the_mass():
     k = 9  # the motors' lag has settled: the rotors give what they are told
     lift = log.rotor_thrust[0, k].sum()
     assert lift == pytest.approx(1.2 * mass * G, rel=1e-3)
-    assert log.acc[0, k, 2] == pytest.approx(lift / mass - G, rel=2e-2)
+    # Newton: (6e-5 apart at tick 9: the lag still moves the thrust within the last step)
+    assert log.acc[0, k, 2] == pytest.approx(lift / mass - G, rel=1e-3)
 
 
 def test_thrusts_beyond_the_rotors_range_are_clipped_and_logged_saturated():
