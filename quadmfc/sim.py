@@ -440,7 +440,6 @@ class Loop:
         self._k, self._j = 0, 0  # the position tick flown next, the attitude tick in it
         self._meas: controllers.Measurement | None = None  # tick k's, once sensed
         self._cmd: controllers.Command | None = None  # held for the period
-        self._thrusts = np.zeros((n, 4))
         self._over = not mon.alive.any() or n_ticks == 0
         self._final: FlightLog | None = None
 
