@@ -18,9 +18,10 @@ What is counted:
 - (c) no module above 400 lines unless its docstring says why, in a sentence starting
   ``Why above 400 lines:``.
 
-:data:`PENDING` lists what ``quadmfc/sim.py`` still breaks: its body is being rewritten on
-another branch and is not edited here. Each entry is checked to still be a breach, so that it
-is removed from the list when it is fixed rather than left to excuse a new one.
+:data:`PENDING` lists what ``quadmfc/sim.py`` still breaks, until the step-wise ``Loop`` moves
+into a module of its own and the contract check is handed to the loop by its callers. Each
+entry is checked to still be a breach, so that it is removed from the list when it is fixed
+rather than left to excuse a new one.
 """
 
 import ast
