@@ -46,6 +46,8 @@ markdown_extensions:
       permalink: true
   - pymdownx.highlight
   - pymdownx.superfences
+hooks:
+  - scripts/docs_hooks.py
 plugins:
   - search
   - mkdocstrings:
