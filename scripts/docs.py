@@ -107,11 +107,19 @@ BLOCKS = {
 }
 
 
+def _current(page: str, name: str) -> str | None:
+    """The block's text in the page, None if the page or its markers are missing."""
+    try:
+        return readme.block(name, DOCS / page)
+    except (OSError, ValueError):
+        return None
+
+
 def stale() -> list[str]:
-    """``page: block`` for every generated block that differs from what the code says."""
+    """``page: block`` for every generated block that differs from what the code says (or is
+    missing)."""
     return [f"docs/{page}: {name}" for page, blocks in BLOCKS.items()
-            for name, make in blocks.items()
-            if readme.block(name, DOCS / page) != make().strip()]
+            for name, make in blocks.items() if _current(page, name) != make().strip()]
 
 
 def main() -> int:
@@ -127,10 +135,14 @@ def main() -> int:
         return 1 if old else 0
     for page, blocks in BLOCKS.items():
         for name, make in blocks.items():
-            if a.write:
-                readme.replace(name, make(), DOCS / page)
-            else:
+            if not a.write:
                 print(make())
+            elif _current(page, name) is None:
+                print(f"docs/{page} has no <!-- {name}:start --> ... <!-- {name}:end --> block",
+                      file=sys.stderr)
+                return 2
+            else:
+                readme.replace(name, make(), DOCS / page)
     return 0
 
 

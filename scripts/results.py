@@ -1,10 +1,10 @@
 """The README's generated blocks: the paper's scenarios flown with every built-in controller
-(each scenario's ``controllers``), and the resolved ``hover`` scenario as the scenario-file
-reference.
+(each scenario's ``controllers``), also on the site's results page, and the resolved ``hover``
+scenario as the scenario-file reference.
 
     python scripts/results.py            # print them
-    python scripts/results.py --write    # put them into README.md
-    python scripts/results.py --check    # exit 1 if README.md differs from what flies today
+    python scripts/results.py --write    # put them into README.md and docs/results.md
+    python scripts/results.py --check    # exit 1 if either differs from what flies today
 
 The tests check one scenario at a time (:func:`check_scenario`), so that they run in parallel.
 """
@@ -118,6 +118,10 @@ def blocks() -> dict[str, str]:
     return {"results": table(), **blocks_without_flying()}
 
 
+# block -> the files that carry it
+FILES = {"results": (readme.README, ROOT / "docs" / "results.md"), "scenario": (readme.README,)}
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     g = p.add_mutually_exclusive_group()
@@ -126,18 +130,16 @@ def main() -> int:
     a = p.parse_args()
     stale = []
     for name, text in blocks().items():
-        if a.write:
-            readme.replace(name, text)
-        elif a.check:
-            if readme.block(name) != text.strip():
-                stale.append(name)
-        else:
+        for path in FILES[name]:
+            if a.write:
+                readme.replace(name, text, path)
+            elif a.check and readme.block(name, path) != text.strip():
+                stale.append(f"{path.relative_to(ROOT)}: {name}")
+        if not (a.write or a.check):
             print(text)
-    if stale:
-        print(f"README.md's {', '.join(stale)} block is stale; "
-              "run python scripts/results.py --write")
-        return 1
-    return 0
+    for item in stale:
+        print(f"{item} is stale; run python scripts/results.py --write")
+    return 1 if stale else 0
 
 
 if __name__ == "__main__":

@@ -39,6 +39,13 @@ def test_a_stale_block_is_found(tmp_path, monkeypatch, page, name):
     assert docs_script.stale() == [f"docs/{page}: {name}"]
 
 
+def test_a_missing_block_is_found(tmp_path, monkeypatch):
+    shutil.copytree(ROOT / "docs", tmp_path / "docs")
+    (tmp_path / "docs" / "loop.md").write_text("# The loop\n")
+    monkeypatch.setattr(docs_script, "DOCS", tmp_path / "docs")
+    assert docs_script.stale() == ["docs/loop.md: signals"]
+
+
 def test_every_page_is_in_the_nav():
     nav = set(re.findall(r":\s*(\S+\.md)\s*$", (ROOT / "mkdocs.yml").read_text(), re.M))
     assert nav == {p.name for p in PAGES}
