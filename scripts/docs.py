@@ -93,6 +93,15 @@ def signals_table() -> str:
     return "\n".join(rows)
 
 
+def scenarios_table() -> str:
+    """``quadmfc scenarios`` (a name and a description a line) as a table."""
+    rows = ["| scenario | what it flies |", "|---|---|"]
+    for line in cli("scenarios").splitlines():
+        name, _, description = line.partition(" ")
+        rows.append(f"| `{name}` | {_cell(description.strip())} |")
+    return "\n".join(rows)
+
+
 def scenario_reference() -> str:
     return "```toml\n" + cli("show", "hover").rstrip() + "\n```"
 
@@ -100,7 +109,7 @@ def scenario_reference() -> str:
 # page -> block name -> what makes it
 BLOCKS = {
     "cli.md": {"cli": cli_reference},
-    "scenarios.md": {"scenarios": lambda: _shell("scenarios", cli("scenarios")),
+    "scenarios.md": {"scenarios": scenarios_table,
                      "scenario": scenario_reference},
     "controllers.md": {"controllers": controllers_table},
     "loop.md": {"signals": signals_table},
