@@ -121,6 +121,15 @@ def test_nothing_points_outside_the_repository(path):
     assert found == [], f"{path.name} refers to files outside the repository: {found}"
 
 
+@pytest.mark.parametrize("path", [ROOT / "README.md", ROOT / "CONTRIBUTING.md"],
+                         ids=lambda p: p.name)
+def test_the_links_outside_the_site_resolve(path):
+    """mkdocs checks the site's own links; these texts are read on the repository's page."""
+    links = [link.split("#")[0] for link in re.findall(r"\]\(([^)\s]+)\)", path.read_text())
+             if not re.match(r"[a-z]+:", link) and not link.startswith("#")]
+    assert [link for link in links if not (ROOT / link).exists()] == []
+
+
 def test_the_site_builds_strict(tmp_path):
     pytest.importorskip("mkdocs", reason='the docs extra is not installed: pip install ".[docs]"')
     pytest.importorskip("material", reason="mkdocs-material is not installed")
