@@ -30,6 +30,7 @@ nav:
       - Sweeps: sweeps.md
       - Tuning: tuning.md
       - The report: report.md
+      - Reliability: reliability.md
   - Reference:
       - CLI: cli.md
       - Python API: api.md

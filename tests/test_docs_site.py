@@ -103,7 +103,7 @@ def test_a_wrong_command_is_found(line, problem):
     assert _problems(line) == [problem]
 
 
-OUTSIDE = re.compile(r"\.\./|shared/paper|NOTES\.md|file://|(?<![\w.~])/(work|home|Users|tmp)/")
+OUTSIDE = re.compile(r"(?<![.\w])\.\./|shared/paper|NOTES\.md|file://|(?<![\w.~])/(work|home|Users|tmp)/")
 
 
 # The README still cites the reading notes by a path outside the repository; its details move
