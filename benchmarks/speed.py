@@ -1,8 +1,8 @@
 """How fast quadmfc flies, against bare MuJoCo measured in the same run.
 
-    python benchmarks/speed.py            # the figures of the README (about a minute)
+    python benchmarks/speed.py            # the figures of the site's Speed page (about a minute)
     python benchmarks/speed.py --quick    # shorter flights, same measurements
-    python benchmarks/speed.py --readme   # and put the figures into README.md
+    python benchmarks/speed.py --docs     # and put the figures into docs/speed.md
 
 Both flights have the rotor drag on (the default); each is also flown without it, to say what the
 drag costs.
@@ -219,7 +219,7 @@ def main() -> None:
                    help="flights per controller in the sweep figure (0: none; default 10000, "
                         "100 with --quick)")
     p.add_argument("--scaling", action="store_true", help="the batch-size scaling table")
-    p.add_argument("--readme", action="store_true", help="write the figures into README.md")
+    p.add_argument("--docs", action="store_true", help="write the figures into docs/speed.md")
     a = p.parse_args()
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
@@ -233,8 +233,9 @@ def main() -> None:
         if a.scaling:
             scaling()
     print(out.getvalue(), end="")
-    if a.readme:
-        readme.replace("speed", "```\n$ python benchmarks/speed.py\n" + out.getvalue() + "```")
+    if a.docs:
+        readme.replace("speed", "```\n$ python benchmarks/speed.py\n" + out.getvalue() + "```",
+                       readme.README.parent / "docs" / "speed.md")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
-"""The README's generated blocks: the paper's scenarios flown with every built-in controller
-(each scenario's ``controllers``), also on the site's results page, and the resolved ``hover``
-scenario as the scenario-file reference.
+"""The results table of README.md and of the site's results page (docs/results.md): the
+paper's scenarios flown with every built-in controller (each scenario's ``controllers``). The
+site's other generated blocks, which fly nothing, are scripts/docs.py's.
 
     python scripts/results.py            # print them
     python scripts/results.py --write    # put them into README.md and docs/results.md
@@ -110,16 +110,12 @@ def check_scenario(name: str) -> list[str]:
     return stale
 
 
-def blocks_without_flying() -> dict[str, str]:
-    return {"scenario": "```toml\n" + scenario.dump(scenario.load("hover")) + "```"}
-
-
 def blocks() -> dict[str, str]:
-    return {"results": table(), **blocks_without_flying()}
+    return {"results": table()}
 
 
 # block -> the files that carry it
-FILES = {"results": (readme.README, ROOT / "docs" / "results.md"), "scenario": (readme.README,)}
+FILES = {"results": (readme.README, ROOT / "docs" / "results.md")}
 
 
 def main() -> int:

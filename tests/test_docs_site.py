@@ -67,7 +67,7 @@ def _options(command: click.Command) -> set[str]:
 
 
 CASES = [(path.relative_to(ROOT).as_posix(), line)
-         for path in TEXTS if path.exists() for line in _commands(path.read_text())]
+         for path in TEXTS for line in _commands(path.read_text())]
 
 
 def test_the_docs_show_commands():
@@ -106,17 +106,9 @@ def test_a_wrong_command_is_found(line, problem):
 OUTSIDE = re.compile(r"(?<![.\w])\.\./|shared/paper|NOTES\.md|file://|(?<![\w.~])/(work|home|Users|tmp)/")
 
 
-# The README still cites the reading notes by a path outside the repository; its details move
-# to the site in phase 2 of the documentation work, which removes this mark.
-README_OUTSIDE = pytest.mark.xfail(strict=True, reason="README.md cites the notes' path")
-
-
-@pytest.mark.parametrize("path", [
-    pytest.param(p, marks=README_OUTSIDE) if p.name == "README.md" else p
-    for p in [*TEXTS, ROOT / "mkdocs.yml", ROOT / "CITATION.cff"]], ids=lambda p: p.name)
+@pytest.mark.parametrize("path", [*TEXTS, ROOT / "mkdocs.yml", ROOT / "CITATION.cff"],
+                         ids=lambda p: p.name)
 def test_nothing_points_outside_the_repository(path):
-    if not path.exists():
-        pytest.skip(f"{path.name} does not exist yet")
     found = [m.group(0) for m in OUTSIDE.finditer(path.read_text())]
     assert found == [], f"{path.name} refers to files outside the repository: {found}"
 

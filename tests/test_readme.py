@@ -22,11 +22,12 @@ def test_the_results_table_is_what_flies_today(name):
         f"--write): {stale}"
 
 
-def test_the_results_table_has_its_header_and_the_scenario_block_is_current():
+def test_the_results_table_has_its_header_and_the_site_has_the_same():
     names = results.columns()
     header = "| scenario | measure | " + " | ".join(f"`{c}`" for c in names) + " | paper Fig. |"
     assert readme.block("results").splitlines()[0] == header
-    assert readme.block("scenario") == results.blocks_without_flying()["scenario"].strip()
+    # the site's copy is checked against the README's, which the slow tests fly
+    assert readme.block("results", ROOT / "docs" / "results.md") == readme.block("results")
 
 
 def test_readme_opens_with_the_two_commands():
