@@ -47,6 +47,8 @@ markdown_extensions:
       permalink: true
   - pymdownx.highlight
   - pymdownx.superfences
+extra_css:
+  - stylesheets/extra.css
 hooks:
   - scripts/docs_hooks.py
 plugins:
