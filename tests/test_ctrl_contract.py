@@ -20,18 +20,20 @@ from quadmfc.cli import app
 from quadmfc.schema import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
+# the "Write your own controller" example, moved from the README to the site
+EXAMPLE_PAGE = ROOT / "docs" / "controllers.md"
 
 
 def _readme_example(text: str) -> tuple[str, str]:
     """The python and the toml block of a README's "Write your own controller" section."""
-    section = text[text.index("### Write your own controller"):]
+    section = text[text.index("## Write your own controller"):]
     code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
     toml = re.search(r"```toml\n(.*?)```", section, re.S).group(1)
     return code, toml
 
 
 # the README's example before it was fixed: an (n,) gain times the (n, 3) errors
-MIXING = _readme_example((ROOT / "README.md").read_text())[0].replace(
+MIXING = _readme_example(EXAMPLE_PAGE.read_text())[0].replace(
     "column(params.gain), column(2 * params.gain**0.5)", "params.gain, 2 * params.gain**0.5")
 
 
@@ -44,7 +46,7 @@ def invoke(tmp_path, monkeypatch):
 
 @pytest.fixture
 def readme(tmp_path):
-    code, toml = _readme_example((ROOT / "README.md").read_text())
+    code, toml = _readme_example(EXAMPLE_PAGE.read_text())
     assert "column(params.gain)" in code and code != MIXING
     (tmp_path / "stiff.py").write_text(code)
     (tmp_path / "mine.toml").write_text(toml)
