@@ -18,7 +18,7 @@ nominal). The loops close around the loss. With rotor 0 at effectiveness eta, ho
 real thrusts T_1 = T_2 = T_3 = eta T_0, so the mixer is asked for (1 + 3 eta) T_0 and gets
 4 eta T_0, and the attitude loop holds the pitch and yaw torques that the imbalance needs with
 steady angle errors. A stopped rotor (eta = 0) cannot be balanced in yaw by the other three:
-the vehicle flips, and the monitor ends the flight (README "Sensors and actuators").
+the vehicle flips, and the monitor ends the flight (docs/sensors-actuators.md).
 """
 
 import numpy as np

@@ -188,7 +188,7 @@ def test_noise_through_the_asymmetric_lag_lifts_the_pd(monkeypatch, std):
     excess = (_lag(u, 0.002, TAU_UP_S, TAU_DOWN_S) - u).mean(axis=0).sum()
     kp = 3.0
     assert dz == pytest.approx(excess / (MASS_KG * kp), rel=0.03)
-    assert dz / std == pytest.approx(7.85, rel=0.05)  # m per m/s: README
+    assert dz / std == pytest.approx(7.85, rel=0.05)  # m per m/s: docs/sensors-actuators.md
 
 
 def test_a_symmetric_lag_or_the_ipd_shows_no_lift(monkeypatch):
