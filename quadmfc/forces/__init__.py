@@ -13,7 +13,7 @@ tick's attitude ticks.
 
 The scenario's own force models are built by :func:`from_scenario` from :data:`BUILDERS`; a
 new model is a new file here plus one entry there. A library caller passes more to
-``quadmfc.fly(..., forces=[...])``.
+``quadmfc.fly(..., force_models=[...])``.
 """
 
 import inspect

@@ -8,7 +8,7 @@ the controller sees, and the log keeps it beside the truth (``meas_pos``, ``meas
 
 The scenario's own effects are built by :func:`from_scenario` from :data:`BUILDERS`; a new
 effect is a new file here plus one entry there. A library caller passes more to
-``quadmfc.fly(..., sensors=[...])``.
+``quadmfc.fly(..., sensor_effects=[...])``.
 
 The attitude loop reads its own measurements, the attitude quaternion and the body rates, at
 the attitude rate: an attitude-rate effect has one method, ``apply(i, quat, rates) -> (quat,
