@@ -66,6 +66,7 @@ from quadmfc.scenario import SEED_END, Scenario
 from quadmfc.schema import ConfigError, Variant, to_table, to_toml
 
 SPAN = 10.0  # each component searched within [start / SPAN, start * SPAN] by default
+MAX_SPAN = 1e6  # wider, a search of gains a million times the start is no longer a tuning
 PENALTY = 10.0  # cost of a flight that ended early, m
 FLAG_PENALTY = 1.0  # added to the cost of a flagged (oscillating) flight, m
 MIN_SEEDS = 3  # tuning seeds at the least: a minimum, a median and a maximum
@@ -423,6 +424,9 @@ def check(scenarios: Sequence[Scenario], controller: str, params: Sequence[str] 
         raise ConfigError("--tie", tie, "expected two or three distinct axes of x, y, z "
                           "(say xy)")
     _finite("--span", span, 1.0, strict=True)
+    if span > MAX_SPAN:
+        raise ConfigError("--span", str(span), f"expected at most {MAX_SPAN:g} (the search spans "
+                          "start / SPAN to start * SPAN)")
     space = _space(start, params, tie)
     if not space:
         raise ConfigError("--param", ",".join(params), "no numeric parameter to tune")

@@ -64,6 +64,7 @@ def one_line_error(proc, *words):
     (["--weight", "square=1"], ["--weight square=1", "one of hover"]),
     (["--span", "1"], ["--span", "> 1"]),
     (["--span", "nan"], ["--span", "nan"]),
+    (["--span", "1e300"], ["--span", "1e+300", "at most 1e+06"]),
     (["--tie", "xw"], ["--tie", "xw"]),
     (["--budget-per-param", "0"], ["--budget-per-param", "expected at least 2"]),
     (["--with", "missing.toml"], ["--with missing.toml", "cannot read"]),

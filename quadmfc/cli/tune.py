@@ -48,7 +48,7 @@ def tune(
         metavar="AXES",
         help="Tune these axes of every vector parameter as one value (say xy).")] = None,
     span: Annotated[float, typer.Option(
-        help="Search each value within [start / SPAN, start * SPAN].")] = 10.0,
+        help="Search each value within [start / SPAN, start * SPAN]; SPAN in (1, 1e6].")] = 10.0,
     weight: Annotated[list[str] | None, typer.Option(
         "--weight", metavar="SCENARIO=W",
         help="A scenario's weight in the cost (default 1 each). Repeatable.")] = None,
