@@ -32,9 +32,18 @@ def _readme_example(text: str) -> tuple[str, str]:
     return code, toml
 
 
+def _variant(code: str, *changes: tuple[str, str]) -> str:
+    """The documented example with each ``(old, new)`` change made (each must apply)."""
+    for old, new in changes:
+        assert old in code, old
+        code = code.replace(old, new)
+    return code
+
+
 # the README's example before it was fixed: an (n,) gain times the (n, 3) errors
-MIXING = _readme_example(EXAMPLE_PAGE.read_text())[0].replace(
-    "column(params.gain), column(2 * params.gain**0.5)", "params.gain, 2 * params.gain**0.5")
+MIXING = _variant(_readme_example(EXAMPLE_PAGE.read_text())[0],
+                  ("column(params.gain), column(2 * params.gain**0.5)",
+                   "params.gain, 2 * params.gain**0.5"))
 
 
 @pytest.fixture
@@ -112,50 +121,22 @@ def test_the_quick_contract_passes_every_built_in_and_catches_the_mixing_one(tmp
     assert "not bit-identical" in finding.message
 
 
-UNCLIPPED = '''
-from dataclasses import dataclass
-
-from quadmfc.controllers.common import column, command, errors, tilt_factor
-from quadmfc.controllers.common import tilt_from_acceleration
-from quadmfc.schema import param
-from quadmfc.vehicle import G
-
-
-@dataclass(frozen=True)
-class P:
-    gain: float = param(4.0, "1/s^2")
-
-
-class Unclipped:
-    """A PD whose thrust has no limits: the limits check fails, the flights are fine."""
-
-    Params = P
-
-    def __init__(self, params, setup):
-        self.kp, self.kd, self.setup = column(params.gain), column(2 * params.gain**0.5), setup
-
-    def reset(self, pos, vel, thrust):
-        pass
-
-    def update(self, meas, ref):
-        e, e_dot = errors(meas, ref)
-        u = -(self.kp * e + self.kd * e_dot)
-        roll, pitch, u_xy = tilt_from_acceleration(u[:, :2], meas.euler[:, 2],
-                                                   self.setup.tilt_max_rad)
-        tilt = tilt_factor(meas)
-        thrust = (G + u[:, 2]) * self.setup.nominal_mass_kg / tilt
-        return command(thrust, roll, pitch, ref.yaw, u_xy, tilt, self.setup)
-'''
+# the documented example with no limit on its thrust: the limits check fails, the flights fly
+UNCLIPPED = _variant(
+    _readme_example(EXAMPLE_PAGE.read_text())[0],
+    ("from quadmfc.schema import", "from quadmfc.vehicle import G\nfrom quadmfc.schema import"),
+    ("thrust = thrust_for(u[:, 2], tilt, self.setup)",
+     "thrust = (G + u[:, 2]) * self.setup.nominal_mass_kg / tilt"))
 
 
 def test_the_other_checks_warn_in_one_line_and_fly(tmp_path, invoke):
     (tmp_path / "unclipped.py").write_text(UNCLIPPED)
-    (tmp_path / "u.toml").write_text('[controller.mine]\nkind = "./unclipped.py:Unclipped"\n')
+    (tmp_path / "u.toml").write_text('[controller.mine]\nkind = "./unclipped.py:Stiff"\n')
     res = invoke("run", "u.toml", "--ctrl", "mine", "--set", "duration_s=1", "--json",
                  "r.json", "--no-record", "-q")
     assert res.exit_code == 0, (res.stderr, res.exception)
     (line,) = res.stderr.strip().splitlines()
-    assert line.startswith("quadmfc: warning: ./unclipped.py:Unclipped: contract check "
+    assert line.startswith("quadmfc: warning: ./unclipped.py:Stiff: contract check "
                            "'limits' failed")
     assert json.loads((tmp_path / "r.json").read_text())["status"] == "ok"
 
