@@ -5,7 +5,7 @@
 
 The target is under 1 s for the pair (3000 samples each), so that writing the recording is
 small beside flying. Everything is sent column-wise (``send_columns``), encoded in memory and
-written once; this times exactly ``quadmfc.recording.write``.
+written once; this times exactly ``quadmfc.outputs.recording.write``.
 """
 
 import argparse
@@ -16,7 +16,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from quadmfc import recording, scenario, sim  # noqa: E402
+from quadmfc import scenario  # noqa: E402
+from quadmfc.flight import sim
+from quadmfc.outputs import recording
 
 TARGET_S = 1.0
 

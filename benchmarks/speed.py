@@ -14,11 +14,11 @@ drag costs.
    controller code: drone-seconds per wall second, and the ratio to bare ``Batch.step`` of the
    same model and batch size, both in one call and in calls of ``substeps`` steps (the closed
    loop's own call pattern, so the difference is the controllers' Python).
-3. A sweep (``quadmfc.sweep``, the local backend) of ``--sweep-flights`` ``hover`` flights of
-   20 s per controller (payloads and seeds, so every batch is a population), for the five
+3. A sweep (``quadmfc.studies.sweep``, the local backend) of ``--sweep-flights`` ``hover`` flights
+   of 20 s per controller (payloads and seeds, so every batch is a population), for the five
    built-in controllers: flights per minute, drone-seconds per second, its peak memory, and the
-   ratio of the time inside ``Batch.step`` to the sweep's whole time, against a bare
-   ``Batch.step`` of the same model, batch size and steps measured in the same run.
+   ratio of the time inside ``Batch.step`` to the sweep's whole time, against a bare ``Batch.step``
+   of the same model, batch size and steps measured in the same run.
 4. Scaling: closed-loop drone-seconds per second against the batch size (1 to 10000) and the
    number of threads, on 2 s ``hover`` flights.
 Both also say how much of the closed loop's own wall time was spent inside ``Batch.step``
@@ -39,8 +39,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import mujoco  # noqa: E402
 from mujoco import batch as mjbatch  # noqa: E402
 
-from quadmfc import scenario, sim  # noqa: E402
-from quadmfc.vehicle import build_model  # noqa: E402
+from quadmfc import scenario  # noqa: E402
+from quadmfc.flight import sim
+from quadmfc.flight.vehicle import build_model  # noqa: E402
 from scripts import readme  # noqa: E402
 
 NO_DRAG = "aero.rotor_drag=false"
@@ -157,9 +158,9 @@ def sweep_figures(flights: int) -> None:
     import resource
     import tempfile
 
-    from quadmfc import sweep
     from quadmfc.controllers import BUILTIN
     from quadmfc.resources import scenarios_dir
+    from quadmfc.studies import sweep
 
     text = (scenarios_dir() / "hover.toml").read_text()
     seeds = 10

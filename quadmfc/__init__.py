@@ -5,27 +5,22 @@ The Python API is in :mod:`quadmfc.api` and re-exported here, imported on first 
 ``evaluate``, ``save_table``, ``plot``, ``record``, ``FlightLog``, ``Scenario``, ``ConfigError``,
 ``FlightInterrupted``, ``Loop`` (the step-wise closed loop that ``fly`` runs to its end).
 
-The package by role (``tests/test_architecture.py`` checks that no module imports another's
-private names and that there is no import cycle; the roles are not strict layers: the scenario
-gathers every part's parameters, so it imports the world's and the controllers' classes):
+The package by role, one folder each (``tests/test_architecture.py`` checks that no module
+imports another's private names and that there is no import cycle; the roles are not strict
+layers: the scenario gathers every part's parameters, so it imports the world's and the
+controllers' classes):
 
-- the contracts and the configuration: :mod:`~quadmfc.contracts` (what a controller reads,
-  returns and is built with: it imports nothing else of quadmfc), :mod:`~quadmfc.schema`,
-  :mod:`~quadmfc.scenario`, :mod:`~quadmfc.signals`, :mod:`~quadmfc.population`,
-  :mod:`~quadmfc.resources`, :mod:`~quadmfc.versions`;
-- the world: :mod:`~quadmfc.vehicle` (the MuJoCo model), :mod:`~quadmfc.plant`,
-  :mod:`~quadmfc.actuators`, :mod:`~quadmfc.mixer`, :mod:`~quadmfc.forces` (wind, drag,
-  pulses), :mod:`~quadmfc.sensors`, :mod:`~quadmfc.reference`;
-- the controllers: :mod:`~quadmfc.controllers` (PD, iPD, PID, Lee, INDI, plug-ins),
-  :mod:`~quadmfc.attitude` (the attitude loop), :mod:`~quadmfc.testing` (their contract);
-- the flight core: :mod:`~quadmfc.sim` (the loop), :mod:`~quadmfc.monitor` (how a flight
-  ends), :mod:`~quadmfc.flightlog`, :mod:`~quadmfc.metrics`;
-- the studies: :mod:`~quadmfc.sweep` (a package: spec, planning, flying, statistics),
-  :mod:`~quadmfc.tune`, :mod:`~quadmfc.stability`, :mod:`~quadmfc.stabilitymap`,
-  :mod:`~quadmfc.report`;
-- the outputs: :mod:`~quadmfc.recording` (rerun), :mod:`~quadmfc.plots`,
-  :mod:`~quadmfc.sweepplot`, :mod:`~quadmfc.export`, :mod:`~quadmfc.outfile`,
-  :mod:`~quadmfc.style`;
+- the contracts and the configuration, at the top: :mod:`~quadmfc.contracts` (what a
+  controller reads, returns and is built with: it imports nothing else of quadmfc),
+  :mod:`~quadmfc.schema`, :mod:`~quadmfc.scenario`, :mod:`~quadmfc.resources`,
+  :mod:`~quadmfc.versions`;
+- :mod:`quadmfc.flight`, the flight core: the step-wise loop, the vehicle and its physics, the
+  attitude loop and mixer, the reference, the monitor, the signals and the flight log;
+- :mod:`quadmfc.world`: force models, sensor effects, the rotors' lags and faults;
+- :mod:`quadmfc.controllers`: PD, iPD, PID, Lee, INDI and plug-ins;
+  :mod:`~quadmfc.testing` (their contract, as checks anyone can run);
+- :mod:`quadmfc.studies`: sweep, tune, stability, report;
+- :mod:`quadmfc.outputs`: metrics, recordings, plots, tables, files;
 - the interfaces: :mod:`~quadmfc.api` (the Python API) and :mod:`~quadmfc.cli` (a package: the
   app, its I/O policy, one module per command family), started by :mod:`quadmfc.__main__`.
 """

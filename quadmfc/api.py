@@ -8,24 +8,25 @@
     quadmfc.plot(logs, "square.png"); quadmfc.record(logs, "square.rrd")
     quadmfc.save_table(logs, "square.parquet")
 
-(The names avoid the submodules' own: ``quadmfc.metrics`` is the module of the definitions,
+(The names avoid the submodules' own: ``quadmfc.outputs.metrics`` is the module of the definitions,
 ``quadmfc.evaluate`` the function.)
 
 ``fly`` flies one flight or a batch (``n``, per-flight ``seeds`` and ``payload_mass_kg``) and
-returns a :class:`~quadmfc.flightlog.FlightLog`; Ctrl-C raises
-:class:`~quadmfc.sim.FlightInterrupted` (a KeyboardInterrupt) whose ``log`` holds the flights so
-far. :class:`~quadmfc.sim.Loop` is the same closed loop one position period per ``step()``
-(a given command or rotor thrusts instead of the controller's, for learned policies and
+returns a :class:`~quadmfc.flight.flightlog.FlightLog`; Ctrl-C raises
+:class:`~quadmfc.flight.loop.FlightInterrupted` (a KeyboardInterrupt) whose ``log`` holds the
+flights so far. :class:`~quadmfc.flight.loop.Loop` is the same closed loop one position period per
+``step()`` (a given command or rotor thrusts instead of the controller's, for learned policies and
 viewers). Bad input raises :class:`~quadmfc.schema.ConfigError` with a one-line message.
 
 A controller kind that is not built in is checked before it flies (``fly``, ``compare`` and
 ``sim.fly_flights``): its ``[controller.NAME]`` table is validated then (not when the scenario
 is loaded, which executes no controller's file), and the quick contract
-(:func:`quadmfc.testing.ensure_contract`, cached) raises ConfigError if a flight in a batch
-would not be the same flight alone, and warns (:class:`quadmfc.testing.ContractWarning`) for its
-other checks. ``fly(..., contract=False)`` or ``QUADMFC_NO_CONTRACT_CHECK=1`` skips it, for
-those who know their controller. A controller that raises, returns a malformed command or NaN
-does not raise here: its flights end with status ``controller_error`` and the reason.
+(:func:`quadmfc.controllers.contract.ensure_contract`, cached) raises ConfigError if a flight in a
+batch would not be the same flight alone, and warns
+(:class:`quadmfc.controllers.contract.ContractWarning`) for its other checks. ``fly(...,
+contract=False)`` or ``QUADMFC_NO_CONTRACT_CHECK=1`` skips it, for those who know their controller.
+A controller that raises, returns a malformed command or NaN does not raise here: its flights end
+with status ``controller_error`` and the reason.
 """
 
 from collections.abc import Sequence
@@ -35,10 +36,10 @@ from types import MappingProxyType
 from typing import Any
 
 from quadmfc import controllers
-from quadmfc.flightlog import FlightLog
+from quadmfc.flight.flightlog import FlightLog
+from quadmfc.flight.sim import FlightInterrupted, Loop, fly
 from quadmfc.scenario import Scenario, check, load, validate, validate_params
 from quadmfc.schema import ENTRY_NAME, ConfigError, Variant
-from quadmfc.sim import FlightInterrupted, Loop, fly
 
 __all__ = ["ConfigError", "FlightInterrupted", "FlightLog", "Loop", "Scenario", "compare",
            "evaluate", "fly", "load", "plot", "record", "save_table", "with_controller"]
@@ -85,15 +86,16 @@ def compare(scenario: Scenario, names: Sequence[str] | None = None, **kwargs: An
 
 
 def evaluate(log: FlightLog, flight: int = 0) -> dict:
-    """The metrics of one flight (see :mod:`quadmfc.metrics`)."""
-    from quadmfc import metrics as m
+    """The metrics of one flight (see :mod:`quadmfc.outputs.metrics`)."""
+    from quadmfc.outputs import metrics as m
 
     return m.compute(log, flight)
 
 
 def save_table(logs: FlightLog | Sequence[FlightLog], path: str | Path) -> Path:
-    """Every flight as one long table, ``.parquet`` or ``.csv`` (see :mod:`quadmfc.export`)."""
-    from quadmfc import export as e
+    """Every flight as one long table, ``.parquet`` or ``.csv`` (see
+    :mod:`quadmfc.outputs.export`)."""
+    from quadmfc.outputs import export as e
 
     return e.export([logs] if isinstance(logs, FlightLog) else list(logs), Path(path))
 
@@ -101,14 +103,14 @@ def save_table(logs: FlightLog | Sequence[FlightLog], path: str | Path) -> Path:
 def plot(logs: FlightLog | Sequence[FlightLog], path: str | Path, note: str = "") -> Path:
     """The paper's figures for flight 0 of each log, ``.png`` or ``.svg``; ``note`` says what
     was flown differently from the scenario's file (see ``scenario.differences``)."""
-    from quadmfc import plots
+    from quadmfc.outputs import plots
 
     return plots.figure([logs] if isinstance(logs, FlightLog) else list(logs), Path(path), note)
 
 
 def record(logs: FlightLog | Sequence[FlightLog], path: str | Path, title: str = "") -> Path:
     """A Rerun recording (``.rrd``) of flight 0 of each log, overlaid."""
-    from quadmfc import recording
+    from quadmfc.outputs import recording
 
     logs = [logs] if isinstance(logs, FlightLog) else list(logs)
     title = title or f"{logs[0].scenario.name}: " + " vs ".join(g.controller for g in logs)

@@ -33,10 +33,7 @@ from types import MappingProxyType
 from typing import Any
 
 from quadmfc import controllers as controllers_mod
-from quadmfc.actuators import ActuatorParams, MotorFault
-from quadmfc.attitude import AttitudeParams
-from quadmfc.forces.aero import Aero
-from quadmfc.forces.wind import Wind
+from quadmfc.flight.attitude import AttitudeParams
 from quadmfc.resources import scenarios_dir
 from quadmfc.schema import (
     ENTRY_NAME,
@@ -51,7 +48,10 @@ from quadmfc.schema import (
     to_table,
     to_toml,
 )
-from quadmfc.sensors import spec as sensors_spec
+from quadmfc.world.actuators import ActuatorParams, MotorFault
+from quadmfc.world.forces.aero import Aero
+from quadmfc.world.forces.wind import Wind
+from quadmfc.world.sensors import spec as sensors_spec
 
 # The mass the controllers believe in by default: Table I's 0.716 kg. It is the controllers'
 # belief, not the vehicle's mass (which the model holds): a scenario may make them wrong.
@@ -584,7 +584,7 @@ def plausible(s: Scenario, source: str) -> None:
     """Masses and forces within the bounds above, relative to the vehicle; a payload that the
     rotors cannot lift (beyond 4 thrust_max / g - m) is a legitimate experiment, warned of once
     (a :class:`LiftWarning`)."""
-    from quadmfc import vehicle  # the model, compiled once, only when a scenario is checked
+    from quadmfc.flight import vehicle  # the model, compiled once, only when a scenario is checked
 
     v = vehicle.default()
     m, weight = v.mass_kg, v.mass_kg * vehicle.G
@@ -613,8 +613,8 @@ def plausible(s: Scenario, source: str) -> None:
 def validate(s: Any, source: str, like: Scenario | None = None) -> None:
     """Validate a scenario built in Python (``dataclasses.replace`` skips what a file goes
     through): every field's own check and :func:`check`. With ``like``, a validated scenario
-    that ``s`` differs from only in per-flight keys (:mod:`quadmfc.population`; a batch's first
-    flight), the fields ``s`` shares with it (the same objects) are not checked again."""
+    that ``s`` differs from only in per-flight keys (:mod:`quadmfc.flight.population`; a batch's
+    first flight), the fields ``s`` shares with it (the same objects) are not checked again."""
     if not isinstance(s, Scenario):
         raise ConfigError(source, "", f"got {type(s).__name__}, expected a Scenario "
                           "(quadmfc.load)")

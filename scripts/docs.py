@@ -1,7 +1,7 @@
 """The documentation site's generated blocks: the CLI reference from every command's ``--help``,
 the bundled scenarios and the resolved ``hover`` scenario from ``quadmfc scenarios`` and
 ``quadmfc show hover``, the built-in controllers, and the logged signals from the declarations
-in ``quadmfc.signals``. Nothing is flown, so this takes about a second.
+in ``quadmfc.flight.signals``. Nothing is flown, so this takes about a second.
 
     python scripts/docs.py            # print them
     python scripts/docs.py --write    # put them into the pages of docs/
@@ -75,7 +75,8 @@ def _cell(text: str) -> str:
 
 
 def signals_table() -> str:
-    from quadmfc import controllers, signals
+    from quadmfc import controllers
+    from quadmfc.flight import signals
 
     rows = ["| signal | components | unit | columns | per | what it is |",
             "|---|---|---|---|---|---|"]

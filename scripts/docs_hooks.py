@@ -1,8 +1,8 @@
 """mkdocs hook (mkdocs.yml ``hooks``): the docstrings' Sphinx roles as plain code.
 
-The package's docstrings cross-reference with Sphinx roles (``:class:`~quadmfc.sim.Log```),
-which mkdocstrings renders literally. This drops the role and, for ``~``, shows only the last
-name, as Sphinx would.
+The package's docstrings cross-reference with Sphinx roles
+(``:class:`~quadmfc.flight.memory.Log```), which mkdocstrings renders literally. This drops the role
+and, for ``~``, shows only the last name, as Sphinx would.
 """
 
 import re

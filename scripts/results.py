@@ -16,8 +16,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from quadmfc import metrics, scenario, sim  # noqa: E402
-from quadmfc.flightlog import Status  # noqa: E402
+from quadmfc import scenario  # noqa: E402
+from quadmfc.flight import sim  # noqa: E402
+from quadmfc.flight.flightlog import Status  # noqa: E402
+from quadmfc.outputs import metrics  # noqa: E402
 from scripts import readme  # noqa: E402
 
 # (scenario, metric, axis, what the row says, paper figure)

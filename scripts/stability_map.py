@@ -6,9 +6,9 @@ predicted, on z (lambda_z) and on x/y (lambda_x = lambda_y).
 
 For each rate (a divisor of the 500 Hz attitude loop) and axis it flies two batches of the
 ``hover`` scenario from hover with a 5 cm step, 5 s, one flight per lambda
-(:func:`quadmfc.stability.fly_lambdas`): a coarse map (+-50 % around the prediction, for the
+(:func:`quadmfc.studies.stability.fly_lambdas`): a coarse map (+-50 % around the prediction, for the
 figure) and a fine one (+-10 %, spacing 0.5 %) whose smallest lambda above which every flight
-is stable is the measured boundary. The predictions are :mod:`quadmfc.stability`'s.
+is stable is the measured boundary. The predictions are :mod:`quadmfc.studies.stability`'s.
 """
 
 import argparse
@@ -18,7 +18,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from quadmfc.stabilitymap import AXES, figure, measure, table  # noqa: E402
+from quadmfc.studies.stabilitymap import AXES, figure, measure, table  # noqa: E402
 
 
 def main() -> None:

@@ -8,8 +8,11 @@ import numpy as np
 import pytest
 from conftest import HOVER_START, K_M, MASS_KG, TAU_DOWN_S, TAU_UP_S, G
 
-from quadmfc import actuators, metrics, scenario, sim
-from quadmfc import plant as plant_mod
+from quadmfc import scenario
+from quadmfc.flight import plant as plant_mod
+from quadmfc.flight import sim
+from quadmfc.outputs import metrics
+from quadmfc.world import actuators
 
 
 def hover(extra=(), duration_s=15.0) -> scenario.Scenario:

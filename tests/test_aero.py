@@ -6,10 +6,12 @@ import numpy as np
 import pytest
 from conftest import HOVER_START, K_F, MASS_KG, G
 
-from quadmfc import metrics, scenario, sim
-from quadmfc.forces.aero import AirDrag
-from quadmfc.forces.wind import Dryden, WindField, dryden_psd
-from quadmfc.vehicle import default
+from quadmfc import scenario
+from quadmfc.flight import sim
+from quadmfc.flight.vehicle import default
+from quadmfc.outputs import metrics
+from quadmfc.world.forces.aero import AirDrag
+from quadmfc.world.forces.wind import Dryden, WindField, dryden_psd
 
 C_D = 8.06428e-5  # RotorS rotor_drag_coefficient, N s^2/m
 W_HOVER = float(np.sqrt(MASS_KG * G / 4 / K_F))  # 453.2 rad/s
@@ -264,7 +266,7 @@ def test_wind_square_both_fly_and_ipd_holds_closer():
 def test_recording_draws_the_wind_at_the_vehicle(gust_logs, tmp_path):
     from test_recording import Recording, ns
 
-    from quadmfc import recording
+    from quadmfc.outputs import recording
 
     _, logs = gust_logs
     log = logs["pd"]

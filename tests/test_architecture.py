@@ -18,10 +18,9 @@ What is counted:
 - (c) no module above 400 lines unless its docstring says why, in a sentence starting
   ``Why above 400 lines:``.
 
-:data:`PENDING` lists what ``quadmfc/sim.py`` still breaks, until the step-wise ``Loop`` moves
-into a module of its own and the contract check is handed to the loop by its callers. Each
-entry is checked to still be a breach, so that it is removed from the list when it is fixed
-rather than left to excuse a new one.
+Nothing is excused: the last breaches (the loop importing the contract checks that fly it,
+and its length) went with the loop's own module and the quick contract's move into
+:mod:`quadmfc.controllers.contract`.
 """
 
 import ast
@@ -34,13 +33,6 @@ import quadmfc
 ROOT = Path(quadmfc.__file__).parent
 MAX_LINES = 400
 WHY = f"Why above {MAX_LINES} lines:"
-# breaches in sim.py's body, left to the rewrite of the loop (see the module's doc)
-PENDING = {
-    # sim.fly runs the quick contract of a controller that is not built in (testing imports
-    # sim to fly its checks): to be inverted, the check given to the loop by its callers
-    "cycle": ("quadmfc.sim", "quadmfc.testing"),
-    "long": "quadmfc.sim",
-}
 
 
 def _name(path: Path) -> str:
@@ -105,7 +97,7 @@ def _edges(module: str) -> list[tuple[str, str, bool]]:
 
 def test_modules_found():
     # the walk itself: a test that finds no module would pass on anything
-    assert {"quadmfc", "quadmfc.sim", "quadmfc.contracts", "quadmfc.cli",
+    assert {"quadmfc", "quadmfc.flight.sim", "quadmfc.contracts", "quadmfc.cli",
             "quadmfc.cli.app"} <= set(MODULES)
     assert any(lazy for m in MODULES for *_, lazy in _edges(m))
 
@@ -117,16 +109,14 @@ def test_no_private_import(module):
     assert not private, f"{module} imports private names: {private}"
 
 
-def _graph(lazy: bool, pending: bool = False) -> dict[str, list[str]]:
+def _graph(lazy: bool) -> dict[str, list[str]]:
     """Each module -> the quadmfc modules it imports (lazily too if ``lazy``). With the lazy
-    imports, a submodule's import of its own package (``quadmfc.forces.aero`` reading
-    ``Wrench`` from ``quadmfc.forces``) is left out: the package has always run to its end
+    imports, a submodule's import of its own package (``quadmfc.world.forces.aero`` reading
+    ``Wrench`` from ``quadmfc.world.forces``) is left out: the package has always run to its end
     before its submodule starts, unless it imports that submodule at module level, which the
-    module-level graph, where that edge is kept, finds. The edge of :data:`PENDING` is left out
-    unless ``pending``."""
+    module-level graph, where that edge is kept, finds."""
     return {m: sorted({t for t, _, is_lazy in _edges(m) if t != m and (lazy or not is_lazy)
-                       and not (lazy and m.startswith(t + "."))
-                       and (pending or (m, t) != PENDING["cycle"])})
+                       and not (lazy and m.startswith(t + "."))})
             for m in MODULES}
 
 
@@ -163,20 +153,15 @@ def test_edges_of_a_made_up_module(tmp_path, monkeypatch):
     # the reader itself on known source: a reader that sees nothing would pass every test
     path = tmp_path / "fake.py"
     path.write_text("from typing import TYPE_CHECKING\n"
-                    "from quadmfc.population import _hidden, per_flight\n"
-                    "from . import sim\n"
+                    "from quadmfc.flight.population import _hidden, per_flight\n"
+                    "from .flight import sim\n"
                     "if TYPE_CHECKING:\n    from quadmfc import tune\n"
-                    "def f():\n    import quadmfc.sweep\n", encoding="utf-8")
+                    "def f():\n    import quadmfc.studies.sweep\n", encoding="utf-8")
     monkeypatch.setitem(MODULES, "quadmfc.fake", path)
-    assert _edges("quadmfc.fake") == [("quadmfc.population", "_hidden", False),
-                                      ("quadmfc.population", "per_flight", False),
-                                      ("quadmfc.sim", "", False), ("quadmfc.sweep", "", True)]
-
-
-def test_pending_cycle_is_still_one():
-    # once sim.py no longer imports testing, remove PENDING["cycle"]
-    found = _cycle(_graph(lazy=True, pending=True))
-    assert found is not None and set(PENDING["cycle"]) <= set(found), found
+    assert _edges("quadmfc.fake") == [("quadmfc.flight.population", "_hidden", False),
+                                      ("quadmfc.flight.population", "per_flight", False),
+                                      ("quadmfc.flight.sim", "", False), ("quadmfc.studies.sweep",
+                                      "", True)]
 
 
 @pytest.mark.parametrize(("graph", "expected"), [
@@ -194,19 +179,13 @@ def _lines(module: str) -> int:
     return len(MODULES[module].read_text(encoding="utf-8").splitlines())
 
 
-@pytest.mark.parametrize("module", sorted(set(MODULES) - {PENDING["long"]}))
+@pytest.mark.parametrize("module", sorted(MODULES))
 def test_long_module_says_why(module):
     if _lines(module) <= MAX_LINES:
         return
     doc = ast.get_docstring(ast.parse(MODULES[module].read_text(encoding="utf-8"))) or ""
     assert WHY in doc, (f"{module} has {_lines(module)} lines, more than {MAX_LINES}, and its "
                         f"docstring does not say why (a sentence starting {WHY!r})")
-
-
-def test_pending_long_module_is_still_one():
-    # once sim.py is short or says why, remove PENDING["long"]
-    doc = ast.get_docstring(ast.parse(MODULES[PENDING["long"]].read_text(encoding="utf-8")))
-    assert _lines(PENDING["long"]) > MAX_LINES and WHY not in (doc or "")
 
 
 @pytest.mark.parametrize(("physics", "attitude", "position"), [(1000, 500, 100), (400, 200, 50)])
@@ -248,7 +227,7 @@ SWEEP_NAMES = (
 
 @pytest.mark.parametrize("name", SWEEP_NAMES)
 def test_sweep_package_keeps_the_module_names(name):
-    from quadmfc import sweep
+    from quadmfc.studies import sweep
 
     value = getattr(sweep, name)
     # a function is the function, not a submodule shadowing it

@@ -6,10 +6,15 @@ import pytest
 from conftest import INERTIA_KGM2, MASS_KG, TAU_DOWN_S, TAU_UP_S, G
 from mujoco import batch as mjbatch
 
-from quadmfc.attitude import AttitudeController, AttitudeParams, euler_from_quat, quat_from_euler
 from quadmfc.controllers import Command
-from quadmfc.mixer import Mixer
-from quadmfc.vehicle import RotorGeometry, build_model
+from quadmfc.flight.attitude import (
+    AttitudeController,
+    AttitudeParams,
+    euler_from_quat,
+    quat_from_euler,
+)
+from quadmfc.flight.mixer import Mixer
+from quadmfc.flight.vehicle import RotorGeometry, build_model
 
 
 def rot_zyx(roll, pitch, yaw):

@@ -8,13 +8,15 @@ import pytest
 from conftest import HOVER_START, z_step
 from mujoco import batch as mjbatch
 
-from quadmfc import controllers, metrics, scenario, sim
-from quadmfc.attitude import quat_from_euler
+from quadmfc import controllers, scenario
 from quadmfc.controllers.indi import Butterworth2
 from quadmfc.controllers.lee import LeeAttitude, LeeParams
-from quadmfc.mixer import Mixer
+from quadmfc.flight import sim
+from quadmfc.flight.attitude import quat_from_euler
+from quadmfc.flight.mixer import Mixer
+from quadmfc.flight.vehicle import G, Vehicle, build_model
+from quadmfc.outputs import metrics
 from quadmfc.scenario import TABLE_I_MASS_KG as MASS_KG
-from quadmfc.vehicle import G, Vehicle, build_model
 
 BASELINES = ("pid", "lee", "indi")
 FORCE_1N_X = ("disturbance=[{start_s=0.0, duration_s=30.0, force_n=[1.0, 0, 0]}]",)

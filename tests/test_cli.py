@@ -20,7 +20,7 @@ LONG = ["--set", "duration_s=600"]  # minutes of flying: still in flight when si
 FAULTY_WRITES = """
 import contextlib, errno, os
 from pathlib import Path
-from quadmfc import outfile
+from quadmfc.outputs import outfile
 
 real = outfile.replacing
 

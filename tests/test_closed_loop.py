@@ -5,7 +5,9 @@ import numpy as np
 import pytest
 from conftest import MASS_KG, G, z_step
 
-from quadmfc import metrics, scenario, sim
+from quadmfc import scenario
+from quadmfc.flight import sim
+from quadmfc.outputs import metrics
 
 
 def second_order(kp: float, kd: float) -> tuple[float, float]:

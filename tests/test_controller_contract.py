@@ -4,7 +4,8 @@ the persistent-batch equivalence of the loop itself."""
 import numpy as np
 import pytest
 
-from quadmfc import controllers, plant, scenario, sim
+from quadmfc import controllers, scenario
+from quadmfc.flight import plant, sim
 from quadmfc.testing import CHECKS
 
 KINDS = sorted(controllers.available())

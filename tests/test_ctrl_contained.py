@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from quadmfc import controllers, scenario, sim
+from quadmfc import controllers, scenario
 from quadmfc.cli import app
-from quadmfc.flightlog import CONTROLLER_ERROR
+from quadmfc.flight import sim
+from quadmfc.flight.flightlog import CONTROLLER_ERROR
 
 # A critically damped PD that misbehaves in one way (MODE) from t = 1 s in update, or always in
 # __init__ and reset: each test writes its own file, so the contract cache never mixes modes.

@@ -15,8 +15,11 @@ import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
 
-from quadmfc import metrics, scenario, sim, testing
+from quadmfc import scenario, testing
 from quadmfc.cli import app
+from quadmfc.controllers import contract
+from quadmfc.flight import sim
+from quadmfc.outputs import metrics
 from quadmfc.schema import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -106,7 +109,7 @@ def test_the_api_refuses_too_unless_told_not_to(tmp_path, monkeypatch):
     with pytest.raises(ConfigError, match="contract check 'population' failed"):
         sim.fly(s, "mine")
     assert sim.fly(s, "mine", contract=False).status[0].ok
-    monkeypatch.setenv(testing.SKIP_ENV, "1")
+    monkeypatch.setenv(contract.SKIP_ENV, "1")
     assert sim.fly(s, "mine").status[0].ok
 
 
@@ -115,8 +118,8 @@ def test_the_quick_contract_passes_every_built_in_and_catches_the_mixing_one(tmp
     (tmp_path / "old.py").write_text(MIXING)
     monkeypatch.chdir(tmp_path)
     for kind in ("pd", "ipd", "pid", "lee", "indi"):
-        assert testing.quick_contract(kind) == (), kind
-    (finding,) = testing.quick_contract("./old.py:Stiff")
+        assert contract.quick_contract(kind) == (), kind
+    (finding,) = contract.quick_contract("./old.py:Stiff")
     assert finding.check == "population" and finding.refuses
     assert "not bit-identical" in finding.message
 
@@ -124,7 +127,8 @@ def test_the_quick_contract_passes_every_built_in_and_catches_the_mixing_one(tmp
 # the documented example with no limit on its thrust: the limits check fails, the flights fly
 UNCLIPPED = _variant(
     _readme_example(EXAMPLE_PAGE.read_text())[0],
-    ("from quadmfc.schema import", "from quadmfc.vehicle import G\nfrom quadmfc.schema import"),
+    ("from quadmfc.schema import",
+     "from quadmfc.flight.vehicle import G\nfrom quadmfc.schema import"),
     ("thrust = thrust_for(u[:, 2], tilt, self.setup)",
      "thrust = (G + u[:, 2]) * self.setup.nominal_mass_kg / tilt"))
 
@@ -145,24 +149,24 @@ def test_the_check_is_cached_by_the_file_and_survives_a_bad_cache(tmp_path, monk
     (tmp_path / "old.py").write_text(MIXING)
     monkeypatch.chdir(tmp_path)
     cache = tmp_path / "cache"
-    monkeypatch.setenv(testing.CACHE_ENV, str(cache))
+    monkeypatch.setenv(contract.CACHE_ENV, str(cache))
     calls = []
-    real = testing.quick_contract
-    monkeypatch.setattr(testing, "quick_contract", lambda kind: calls.append(kind) or real(kind))
-    monkeypatch.setattr(testing, "_DONE", {})
+    real = contract.quick_contract
+    monkeypatch.setattr(contract, "quick_contract", lambda kind: calls.append(kind) or real(kind))
+    monkeypatch.setattr(contract, "_DONE", {})
     kind = "./old.py:Stiff"
     for _ in range(2):
         with pytest.raises(ConfigError):
-            testing.ensure_contract(kind)
-    monkeypatch.setattr(testing, "_DONE", {})  # a new process: the file's cache answers
+            contract.ensure_contract(kind)
+    monkeypatch.setattr(contract, "_DONE", {})  # a new process: the file's cache answers
     with pytest.raises(ConfigError):
-        testing.ensure_contract(kind)
+        contract.ensure_contract(kind)
     assert calls == [kind]
     (entry,) = cache.iterdir()
     entry.write_text("{not json")  # garbage: checked again
-    monkeypatch.setattr(testing, "_DONE", {})
+    monkeypatch.setattr(contract, "_DONE", {})
     with pytest.raises(ConfigError):
-        testing.ensure_contract(kind)
+        contract.ensure_contract(kind)
     assert calls == [kind, kind]
     # the file fixed, in a new process: another key, checked again, and it passes
     (tmp_path / "old.py").write_text(MIXING.replace(
@@ -170,8 +174,8 @@ def test_the_check_is_cached_by_the_file_and_survives_a_bad_cache(tmp_path, monk
     for name in [k for k, m in sys.modules.items()
                  if getattr(m, "__file__", None) == str(tmp_path / "old.py")]:
         monkeypatch.delitem(sys.modules, name)
-    monkeypatch.setattr(testing, "_DONE", {})
-    assert testing.ensure_contract(kind) == ()
+    monkeypatch.setattr(contract, "_DONE", {})
+    assert contract.ensure_contract(kind) == ()
     assert len(calls) == 3 and len(list(cache.iterdir())) == 2
 
 
@@ -182,19 +186,19 @@ def test_an_unwritable_cache_is_no_cache_not_an_error(tmp_path, monkeypatch, whe
     blocker = tmp_path / "blocker"
     blocker.write_text("")
     cache = tmp_path / "cache"
-    monkeypatch.setenv(testing.CACHE_ENV, str({"file": blocker, "folder-is-a-file": blocker / "x"
+    monkeypatch.setenv(contract.CACHE_ENV, str({"file": blocker, "folder-is-a-file": blocker / "x"
                                                }.get(where, cache)))
     if where == "full":  # a full disk: the entry's write fails, and leaves nothing behind
         real = json.dump
         monkeypatch.setattr(json, "dump", lambda *a, **k: (real(*a, **k), _full())[0])
     if where in ("fifo", "folder"):  # the entry's path taken by a pipe or a folder
-        monkeypatch.setattr(testing, "_DONE", {})
-        entry = testing.cache_file("./old.py:Stiff")
+        monkeypatch.setattr(contract, "_DONE", {})
+        entry = contract.cache_file("./old.py:Stiff")
         cache.mkdir()
         os.mkfifo(entry) if where == "fifo" else entry.mkdir()
-    monkeypatch.setattr(testing, "_DONE", {})
+    monkeypatch.setattr(contract, "_DONE", {})
     with pytest.raises(ConfigError, match="population"):
-        testing.ensure_contract("./old.py:Stiff")
+        contract.ensure_contract("./old.py:Stiff")
     if where == "full":
         assert list(cache.iterdir()) == []
 

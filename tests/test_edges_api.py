@@ -10,7 +10,8 @@ import warnings
 import pytest
 
 import quadmfc
-from quadmfc import scenario, sim, vehicle
+from quadmfc import scenario
+from quadmfc.flight import sim, vehicle
 from quadmfc.schema import ConfigError
 
 V = vehicle.default()

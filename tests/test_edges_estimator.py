@@ -8,8 +8,9 @@ import types
 import numpy as np
 import pytest
 
-from quadmfc import scenario, sim
+from quadmfc import scenario
 from quadmfc.controllers.estimators import Algebraic
+from quadmfc.flight import memory, sim
 from quadmfc.schema import ConfigError
 
 ALGEBRAIC = ['controller.ipd.estimator="algebraic"']
@@ -42,15 +43,15 @@ def test_the_window_as_long_as_the_flight_is_allowed():
 
 def test_the_estimators_memory_is_counted_with_the_log(monkeypatch):
     """The algebraic window's three (1001, 3) float arrays of a 10 s window count in a batch's
-    memory (``sim.batch_bytes``): with room between the two figures, the finite-difference iPD
+    memory (``memory.batch_bytes``): with room between the two figures, the finite-difference iPD
     flies and the algebraic one is refused."""
     sets = ["duration_s=10", "controller.ipd.window_s=10"]
     fd = scenario.flown(scenario.load("hover", sets), "ipd")
     alg = scenario.flown(scenario.load("hover", [*ALGEBRAIC, *sets]), "ipd")
-    need_fd, need_alg = sim.batch_bytes(fd, "ipd", 1), sim.batch_bytes(alg, "ipd", 1)
+    need_fd, need_alg = memory.batch_bytes(fd, "ipd", 1), memory.batch_bytes(alg, "ipd", 1)
     assert need_alg - need_fd >= 3 * 1001 * 3 * 8
     room = (need_fd + need_alg) / 2
-    monkeypatch.setattr(sim, "available_memory", lambda: int(room / sim.MEMORY_SHARE))
+    monkeypatch.setattr(memory, "available_memory", lambda: int(room / memory.MEMORY_SHARE))
     sim.fly(fd, "ipd")
     with pytest.raises(ConfigError, match="flight log and working memory"):
         sim.fly(alg, "ipd")

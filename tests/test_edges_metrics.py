@@ -11,9 +11,11 @@ import warnings
 import numpy as np
 import pytest
 
-from quadmfc import metrics, scenario, sim
+from quadmfc import scenario
 from quadmfc.cli import fly, tables
-from quadmfc.flightlog import Status
+from quadmfc.flight import sim
+from quadmfc.flight.flightlog import Status
+from quadmfc.outputs import metrics
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +72,7 @@ def test_metrics_that_cannot_be_computed_are_none_and_said(template, monkeypatch
 
 
 BROKEN_METRICS = """
-from quadmfc import metrics
+from quadmfc.outputs import metrics
 def broken(log, flight):
     raise ValueError("zero-size array to reduction operation maximum")
 metrics._compute = broken

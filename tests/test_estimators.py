@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from quadmfc import scenario, sim
-from quadmfc.attitude import quat_from_euler
+from quadmfc import scenario
 from quadmfc.controllers import Measurement
 from quadmfc.controllers.estimators import (
     Accelerometer,
@@ -12,7 +11,9 @@ from quadmfc.controllers.estimators import (
     FiniteDifference,
     algebraic_weights,
 )
-from quadmfc.vehicle import G
+from quadmfc.flight import sim
+from quadmfc.flight.attitude import quat_from_euler
+from quadmfc.flight.vehicle import G
 
 
 @pytest.mark.parametrize("samples", [3, 11, 21])

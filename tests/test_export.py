@@ -4,7 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from quadmfc import export, scenario, sim
+from quadmfc import scenario
+from quadmfc.flight import sim
+from quadmfc.outputs import export
 
 
 @pytest.fixture(scope="module")

@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 
 import quadmfc
-from quadmfc import controllers, sim
+from quadmfc import controllers
+from quadmfc.flight import sim
+from quadmfc.flight.vehicle import G
 from quadmfc.schema import ConfigError
-from quadmfc.vehicle import G
 
 # in the air, level, no rotor drag: the rotors' thrust is the only force besides gravity
 AIR = ["duration_s=0.3", "start.on_floor=false", "start.position_m=[0,0,1]",

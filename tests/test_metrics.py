@@ -5,8 +5,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from quadmfc import metrics, scenario, sim
-from quadmfc.flightlog import Status
+from quadmfc import scenario
+from quadmfc.flight import sim
+from quadmfc.flight.flightlog import Status
+from quadmfc.outputs import metrics
 
 
 @pytest.fixture(scope="module")

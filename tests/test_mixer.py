@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from quadmfc.mixer import Mixer
-from quadmfc.vehicle import RotorGeometry, build_model
+from quadmfc.flight.mixer import Mixer
+from quadmfc.flight.vehicle import RotorGeometry, build_model
 
 
 @pytest.fixture(scope="module")

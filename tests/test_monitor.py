@@ -3,8 +3,10 @@
 import numpy as np
 import pytest
 
-from quadmfc import metrics, scenario, sim
-from quadmfc.monitor import Monitor
+from quadmfc import scenario
+from quadmfc.flight import sim
+from quadmfc.flight.monitor import Monitor
+from quadmfc.outputs import metrics
 
 
 def test_flying_into_the_floor_is_a_crash_with_its_time():
@@ -77,7 +79,7 @@ class _Press:
     bounded; a force model is code, and may be anything)."""
 
     def update(self, t, plant):
-        from quadmfc.forces import Wrench
+        from quadmfc.world.forces import Wrench
 
         return Wrench(np.array([[0.0, 0.0, -1e6]]))
 

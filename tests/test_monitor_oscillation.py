@@ -6,9 +6,11 @@ import re
 import numpy as np
 import pytest
 
-from quadmfc import metrics, scenario, sim
-from quadmfc.attitude import AttitudeParams
-from quadmfc.monitor import OSC_RATE_HZ, OSC_WINDOW_S, Monitor, oscillation, peak_frequency
+from quadmfc import scenario
+from quadmfc.flight import sim
+from quadmfc.flight.attitude import AttitudeParams
+from quadmfc.flight.monitor import OSC_RATE_HZ, OSC_WINDOW_S, Monitor, oscillation, peak_frequency
+from quadmfc.outputs import metrics
 
 DT = 1.0 / OSC_RATE_HZ
 T = np.arange(int(OSC_WINDOW_S * OSC_RATE_HZ)) * DT  # one window, as the monitor looks at it

@@ -5,8 +5,8 @@ distance is refused before flying."""
 import numpy as np
 import pytest
 
-from quadmfc import plant as plant_mod
 from quadmfc import scenario
+from quadmfc.flight import plant as plant_mod
 from quadmfc.schema import ConfigError
 
 HOVERING = ["start.on_floor=false", "start.position_m=[0, 0, 1]", "disturbance=[]"]

@@ -6,9 +6,11 @@ import re
 import numpy as np
 import pytest
 
-from quadmfc import metrics, scenario, sim
-from quadmfc.monitor import NO_TAKEOFF_MIN_S, NO_TAKEOFF_S, Monitor
-from quadmfc.vehicle import G
+from quadmfc import scenario
+from quadmfc.flight import sim
+from quadmfc.flight.monitor import NO_TAKEOFF_MIN_S, NO_TAKEOFF_S, Monitor
+from quadmfc.flight.vehicle import G
+from quadmfc.outputs import metrics
 
 HEAVY = ["payload.mass_kg=5", "disturbance=[]", "duration_s=7"]
 

@@ -14,7 +14,9 @@ import pyarrow.csv as pcsv
 import pyarrow.parquet as pq
 import pytest
 
-from quadmfc import export, outfile, plots, scenario, sim, style, sweepplot
+from quadmfc import scenario
+from quadmfc.flight import sim
+from quadmfc.outputs import export, outfile, plots, style, sweepplot
 from quadmfc.versions import FORMAT, versions
 
 SETS = ["duration_s=0.3", 'controller.pd_tuned={kind="pd", kp=[5.0, 5.0, 7.0]}']

@@ -4,7 +4,9 @@ import sys
 import numpy as np
 import pytest
 
-from quadmfc import plots, scenario, sim
+from quadmfc import scenario
+from quadmfc.flight import sim
+from quadmfc.outputs import plots
 
 IMPULSE = "disturbance=[{start_s = 1.0, duration_s = 0.01, force_n = [0.0, 0.0, -100.0]}]"
 
@@ -165,7 +167,7 @@ def test_bad_logs(setpoint, square):
 
 def test_import_is_light():
     code = (
-        "import sys, quadmfc.plots, quadmfc.export; "
+        "import sys, quadmfc.outputs.plots, quadmfc.outputs.export; "
         "bad = [m for m in ('matplotlib', 'pyarrow') if m in sys.modules]; "
         "assert not bad, bad"
     )

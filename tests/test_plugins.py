@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from quadmfc import controllers, scenario, sim
+from quadmfc import controllers, scenario
+from quadmfc.flight import sim
 
 ROOT = Path(__file__).resolve().parents[1]
 

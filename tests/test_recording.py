@@ -12,8 +12,10 @@ import pyarrow as pa
 import pytest
 from rerun.chunk import RrdReader
 
-from quadmfc import recording, scenario, sim, style
-from quadmfc.flightlog import Event, Status
+from quadmfc import scenario
+from quadmfc.flight import sim
+from quadmfc.flight.flightlog import Event, Status
+from quadmfc.outputs import recording, style
 
 # rotor drag off: the force arrow is then the impulse's alone (tests/test_aero.py records wind)
 OVERRIDES = ["duration_s=3", "disturbance=[{start_s=1.0, duration_s=0.01, force_n=[0,0,-100]}]",

@@ -17,8 +17,11 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from quadmfc import cli, metrics, outfile, plots, report, scenario, sim
+from quadmfc import cli, scenario
+from quadmfc.flight import sim
+from quadmfc.outputs import metrics, outfile, plots
 from quadmfc.schema import ConfigError
+from quadmfc.studies import report
 
 FLOWN: list[str] = []  # the keys of the sections flown, in order
 STOP = {"at": "", "how": ""}  # section key -> what happens when it starts (see _stop)

@@ -4,7 +4,7 @@ failed, and no interval where one flight gives none."""
 import pyarrow as pa
 import pytest
 
-from quadmfc import report
+from quadmfc.studies import report
 
 
 def table(rows):

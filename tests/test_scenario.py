@@ -165,7 +165,7 @@ def test_seed_override_is_checked_and_named():
 
 
 def test_resting_height_is_the_models():
-    from quadmfc.vehicle import BODY, build_model
+    from quadmfc.flight.vehicle import BODY, build_model
 
     assert build_model().body(BODY).pos[2] == scenario.REST_HEIGHT_M
     s = scenario.load("hover", ["start.on_floor=false", "start.position_m=[0, 0, 0.05]"])

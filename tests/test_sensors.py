@@ -6,9 +6,11 @@ import numpy as np
 import pytest
 from conftest import HOVER_START
 
-from quadmfc import metrics, scenario, sim
+from quadmfc import scenario
+from quadmfc.flight import sim
+from quadmfc.outputs import metrics
 from quadmfc.schema import ConfigError
-from quadmfc.sensors import channels
+from quadmfc.world.sensors import channels
 
 
 def hover(extra=(), duration_s=15.0) -> scenario.Scenario:
@@ -138,7 +140,7 @@ def test_chunked_draws_are_one_stream():
 
 def test_no_effect_no_attitude_stage():
     s = hover(duration_s=1.0)
-    from quadmfc import sensors
+    from quadmfc.world import sensors
 
     assert sensors.attitude_from_scenario(s, [0], 100) == []
     assert sensors.from_scenario(s, [0], 100) == []

@@ -1,10 +1,10 @@
-"""The iPD's stability map (issue 9): the sampled closed loop of quadmfc.stability against the
-notes' bounds, against Jury's closed form, and against flights."""
+"""The iPD's stability map (issue 9): the sampled closed loop of quadmfc.studies.stability against
+the notes' bounds, against Jury's closed form, and against flights."""
 
 import numpy as np
 import pytest
 
-from quadmfc import stability as st
+from quadmfc.studies import stability as st
 
 A_Z = 1.0 / st.MASS_KG
 RATES = (50, 100, 250)  # divisors of the 500 Hz attitude loop

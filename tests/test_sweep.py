@@ -13,7 +13,8 @@ import pyarrow.parquet as pq
 import pytest
 from conftest import MASS_KG, G
 
-from quadmfc import scenario, sweep
+from quadmfc import scenario
+from quadmfc.studies import sweep
 
 HOVER = ["--set", "start.on_floor=false", "--set", "start.position_m=[0, 0, 1]",
          "--set", "disturbance=[]"]

@@ -16,8 +16,10 @@ import pyarrow.parquet as pq
 import pytest
 from sweep_helpers import QUIET, one_line, sweep
 
-from quadmfc import outfile, scenario, sim
-from quadmfc import sweep as sweep_mod
+from quadmfc import scenario
+from quadmfc.flight import memory, sim
+from quadmfc.outputs import outfile
+from quadmfc.studies import sweep as sweep_mod
 
 THREE = [*QUIET, "--grid", "payload.mass_kg=[0.0, 0.1, 0.2]", "--chunk-flights", "1", "-q"]
 
@@ -102,7 +104,7 @@ def test_vector_valued_axes_fly(tmp_path):
 
 
 def test_a_flight_whose_metrics_fail_keeps_its_row_and_the_sweep(tmp_path, monkeypatch):
-    from quadmfc import metrics
+    from quadmfc.outputs import metrics
 
     real = metrics.compute
 
@@ -182,7 +184,7 @@ def test_record_worst_into_an_unwritable_runs_is_said_before_flying(tmp_path):
 
 
 def test_a_failed_recording_of_the_worst_is_one_line_the_rest_kept(tmp_path, monkeypatch):
-    from quadmfc import recording
+    from quadmfc.outputs import recording
 
     def write(*args, **kw):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
@@ -278,7 +280,7 @@ def test_the_chunks_depend_on_the_definition_and_budget_alone(monkeypatch):
                              (sweep_mod.parse_grid("payload.mass_kg=0:0.3:40"),), seeds=5)
     before = sweep_mod.plan_chunks(d, 1 << 30)
     monkeypatch.setattr(sweep_mod, "resident_bytes", lambda: 1 << 40)
-    monkeypatch.setattr(sim, "available_memory", lambda: 1 << 20)
+    monkeypatch.setattr(memory, "available_memory", lambda: 1 << 20)
     assert sweep_mod.plan_chunks(d, 1 << 30) == before
 
 
@@ -287,7 +289,7 @@ def test_the_memory_of_a_batch_is_what_it_allocates():
     arrays; MuJoCo's data is outside: its measured share is left out)."""
     import tracemalloc
 
-    from quadmfc import metrics
+    from quadmfc.outputs import metrics
 
     for noise in ("0", "0.01"):
         s = scenario.load("hover", [*(a for a in QUIET if "=" in a), "duration_s=2",
@@ -300,16 +302,16 @@ def test_the_memory_of_a_batch_is_what_it_allocates():
                 metrics.compute(log, i)
             peak = tracemalloc.get_traced_memory()[1]
             tracemalloc.stop()
-            counted = sim.batch_bytes(s, "pd", n) - n * sim.MUJOCO_FLIGHT_BYTES
+            counted = memory.batch_bytes(s, "pd", n) - n * memory.MUJOCO_FLIGHT_BYTES
             assert 0.9 * peak <= counted <= 1.25 * peak, (noise, n, peak, counted)
 
 
 def test_the_memory_guard_reads_the_process_limits(monkeypatch):
     soft, hard = resource.getrlimit(resource.RLIMIT_AS)
-    size = sim._process_sizes()[0]
+    size = memory._process_sizes()[0]
     monkeypatch.setattr(resource, "getrlimit", lambda which: (
         (size + (64 << 20), hard) if which == resource.RLIMIT_AS else (soft, hard)))
-    assert sim.available_memory() <= 64 << 20
+    assert memory.available_memory() <= 64 << 20
     s = scenario.load("hover", ["duration_s=200"])
     with pytest.raises(scenario.ConfigError, match="this process can be given"):
         sim.fly(s, "pd", n=20)
@@ -341,11 +343,11 @@ def test_without_proc_the_guard_falls_back_or_says_it_is_off(monkeypatch):
         return real(path, *a, **kw)
 
     monkeypatch.setattr(builtins, "open", no_proc)
-    free = sim.available_memory()  # sysconf's free pages on a Unix without /proc
+    free = memory.available_memory()  # sysconf's free pages on a Unix without /proc
     assert free is None or 0 < free < 1 << 50
     held = sweep_mod.resident_bytes()  # the peak resident size: an upper bound
     assert held is None or held > 50 << 20
-    assert math.isfinite(sim.batch_bytes(scenario.load("hover"), "pd", 1))
+    assert math.isfinite(memory.batch_bytes(scenario.load("hover"), "pd", 1))
 
 
 def test_two_identical_sweeps_at_once_give_one_file_and_no_traceback(tmp_path):
@@ -430,7 +432,7 @@ def test_a_killed_ray_worker_is_retried_without_losing_or_duplicating_rows(tmp_p
 def test_a_controller_error_is_exit_3_with_every_output_written(tmp_path, monkeypatch):
     import dataclasses
 
-    from quadmfc.flightlog import CONTROLLER_ERROR, Status
+    from quadmfc.flight.flightlog import CONTROLLER_ERROR, Status
 
     real = sim.fly_flights
 

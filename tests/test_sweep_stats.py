@@ -10,9 +10,11 @@ import pyarrow.parquet as pq
 import pytest
 from sweep_helpers import NOISY, QUIET, sweep
 
-from quadmfc import metrics, scenario, sim
-from quadmfc import sweep as sweep_mod
+from quadmfc import scenario
 from quadmfc.cli.sweeprun import text
+from quadmfc.flight import sim
+from quadmfc.outputs import metrics
+from quadmfc.studies import sweep as sweep_mod
 
 
 def test_a_seed_axis_flies_the_seeds_it_names(tmp_path):

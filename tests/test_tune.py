@@ -7,7 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from quadmfc import scenario, tune
+from quadmfc import scenario
+from quadmfc.studies import tune
 
 Z_STEP = ["start.on_floor=false", "start.position_m=[0, 0, 1]", "disturbance=[]",
           "reference.target_m=[0, 0, 1.2]", "duration_s=6"]

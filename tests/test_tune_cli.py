@@ -217,8 +217,8 @@ def test_sweep_takes_the_fragment_too(tmp_path):
 
 
 def test_flights_ended_by_the_controller_are_exit_3_outputs_written(monkeypatch, tmp_path):
-    from quadmfc import tune
-    from quadmfc.flightlog import CONTROLLER_ERROR, Status
+    from quadmfc.flight.flightlog import CONTROLLER_ERROR, Status
+    from quadmfc.studies import tune
 
     real = tune.sim.fly_flights
 
@@ -243,7 +243,7 @@ def test_a_full_disk_is_one_line_per_output_the_others_written(monkeypatch, tmp_
     import contextlib
     import errno
 
-    from quadmfc import outfile
+    from quadmfc.outputs import outfile
 
     real = outfile.replacing
 

@@ -5,9 +5,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from quadmfc import scenario, tune
-from quadmfc.flightlog import OSCILLATING, Status
+from quadmfc import scenario
+from quadmfc.flight.flightlog import OSCILLATING, Status
 from quadmfc.schema import ConfigError
+from quadmfc.studies import tune
 
 HOVER = ["start.on_floor=false", "start.position_m=[0, 0, 1]", "disturbance=[]",
          "duration_s=2"]
@@ -92,7 +93,7 @@ def test_tune_from_python_validates_a_user_kinds_table_first(tmp_path, monkeypat
     """A file kind's table is kept as written until it flies; tune() validates it first, so
     that its start point is the kind's Params, not the raw keys."""
     from quadmfc import scenario as scenario_mod
-    from quadmfc import tune as tune_mod
+    from quadmfc.studies import tune as tune_mod
 
     (tmp_path / "mine.py").write_text(
         "from quadmfc.controllers.pd import PD\n\nclass Mine(PD):\n    pass\n")

@@ -6,7 +6,7 @@ import pytest
 from conftest import ARM_M, INERTIA_KGM2, K_F, K_M, MASS_KG, SPIN, TAU_DOWN_S, TAU_UP_S, W_MAX, G
 from mujoco import batch as mjbatch
 
-from quadmfc import vehicle as v
+from quadmfc.flight import vehicle as v
 
 
 @pytest.fixture(scope="module")

@@ -72,7 +72,7 @@ def _result(log, metrics: dict) -> dict[str, Any]:
 
 def _fly_all(scenario, controllers: list[str], quiet: bool) -> list:
     """Fly each controller in turn; on Ctrl-C stop there, keeping the flights so far."""
-    from quadmfc import sim
+    from quadmfc.flight import sim
 
     show = not quiet and sys.stderr.isatty()
     announce = os.environ.get(ANNOUNCE) == "1"
@@ -117,7 +117,7 @@ def table(logs, metrics: list[dict], only: list[str] | None = None) -> str:
     |value|, beyond round-off) starred, among flights that flew to the end. ``only``
     (``NAME.AXIS``, default all) picks the rows. A flight that ended early has only its
     ``max_abs_error``, said with the time it ended."""
-    from quadmfc.metrics import AXES, UNITS
+    from quadmfc.outputs.metrics import AXES, UNITS
 
     def cell(log, name: str, v: float | None) -> str:
         st = log.status[0]
@@ -182,8 +182,8 @@ def _fly_and_report(name, controllers, sets, seed, out, no_record, json_path, ex
     except BadInput as err:
         fail(str(err))
 
-    from quadmfc import metrics as metrics_mod
-    from quadmfc import vehicle
+    from quadmfc.flight import vehicle
+    from quadmfc.outputs import metrics as metrics_mod
     from quadmfc.schema import ConfigError
 
     vehicle.mujoco_log(console=not quiet)
@@ -222,7 +222,7 @@ def _outputs(logs, metrics, record_path, json_path, export, plot, many: bool,
     """(option, path, write) of each output asked for, in the order they are written; ``note``
     says what was flown differently from the scenario's file, ``overrides`` the --set given."""
     def record() -> None:
-        from quadmfc import recording
+        from quadmfc.outputs import recording
 
         title = f"{logs[0].scenario.name}: " + " vs ".join(log.controller for log in logs)
         recording.write(logs, record_path, title=title, note=note)
@@ -232,12 +232,12 @@ def _outputs(logs, metrics, record_path, json_path, export, plot, many: bool,
         write_json(json_path, out if many else out[0])
 
     def long_table() -> None:
-        from quadmfc.export import export as export_logs
+        from quadmfc.outputs.export import export as export_logs
 
         export_logs(logs, export, overrides)
 
     def figure() -> None:
-        from quadmfc.plots import figure
+        from quadmfc.outputs.plots import figure
 
         figure(logs, plot, note)
 

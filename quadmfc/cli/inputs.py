@@ -86,7 +86,7 @@ def checked_flown(scenario, names: list[str], source: str):
 
 def metric_names(option: list[str] | None) -> list[str] | None:
     """``--metric NAME.AXIS`` values, checked against the metrics' names and axes."""
-    from quadmfc.metrics import AXES, UNITS
+    from quadmfc.outputs.metrics import AXES, UNITS
 
     if not option:
         return None

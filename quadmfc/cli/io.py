@@ -6,7 +6,8 @@ others still written (:func:`write_all`, exit 1); stdout that cannot take a writ
 device, a closed pipe, ``>&-``) is :class:`WriteFailed` from :class:`Stdout` (exit 1, see
 :func:`quadmfc.cli.app.main`). Outputs are checked before anything flies
 (:func:`check_writable`) and written to a temporary file renamed into place
-(:func:`quadmfc.outfile.replacing`), so that a Ctrl-C or a full disk never leaves half a file.
+(:func:`quadmfc.outputs.outfile.replacing`), so that a Ctrl-C or a full disk never leaves half a
+file.
 """
 
 import json
@@ -106,8 +107,8 @@ def check_writable(option: str, path: Path, suffixes: tuple[str, ...] = (),
     """Before any flying: the path has the right suffix (``suffixes``, or the option's own),
     is none of the command's ``inputs`` (see :func:`quadmfc.cli.inputs.command_inputs`) and
     its folder can take a file; :class:`BadInput` naming the option if not."""
-    from quadmfc import export, plots
-    from quadmfc.outfile import name_max
+    from quadmfc.outputs import export, plots
+    from quadmfc.outputs.outfile import name_max
 
     suffixes = suffixes or {"--out": (".rrd",), "--json": (".json",),
                             "--export": tuple(export.FORMATS),
@@ -142,7 +143,7 @@ def check_writable(option: str, path: Path, suffixes: tuple[str, ...] = (),
 
 def write_json(path: Path, data: Any) -> None:
     """``data`` as JSON at ``path`` (replaced whole: never half a file); NaN and inf refused."""
-    from quadmfc.outfile import replacing
+    from quadmfc.outputs.outfile import replacing
 
     with replacing(path) as tmp:
         tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
@@ -171,7 +172,7 @@ def write_all(outputs: list[tuple[str, Path, Callable[[], Any]]]) -> tuple[list,
 
 def write_text(path: Path, text: str) -> None:
     """``text`` (UTF-8) at ``path``, replaced whole."""
-    from quadmfc.outfile import replacing
+    from quadmfc.outputs.outfile import replacing
 
     with replacing(path) as tmp:
         tmp.write_text(text, encoding="utf-8")

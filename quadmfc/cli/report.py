@@ -1,5 +1,5 @@
 """``quadmfc report``: fly everything and write the self-contained HTML report and its
-Markdown twin (the work is :mod:`quadmfc.report`'s), resumable section by section."""
+Markdown twin (the work is :mod:`quadmfc.studies.report`'s), resumable section by section."""
 
 import sys
 from pathlib import Path
@@ -25,8 +25,8 @@ def report(
 
     Each finished section is kept in FOLDER/data; the same command rerun after an interruption
     (Ctrl-C, SIGTERM, kill -9, a full disk) resumes from there."""
-    from quadmfc import report as report_mod
-    from quadmfc import vehicle
+    from quadmfc.flight import vehicle
+    from quadmfc.studies import report as report_mod
 
     vehicle.mujoco_log(console=not quiet)
     if folder.exists() and not folder.is_dir():

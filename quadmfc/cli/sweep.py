@@ -63,8 +63,8 @@ def sweep_command(
     quiet: QuietOpt = False, with_: WithOpt = None,
 ) -> None:
     """Fly a population of flights over scenario keys: one Parquet row per flight, a summary."""
-    from quadmfc import vehicle
     from quadmfc.cli import sweeprun
+    from quadmfc.flight import vehicle
 
     vehicle.mujoco_log(console=not quiet)
     if backend not in ("local", "ray"):

@@ -1,12 +1,11 @@
 """``quadmfc sweep``'s work: from the command line's options to a sweep's file, summary and
 figures.
 
-The work is :mod:`quadmfc.sweep`'s; this module checks the input (one line, exit 2), shows the
-progress (flights per second, ETA) on a terminal, and writes what was asked: every output is
-tried, one that fails is one line and exit 1 (the flights' chunks stay in ``<out>.parts`` when
-the sweep's own file cannot be written: the same command joins them again). Flights ended by
-their controller's own fault (``controller_error``) are one line and exit 3, every output
-written.
+The work is :mod:`quadmfc.studies.sweep`'s; this module checks the input (one line, exit 2), shows
+the progress (flights per second, ETA) on a terminal, and writes what was asked: every output is
+tried, one that fails is one line and exit 1 (the flights' chunks stay in ``<out>.parts`` when the
+sweep's own file cannot be written: the same command joins them again). Flights ended by their
+controller's own fault (``controller_error``) are one line and exit 3, every output written.
 """
 
 import json
@@ -21,7 +20,6 @@ from typing import Any
 import typer
 
 from quadmfc import scenario as scenario_mod
-from quadmfc import sweep
 from quadmfc.cli.inputs import command_inputs
 from quadmfc.cli.io import (
     BadInput,
@@ -34,9 +32,10 @@ from quadmfc.cli.io import (
     write_json,
 )
 from quadmfc.cli.tables import fmt, render
-from quadmfc.flightlog import CONTROLLER_ERROR
-from quadmfc.metrics import AXES, UNITS
+from quadmfc.flight.flightlog import CONTROLLER_ERROR
+from quadmfc.outputs.metrics import AXES, UNITS
 from quadmfc.schema import ConfigError
+from quadmfc.studies import sweep
 from quadmfc.versions import versions
 
 MAX_MEMORY_GB = 1 << 20  # a budget beyond a pebibyte is a typo
@@ -166,21 +165,21 @@ def _check_memory(all_chunks: list, loader, memory_bytes: int) -> None:
     """Refuse (ConfigError) a plan whose largest batch this process cannot hold: under its
     limits (ulimit) and the machine's free memory, or over --memory-gb with what the process
     holds already. The chunks are never cut anew for that: they depend on the definition."""
-    from quadmfc import sim
+    from quadmfc.flight import memory
 
-    need = max(sim.batch_bytes(loader(c.flights[0].point), c.controller, len(c.flights))
+    need = max(memory.batch_bytes(loader(c.flights[0].point), c.controller, len(c.flights))
                for c in all_chunks)
     held = sweep.resident_bytes()
     if held is not None and held + need > memory_bytes:
         raise ConfigError("--memory-gb", "", f"{memory_bytes / 2**30:.3g} GB cannot hold this "
                           f"process ({held / 2**30:.3g} GB now) and its largest batch "
                           f"({need / 2**30:.3g} GB); give more, or fewer --chunk-flights")
-    available = sim.available_memory()
+    available = memory.available_memory()
     if available is None:
         warn("this system does not say how much memory is free: the memory guard is off")
-    elif need > available * sim.MEMORY_SHARE:
+    elif need > available * memory.MEMORY_SHARE:
         raise ConfigError("--memory-gb", "", f"the largest batch needs {need / 2**30:.3g} GB, "
-                          f"more than the {available * sim.MEMORY_SHARE / 2**30:.3g} GB this "
+                          f"more than the {available * memory.MEMORY_SHARE / 2**30:.3g} GB this "
                           "process can be given (its limits, the free memory); give less, or "
                           "fewer --chunk-flights")
 
@@ -188,7 +187,7 @@ def _check_memory(all_chunks: list, loader, memory_bytes: int) -> None:
 def _outputs(o: Options, d: sweep.Definition, out: Path, base) -> list[tuple[str, Path]]:
     """(option, path) of each file the command writes, checked before anything is flown: none
     may be one of its inputs (the scenario ``base`` was loaded from, the fragments)."""
-    from quadmfc.outfile import name_max
+    from quadmfc.outputs.outfile import name_max
 
     inputs = command_inputs([o.scenario], list(o.fragments), [base])
     check_writable("--out", out, (".parquet",), inputs)
@@ -326,7 +325,7 @@ def _fly_and_write(o: Options, d: sweep.Definition, out: Path, all_chunks: list,
             "file": str(out), "versions": versions()})))
     if o.plot is not None:
         def figure() -> None:
-            from quadmfc import sweepplot
+            from quadmfc.outputs import sweepplot
 
             sweepplot.figure(table, d, o.plot)
 
@@ -350,7 +349,7 @@ def _fly_and_write(o: Options, d: sweep.Definition, out: Path, all_chunks: list,
 def _record_worst(d: sweep.Definition, table: Any, o: Options) -> None:
     from dataclasses import replace
 
-    from quadmfc import recording
+    from quadmfc.outputs import recording
 
     logs = []
     for controller, indices in sweep.worst(table, d.metrics[0], o.record_worst).items():

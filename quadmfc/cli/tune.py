@@ -1,6 +1,6 @@
 """``quadmfc tune``: a controller's parameters tuned on the weighted mean cost over scenarios,
-from several CMA-ES seeds (the work is :mod:`quadmfc.tune`'s); the costs as a table, the tuned
-fragment, the state kept for a resume."""
+from several CMA-ES seeds (the work is :mod:`quadmfc.studies.tune`'s); the costs as a table, the
+tuned fragment, the state kept for a resume."""
 
 import contextlib
 import sys
@@ -79,9 +79,9 @@ def tune(
 ) -> None:
     """Tune a controller's parameters on the weighted mean cost over scenarios, from several
     CMA-ES seeds; exit 3 if some flights ended in controller_error."""
-    from quadmfc import tune as tune_mod
-    from quadmfc import vehicle
+    from quadmfc.flight import vehicle
     from quadmfc.schema import ConfigError
+    from quadmfc.studies import tune as tune_mod
 
     vehicle.mujoco_log(console=not quiet)
     if budget is not None:  # the old option: its total cannot be read as the new one

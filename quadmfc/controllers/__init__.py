@@ -18,8 +18,8 @@ The protocol, in words (see :class:`PositionController`):
 - ``reset(pos, vel, thrust)`` is called once before the first update, with the true start
   position and velocity (n, 3) and the collective thrust (n,) N already applied;
 - ``update(meas, ref) -> Command`` is called every position period;
-- optionally ``DIAGNOSTICS``, a tuple of :class:`quadmfc.signals.Signal` the controller reports
-  in ``Command.diagnostics`` every update (logged, exported, recorded);
+- optionally ``DIAGNOSTICS``, a tuple of :class:`quadmfc.flight.signals.Signal` the controller
+  reports in ``Command.diagnostics`` every update (logged, exported, recorded);
 - optionally ``attitude_loop(params, setup)``, returning its own :class:`AttitudeLoop` (a
   geometric controller owns its attitude level); else the loop uses the cascaded attitude PID.
 
@@ -280,6 +280,6 @@ def attitude_loop(ctrl: Any, params: Any, setup: Setup) -> AttitudeLoop:
     own = getattr(ctrl, "attitude_loop", None)
     if own is not None:
         return own(params, setup)
-    from quadmfc.attitude import AttitudeController
+    from quadmfc.flight.attitude import AttitudeController
 
     return AttitudeController(params, np.array(setup.inertia_kgm2), setup.n, setup.attitude_dt)

@@ -20,9 +20,9 @@ body z); controllers that read the accelerometer share :func:`measured_accelerat
 
 import numpy as np
 
-from quadmfc.attitude import rotate
 from quadmfc.contracts import Command, Measurement, Reference, Setup
-from quadmfc.vehicle import G
+from quadmfc.flight.attitude import rotate
+from quadmfc.flight.vehicle import G
 
 E3 = np.array([0.0, 0.0, 1.0])
 GRAVITY = np.array([0.0, 0.0, -G])

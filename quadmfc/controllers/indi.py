@@ -46,7 +46,6 @@ from typing import Any
 
 import numpy as np
 
-from quadmfc.attitude import rotate
 from quadmfc.contracts import Command, Measurement, Reference, Setup
 from quadmfc.controllers.common import (
     E3,
@@ -55,8 +54,9 @@ from quadmfc.controllers.common import (
     measured_acceleration,
     vector_command,
 )
+from quadmfc.flight.attitude import rotate
+from quadmfc.flight.signals import XYZ, Signal
 from quadmfc.schema import Vec3, all_non_negative, param, positive
-from quadmfc.signals import XYZ, Signal
 
 
 @dataclass(frozen=True)

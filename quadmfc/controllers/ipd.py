@@ -17,8 +17,8 @@ import numpy as np
 from quadmfc.contracts import Command, Measurement, Reference, Setup
 from quadmfc.controllers.common import command, errors, tilt_factor, tilt_from_acceleration
 from quadmfc.controllers.estimators import NAMES, make, memory_bytes
+from quadmfc.flight.signals import XYZ, Signal
 from quadmfc.schema import Vec3, all_non_negative, all_positive, param, positive
-from quadmfc.signals import XYZ, Signal
 
 
 @dataclass(frozen=True)

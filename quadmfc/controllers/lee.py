@@ -43,11 +43,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadmfc.attitude import conjugate_product_matrix, error_quaternion, quat_from_euler
 from quadmfc.contracts import Command, Measurement, Reference, Setup
 from quadmfc.controllers.common import E3, column, errors, vector_command
+from quadmfc.flight.attitude import conjugate_product_matrix, error_quaternion, quat_from_euler
+from quadmfc.flight.vehicle import G
 from quadmfc.schema import Vec3, all_non_negative, param
-from quadmfc.vehicle import G
 
 
 @dataclass(frozen=True)

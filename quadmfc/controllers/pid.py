@@ -37,9 +37,9 @@ import numpy as np
 from quadmfc.contracts import Command, Measurement, Reference, Setup
 from quadmfc.controllers.common import errors
 from quadmfc.controllers.pd import PD, PDParams
+from quadmfc.flight.signals import XYZ, Signal
+from quadmfc.flight.vehicle import G
 from quadmfc.schema import Vec3, all_non_negative, param
-from quadmfc.signals import XYZ, Signal
-from quadmfc.vehicle import G
 
 
 def integral_gains(kp: np.ndarray) -> np.ndarray:

@@ -1,0 +1,393 @@
+"""The monitor: decides when a flight must end, flags the flights that fly to the end in a
+sustained oscillation or never take off, and keeps the events of the recording.
+
+Checked every position tick: non-finite state or MuJoCo's bad-acceleration warning, farther than
+``limits.max_distance_m`` (diverged), body z pointing down (flipped), back on the floor faster
+than ``limits.crash_speed_mps`` after take-off or sunk through the floor (crashed). Every
+``CHATTER_EVERY`` ticks: the mean change per tick of the thrust and tilt commands over the last
+second beyond ``limits.chatter_*`` (diverged: an unstable position loop, which the motor lag
+can hide from the state for a long while). The monitor keeps its own history of the commands
+and the position, so it needs no flight log. A flight shorter than a second cannot be found
+chattering.
+
+Never left the floor (``no_takeoff``, the flight ends): from a floor start, ``NO_TAKEOFF_S``
+after the reference first asks to be more than ``TAKEOFF_HEIGHT_M`` above the resting height,
+or at the end of a shorter flight, the vehicle has not risen that high. A reference that keeps
+the vehicle on the floor is not a failed take-off, and a flight that ends less than
+``NO_TAKEOFF_MIN_S`` after the climb was asked is too short to say (any vehicle that can lift
+itself rises 5 cm well within it: 0.32 s at 10 % of excess thrust).
+
+Oscillating (``oscillating``, flagged: the flight flies to its end and keeps its metrics):
+every ``OSC_EVERY_S`` the last ``OSC_WINDOW_S`` of the thrust and tilt commands and of the
+position error, sampled at about ``OSC_RATE_HZ``, go through :func:`oscillation`; a cycle found
+in every look for ``OSC_SUSTAIN_S`` (so seen over ``OSC_WINDOW_S + OSC_SUSTAIN_S``) is
+sustained. The message gives the signal, its frequency (:func:`peak_frequency`), its amplitude
+and whether it swings between its limits, and when it began (the first whole upward swing in
+the first window that found it: up to a period late, or early by a transient's swing). A flight
+shorter than 7 s cannot be found oscillating, nor an oscillation slower than about 0.85 Hz
+(``MIN_PERIODS`` whole periods in the window) or smaller than ``OSC_MIN_AMPLITUDE``.
+
+The iPD's limit cycle (bundled ``setpoint``; ``square`` at a 500 Hz position loop). Its
+estimate F_hat = x''_meas - lambda u_{k-1} makes the command an integrator of the acceleration
+error, u_k = u_{k-1} - (x'' - x''_d + k_p e + k_d e') / lambda, with a time constant of
+lambda x the position period (0.1 s at lambda_xy = 10 and 100 Hz; 0.02 s at 500 Hz). The
+attitude loop tilts at most at its rate limit (``AttitudeParams.max_rate_dps``, 180 deg/s):
+0.33 s from one 30 deg tilt limit to the other. So once the desired tilt reaches
+``limits.tilt_max_deg``, the command winds to the opposite limit before the vehicle has turned,
+and bangs between the limits while the roll ramps between them at the rate limit: a period of
+about 4 x tilt limit / rate limit (measured 1.45 Hz at 30 deg, predicted 1.5; 1.00 Hz at 45 deg),
+with 5 cm of position error. It needs no drag (a 0.25 N s kick at hover starts it with the
+rotor drag off); lambda_xy = 20 at 100 Hz (or 50 at 250 Hz: the same lambda x period doubled)
+avoids it (tests/test_monitor_oscillation.py).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadmfc.flight.flightlog import INTERRUPTED, NO_TAKEOFF, OK, OSCILLATING, Event, Status
+from quadmfc.scenario import Scenario
+
+TAKEOFF_HEIGHT_M = 0.05  # above the resting height: airborne
+THROUGH_FLOOR_M = 0.02  # below the resting height: the floor did not hold (crashed)
+NO_TAKEOFF_S = 5.0  # after the reference asks to climb, still on the floor: no take-off
+NO_TAKEOFF_MIN_S = 1.0  # a flight that ends sooner after the climb was asked: too short to say
+
+# --- the oscillation detector (a limit cycle, or a growing or non-decaying oscillation) ------
+OSC_WINDOW_S = 5.0  # each look at the signals covers this much of the flight
+OSC_RATE_HZ = 25  # the window's samples (every D-th position tick): oscillations up to 6 Hz
+OSC_EVERY_S = 1.0  # a look this often
+OSC_SUSTAIN_S = 2.0  # found in every look over this long (3 looks): sustained, flagged
+MIN_PERIODS = 3  # whole periods in a window: found at any phase from 0.85 Hz (4.25 in 5 s)
+MAX_PERIOD_SPREAD = 0.15  # std / mean of the periods: irregular swings are not a cycle
+MAX_MISMATCH = 0.25  # sum (y(t + P) - y(t))^2 / sum (y(t)^2 + y(t + P)^2): noise gives ~1
+MIN_RETAINED = 0.8  # last third's amplitude / first third's: below it the swing is dying out
+HYSTERESIS = 0.3  # a swing counts when it crosses +- this share of the window's amplitude
+# smallest amplitude worth a flag: thrust command N, tilt commands rad, position error m
+OSC_CHANNELS = ("thrust command", "roll command", "pitch command",
+                "x error", "y error", "z error")
+OSC_MIN_AMPLITUDE = np.array([0.3, np.deg2rad(2.0), np.deg2rad(2.0), 0.01, 0.01, 0.01])
+
+
+@dataclass(frozen=True)
+class Swing:
+    """What :func:`oscillation` finds in each column of a window: ``found`` (bool), its
+    frequency ``freq_hz`` (from the mean period; 0 where not found), ``amplitude`` (half the
+    peak-to-peak of the window's last third as flown, in the signal's unit) and ``start`` (the
+    sample of its first upward swing; -1 where not found)."""
+
+    found: np.ndarray
+    freq_hz: np.ndarray
+    amplitude: np.ndarray
+    start: np.ndarray
+
+
+def oscillation(x: np.ndarray, dt: float, min_amplitude: np.ndarray | float = 0.0) -> Swing:
+    """The sustained or growing oscillations of the columns of ``x`` (S, m), sampled every
+    ``dt`` s, of amplitude (half the peak-to-peak of the last third) at least ``min_amplitude``
+    ((m,) or a number, in x's unit).
+
+    Each column, less its straight-line trend, is a cycle if it swings across +-``HYSTERESIS``
+    of its amplitude at least ``MIN_PERIODS`` times with regular periods (spread at most
+    ``MAX_PERIOD_SPREAD``), repeats itself one mean period later (``MAX_MISMATCH``) and does not
+    die out (``MIN_RETAINED``). Only the columns big enough are looked at (the common case is
+    none). Column by column, element-wise operations only: a column's answer does not depend
+    on the others (batch identity)."""
+    n_s, m = x.shape
+    third = n_s // 3
+    amplitude = 0.5 * (x[-third:].max(axis=0) - x[-third:].min(axis=0))
+    found = amplitude >= min_amplitude  # NaN (an ended flight) is not
+    freq, start = np.zeros(m), np.full(m, -1)
+    cand = np.flatnonzero(found)
+    if len(cand) == 0:
+        return Swing(found, freq, amplitude, start)
+    x = x[:, cand]
+    rows = np.arange(n_s, dtype=np.int32)[:, None]
+    tau = rows - (n_s - 1) / 2
+    slope = (tau * x).sum(axis=0) / (tau * tau).sum()
+    y = x - x.mean(axis=0) - slope * tau
+    band = HYSTERESIS * 0.5 * (y.max(axis=0) - y.min(axis=0))
+    side = (y > band).astype(np.int8) - (y < -band)
+    # the side it was last on (0 before it first left the band), then the upward swings
+    last = np.maximum.accumulate(np.where(side != 0, rows, -1), axis=0)
+    side = np.take_along_axis(side, np.maximum(last, 0), axis=0) * (last >= 0)
+    up = (side[1:] == 1) & (side[:-1] == -1)  # row i: a swing up at sample i + 1
+    before = np.maximum.accumulate(np.where(up, rows[1:], -1), axis=0)[:-1]
+    counted = up[1:] & (before >= 0)  # a swing with one before it: a whole period
+    period = np.where(counted, rows[2:] - before, 0).astype(float)
+    periods = counted.sum(axis=0)
+    mean = period.sum(axis=0) / np.maximum(periods, 1)
+    spread = np.sqrt(np.maximum((period * period).sum(axis=0) / np.maximum(periods, 1)
+                                - mean * mean, 0.0)) / np.maximum(mean, 1.0)
+    first = 0.5 * (y[:third].max(axis=0) - y[:third].min(axis=0))
+    recent = 0.5 * (y[-third:].max(axis=0) - y[-third:].min(axis=0))
+    ok = ((periods >= MIN_PERIODS) & (spread <= MAX_PERIOD_SPREAD)
+          & (recent >= MIN_RETAINED * first))
+    # does it repeat itself one mean period later?
+    p = np.rint(mean).astype(np.int32)
+    valid = rows < n_s - p
+    a = np.where(valid, y, 0.0)
+    b = np.where(valid, np.take_along_axis(y, np.minimum(rows + p, n_s - 1), axis=0), 0.0)
+    ok &= ((b - a) ** 2).sum(axis=0) <= MAX_MISMATCH * (a * a + b * b).sum(axis=0)
+    found[cand] = ok
+    freq[cand] = np.where(ok, 1.0 / (np.maximum(mean, 1.0) * dt), 0.0)
+    start[cand] = np.where(ok, np.argmax(up, axis=0) + 1, -1)
+    return Swing(found, freq, amplitude, start)
+
+
+def peak_frequency(y: np.ndarray, dt: float, guess_hz: float) -> float:
+    """The frequency (Hz) of the largest Hann-windowed Fourier component of ``y`` (S,) within
+    -20 % / +25 % of ``guess_hz``: on a grid of a hundredth of the guess, then a parabola through
+    the peak."""
+    n_s = len(y)
+    y = (y - y.mean()) * np.hanning(n_s)
+    f = guess_hz * np.linspace(0.8, 1.25, 46)
+    phase = 2.0 * np.pi * dt * np.arange(n_s)[:, None] * f
+    power = (y @ np.cos(phase)) ** 2 + (y @ np.sin(phase)) ** 2
+    i = int(np.clip(np.argmax(power), 1, len(f) - 2))
+    lo, mid, hi = power[i - 1 : i + 2]
+    shift = 0.5 * (lo - hi) / (lo - 2 * mid + hi) if lo - 2 * mid + hi < 0 else 0.0
+    return float(f[i] + shift * (f[1] - f[0]))
+
+
+class Monitor:
+    """``reference`` (K, 3) m: the reference position at each position tick (world ENU), for the
+    position error and the take-off; ``weight_n`` (n,) N each flight's weight with its payload,
+    ``thrust_max_n`` one rotor's largest thrust (N), for the no-take-off message."""
+
+    CHATTER_EVERY = 10
+
+    def __init__(self, s: Scenario, n: int, rest_z: float, on_floor: bool,
+                 reference: np.ndarray | None = None, weight_n: np.ndarray | None = None,
+                 thrust_max_n: float | None = None):
+        self.s, self.rest_z = s, rest_z
+        self.alive = np.ones(n, dtype=bool)
+        self.airborne = np.full(n, not on_floor)
+        self._all_airborne = not on_floor
+        self.status: list[Status | None] = [None] * n
+        self.events: list[Event] = []
+        self._vz = np.zeros(n)
+        self._far2 = s.limits.max_distance_m**2
+        hz = s.rates.position_hz
+        self._window = max(1, hz)
+        # ring of the last window + 1 commands: slot k % len holds tick k
+        self._thrust = np.zeros((self._window + 1, n))
+        self._tilt = np.zeros((self._window + 1, n, 2))
+        self._was_saturated = np.zeros(n, dtype=bool)
+        self._any_was_saturated = False
+        self._weight = weight_n
+        self._thrust_max = thrust_max_n
+        self._reference = reference
+        climb = (np.flatnonzero(reference[:, 2] > rest_z + TAKEOFF_HEIGHT_M)
+                 if on_floor and reference is not None else ())
+        self._climb_tick = int(climb[0]) if len(climb) else None
+        self._no_takeoff_ticks = int(round(NO_TAKEOFF_S * hz))
+        # the oscillation ring: every `_osc_step`-th tick, thrust, roll and pitch commands and
+        # the position, (samples, n, 6); `_osc_tick` the tick of each sample
+        self._osc_step = max(1, int(round(hz / OSC_RATE_HZ)))
+        self._osc_dt = self._osc_step / hz
+        self._osc_len = max(2, int(round(OSC_WINDOW_S / self._osc_dt)))
+        self._osc = np.zeros((self._osc_len, n, 6))
+        self._osc_tick = np.zeros(self._osc_len, dtype=int)
+        self._osc_every = max(1, int(round(OSC_EVERY_S * hz)))
+        self._osc_min = np.tile(OSC_MIN_AMPLITUDE, n)
+        self._swing_since = np.full(n, np.nan)  # time of the first look of the current run
+        self._swing_start = np.full(n, np.nan)  # when that look's cycle began
+        # per flight, the last look that found a sustained cycle: its time (NaN: never), and
+        # its window, found, amplitude and frequency per channel (allocated at the first): the
+        # final message describes the latest cycle
+        self._swing_until = np.full(n, np.nan)
+        self._last: tuple[np.ndarray, ...] | None = None
+
+    def check(self, k: int, t: float, qpos: np.ndarray, qvel: np.ndarray, bad_state: np.ndarray,
+              thrust: np.ndarray, attitude: np.ndarray) -> bool:
+        """Update the status at tick ``k`` from the true state and this tick's command (thrust
+        (n,) N, attitude (n,3) rad); True if some flight ended now."""
+        slot = k % (self._window + 1)
+        self._thrust[slot] = thrust
+        self._tilt[slot] = attitude[:, :2]
+        pos = qpos[:, 0:3]
+        # the common case in few operations: a NaN anywhere fails `fine` (comparisons with NaN
+        # are false); tilt past 90 degrees is qx^2 + qy^2 > 1/2 (body z . world z < 0)
+        fine = ((pos * pos).sum(axis=1) <= self._far2) & np.isfinite(qvel.sum(axis=1))
+        fine &= (qpos[:, 4:6] ** 2).sum(axis=1) <= 0.5
+        fine &= ~bad_state
+        low = pos[:, 2] < self.rest_z + 0.02
+        if low.any():
+            fine &= ~(self.airborne & low & (self._vz < -self.s.limits.crash_speed_mps))
+            fine &= pos[:, 2] >= self.rest_z - THROUGH_FLOOR_M
+        self._vz = qvel[:, 2].copy()
+        if not self._all_airborne:
+            lift = ~self.airborne & (pos[:, 2] > self.rest_z + TAKEOFF_HEIGHT_M) & self.alive
+            for i in np.flatnonzero(lift):
+                self.events.append(Event(t, int(i), "takeoff", "airborne"))
+            self.airborne |= lift
+            self._all_airborne = bool(self.airborne.all())
+        codes = {}
+        for i in np.flatnonzero(~fine & self.alive):
+            codes[i] = self._reason(qpos[i], qvel[i], bool(bad_state[i]))
+        if k >= self._window and k % self.CHATTER_EVERY == 0:
+            codes.update(self._chatter(k, codes))
+        if k % self._osc_step == 0:
+            j = k // self._osc_step
+            row = self._osc[j % self._osc_len]
+            row[:, 0], row[:, 1:3], row[:, 3:6] = thrust, attitude[:, :2], pos
+            self._osc_tick[j % self._osc_len] = k
+            if j >= self._osc_len - 1 and k % self._osc_every == 0:
+                self._swings(j, t)
+        if self._climb_tick is not None and not self._all_airborne and (
+                k == self._climb_tick + self._no_takeoff_ticks):
+            codes.update(self._no_takeoff(k, codes))
+        for i, (code, why) in codes.items():
+            self.status[i] = Status(code, float(t), f"{code} at t = {t:.2f} s: {why}")
+            self.events.append(Event(float(t), int(i), code, self.status[i].message))
+            self.alive[i] = False
+        return bool(codes)
+
+    def _reason(self, qpos: np.ndarray, qvel: np.ndarray, bad_state: bool) -> tuple[str, str]:
+        """Why flight with state ``qpos`` (7,), ``qvel`` (6,) failed ``check``."""
+        if bad_state or not (np.isfinite(qpos).all() and np.isfinite(qvel).all()):
+            return "diverged", ("the state went non-finite or huge (MuJoCo reset it: bad "
+                                "position, velocity or acceleration)")
+        distance = float(np.linalg.norm(qpos[0:3]))
+        if distance ** 2 > self._far2:
+            return "diverged", (f"{distance:.1f} m from the origin, beyond "
+                                f"limits.max_distance_m = {self.s.limits.max_distance_m}")
+        if qpos[4] ** 2 + qpos[5] ** 2 > 0.5:
+            return "flipped", "tilted past 90 degrees"
+        if qpos[2] < self.rest_z - THROUGH_FLOOR_M:
+            return "crashed", (f"sank through the floor (z = {qpos[2]:.2f} m): the vehicle is "
+                               "too heavy for the floor contacts")
+        return "crashed", f"hit the floor faster than {self.s.limits.crash_speed_mps} m/s"
+
+    def _chatter(self, k: int, known) -> dict:
+        lim = self.s.limits
+        order = (np.arange(k - self._window, k + 1)) % (self._window + 1)
+        d_thrust = np.abs(np.diff(self._thrust[order], axis=0)).mean(axis=0)
+        d_tilt = np.linalg.norm(np.diff(self._tilt[order], axis=0), axis=2).mean(axis=0)
+        bad = (d_thrust > lim.chatter_thrust_n) | (d_tilt > np.deg2rad(lim.chatter_tilt_deg))
+        return {
+            i: ("diverged", f"the position loop is unstable: its commands chatter (mean change "
+                f"per tick over the last second {d_thrust[i]:.2f} N thrust, "
+                f"{np.rad2deg(d_tilt[i]):.1f} deg tilt)")
+            for i in np.flatnonzero(bad & self.alive) if i not in known
+        }
+
+    def saturation(self, t: float, now: np.ndarray) -> None:
+        """An event when a flight's rotors start saturating (``now``: this period, (n,))."""
+        any_now = bool(now.any())
+        if not (any_now or self._any_was_saturated):
+            return
+        for i in np.flatnonzero(now & ~self._was_saturated & self.alive):
+            self.events.append(Event(t, int(i), "saturation", "a rotor hit its limit"))
+        self._was_saturated = now.copy()
+        self._any_was_saturated = any_now
+
+    def interrupt(self, t: float) -> None:
+        for i in np.flatnonzero(self.alive):
+            self.status[i] = Status(INTERRUPTED, t, f"interrupted at t = {t:.2f} s")
+            self.events.append(Event(t, int(i), INTERRUPTED, self.status[i].message))
+
+    def _swings(self, j: int, t: float) -> None:
+        """A look at the last window (its newest sample ``j``, at time ``t``) for cycles."""
+        order = np.arange(j + 1 - self._osc_len, j + 1) % self._osc_len
+        x = self._osc[order]  # (S, n, 6), oldest first
+        if self._reference is not None:
+            x[:, :, 3:6] -= self._reference[self._osc_tick[order]][:, None, :]
+        n = x.shape[1]
+        swing = oscillation(x.reshape(len(order), n * 6), self._osc_dt, self._osc_min)
+        found = swing.found.reshape(n, 6)
+        now = found.any(axis=1) & self.alive
+        flagged = ~np.isnan(self._swing_until)
+        lost = ~now & ~flagged  # a run not yet sustained is over (a flagged one stays)
+        self._swing_since[lost] = self._swing_start[lost] = np.nan
+        begin = now & np.isnan(self._swing_since)
+        if begin.any():
+            starts = np.where(found, swing.start.reshape(n, 6), np.iinfo(int).max).min(axis=1)
+            ticks = self._osc_tick[order[np.minimum(starts, len(order) - 1)]]
+            self._swing_since[begin] = t
+            self._swing_start[begin] = ticks[begin] / self.s.rates.position_hz
+        keep = now & (flagged | (t - self._swing_since >= OSC_SUSTAIN_S - 1e-9))
+        if not keep.any():
+            return
+        if self._last is None:
+            self._last = (np.zeros_like(x), np.zeros((n, 6), dtype=bool), np.zeros((n, 6)),
+                          np.zeros((n, 6)))
+        self._swing_until[keep] = t
+        for last, new in zip(self._last, (x, found, swing.amplitude.reshape(n, 6),
+                                          swing.freq_hz.reshape(n, 6)), strict=True):
+            if last.ndim == 3:
+                last[:, keep] = new[:, keep]
+            else:
+                last[keep] = new[keep]
+        for i in np.flatnonzero(keep & ~flagged):
+            start = float(self._swing_start[i])
+            self.events.append(Event(start, int(i), OSCILLATING,
+                                     f"oscillating from t = {start:.2f} s: " + self._describe(i)))
+
+    def _describe(self, i: int) -> str:
+        """What flight ``i`` oscillates in, from the last look that found it: the biggest
+        swing (against its channel's ``OSC_MIN_AMPLITUDE``), its frequency, amplitude, limits."""
+        x, found, amp, freq = (a[:, i] if a.ndim == 3 else a[i] for a in self._last)
+        c = int(np.argmax(np.where(found, amp / OSC_MIN_AMPLITUDE, -1.0)))
+        f = peak_frequency(x[:, c], self._osc_dt, float(freq[c]))
+        lim = self.s.limits
+        if c == 0:
+            top = 4 * self._thrust_max if self._thrust_max is not None else np.inf
+            size, low, high = f"{amp[c]:.2f} N", x[:, c].min() <= 1e-9, x[:, c].max() >= top
+            limits = f"0 and {top:.3g} N"
+        elif c < 3:
+            tilt = np.deg2rad(lim.tilt_max_deg) * (1 - 1e-6)
+            size, low, high = f"{np.rad2deg(amp[c]):.1f} deg", x[:, c].min() <= -tilt, (
+                x[:, c].max() >= tilt)
+            limits = f"+-{lim.tilt_max_deg:g} deg"
+        else:
+            size, low, high, limits = f"{100 * amp[c]:.1f} cm", False, False, ""
+        where = (f", between its limits {limits}" if low and high
+                 else f", reaching its limit ({limits})" if low or high else "")
+        also = [OSC_CHANNELS[j] for j in np.flatnonzero(found) if j != c]
+        return (f"{OSC_CHANNELS[c]} {f:.2f} Hz, amplitude {size}{where}"
+                + (f" (also in the {', '.join(also)})" if also else ""))
+
+    def _no_takeoff(self, k: int, known) -> dict:
+        """The flights still on the floor at tick ``k``: why."""
+        out = {}
+        for i in np.flatnonzero(~self.airborne & self.alive):
+            if i in known:
+                continue
+            asked = (k - self._climb_tick) / self.s.rates.position_hz
+            ticks = min(k + 1, self._window + 1)
+            thrust = float(self._thrust[:ticks, i].mean())
+            why = (f"never left the floor in the {asked:.2f} s since the reference asked to "
+                   f"climb: thrust command {thrust:.3g} N")
+            if self._thrust_max is not None:
+                top = 4 * self._thrust_max
+                why += (" (at its limit, " if thrust >= 0.99 * top else " (the rotors' limit: "
+                        ) + f"4 x {self._thrust_max:.3g} N = {top:.3g} N)"
+            if self._weight is not None:
+                why += f" against a weight of {self._weight[i]:.3g} N"
+            out[i] = (NO_TAKEOFF, why)
+        return out
+
+    def final(self, duration: float) -> tuple[Status, ...]:
+        """Each flight's status at the end of a flight of ``duration`` s: the flights still on
+        the floor that were asked to climb end ``no_takeoff``; the flagged ones ``oscillating``."""
+        n_ticks = int(round(duration * self.s.rates.position_hz))
+        soon = int(round(NO_TAKEOFF_MIN_S * self.s.rates.position_hz))
+        if (self._climb_tick is not None and self._climb_tick + soon <= n_ticks
+                and not self._all_airborne):
+            known = {i for i, st in enumerate(self.status) if st is not None}
+            for i, (code, why) in self._no_takeoff(n_ticks - 1, known).items():
+                self.status[i] = Status(code, duration, f"{code} by the end of the flight "
+                                        f"(t = {duration:.2f} s): {why}")
+                self.events.append(Event(duration, int(i), code, self.status[i].message))
+        out = []
+        for i, st in enumerate(self.status):
+            if st is None and not np.isnan(self._swing_until[i]):
+                start, until = float(self._swing_start[i]), float(self._swing_until[i])
+                end = ("to the end" if until >= duration - OSC_EVERY_S - 1e-9
+                       else f"found until t = {until:.2f} s; as it was then")
+                st = Status(OSCILLATING, duration, f"oscillating from t = {start:.2f} s "
+                            f"({end}): {self._describe(i)}")
+            out.append(st if st is not None else Status(OK, duration, "flew the whole scenario"))
+        return tuple(out)

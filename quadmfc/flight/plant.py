@@ -1,0 +1,163 @@
+"""The plant: a batch of vehicles in one ``mujoco.batch.Batch``, the motor lag, and the external
+wrenches of the force models, stepped one attitude tick at a time.
+
+Motor lag: the model's actuators are first-order filters of the thrust command; before each
+attitude tick the time constant of each rotor is set to the vehicle's ``tau_up_s`` if its
+command is above its current thrust, else ``tau_down_s`` (RotorS's up/down constants), per
+flight, through ``Batch.expand('actuator_dynprm')``. A command held constant is approached
+without crossing it, so the choice made at the start of the tick holds over the whole tick: the
+asymmetric lag is exact and costs MuJoCo nothing.
+
+Rotors (:mod:`quadmfc.world.actuators`): per flight and rotor, the lag constants, and a thrust gain
+(the real k_f over the nominal, times the effectiveness left by faults) as the actuators'
+``gainprm`` through ``Batch.expand('actuator_gainprm')``, expanded only when some gain is not 1.
+``act`` stays the lagged command (what a nominal rotor gives); :meth:`Plant.rotor_thrust` is the
+thrust MuJoCo applies.
+
+External wrenches: each force model (:mod:`quadmfc.world.forces`) is asked once per attitude tick
+and its wrench is held for the tick's physics steps, unless it returns a schedule of runs within the
+tick (a prescribed pulse of one physics step is applied exactly). Forces and torques act at the
+body's centre of mass in the world frame (MuJoCo's ``xfrc_applied``).
+"""
+
+import os
+from collections.abc import Sequence
+
+import mujoco
+import numpy as np
+from mujoco import batch as mjbatch
+
+from quadmfc.flight.attitude import quat_from_euler
+from quadmfc.flight.vehicle import BODY, PAYLOAD, G, Vehicle, build_model
+from quadmfc.scenario import Scenario
+from quadmfc.world import actuators as actuators_mod
+from quadmfc.world.forces import ForceModel, Wrench, merge
+
+# Up to this many flights the batch keeps one MjData per flight (persistent): a call then saves
+# loading and saving each flight's state, which halves the cost of a small batch's step; above
+# it, memory (about 0.2 MB a flight) wins. Results are bit-identical either way.
+PERSISTENT_UP_TO = 256
+SETTLE_S = 0.5  # a floor start first rests this long on its feet, rotors off
+SETTLE_CHUNK = 50  # physics steps per call while settling: Ctrl-C is answered between calls
+
+
+def threads_available() -> int:
+    """CPUs this process may run on (a cluster job's share, not the machine's count)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+class Plant:
+    """The batch of vehicles and its bound fields: the physical side of the loop.
+
+    ``qpos`` (n,7), ``qvel`` (n,6), ``qacc`` (n,6), ``act`` (n,4) lagged rotor thrusts (N) and
+    ``specific_force`` (n,3) (the accelerometer, body frame) are live views of the batch.
+    """
+
+    def __init__(self, s: Scenario, masses: np.ndarray, per_flight_mass: bool,
+                 nthread: int | None, forces: Sequence[ForceModel] = (),
+                 rotors: actuators_mod.PerFlight | None = None):
+        r, n = s.rates, len(masses)
+        self.model = build_model(r.sim_dt, s.payload.mass_kg, s.payload.offset_m)
+        self.vehicle = Vehicle.from_model(self.model)
+        self.substeps, self.sim_dt = r.substeps, r.sim_dt
+        threads = nthread if nthread is not None else min(n, threads_available())
+        b = mjbatch.Batch(self.model, n, nthread=threads, persistent=n <= PERSISTENT_UP_TO)
+        if per_flight_mass:
+            b.body(PAYLOAD).mass = masses[:, None]
+            b.set_const()
+        b.reset()
+        self.batch = b
+        self.qpos, self.qvel, self.act = b.bind("qpos"), b.bind("qvel"), b.bind("act")
+        self.ctrl, self.qacc, self._xfrc = b.bind("ctrl"), b.bind("qacc"), b.bind("xfrc_applied")
+        # the accelerometer's reading, like qacc that of the last physics step
+        self.specific_force = b.sensor("accelerometer").data
+        self._tau = b.expand("actuator_dynprm")
+        v = self.vehicle
+        if rotors is None:
+            rotors = actuators_mod.from_scenario(s, n, v.tau_up_s, v.tau_down_s)
+        self.rotors = rotors
+        self._tau_up, self._tau_down = rotors.tau_up_s, rotors.tau_down_s
+        self._gains = (None if rotors.nominal_gain else
+                       actuators_mod.Gains(rotors, b.expand("actuator_gainprm")[:, :, 0]))
+        self._body = self.model.body(BODY).id
+        # MuJoCo resets a flight whose position, velocity or acceleration is unusable (NaN,
+        # inf or huge) and counts it: a reset flight must never read as one that flew
+        self._bad = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS,
+                                      mujoco.mjtWarning.mjWARN_BADQVEL,
+                                      mujoco.mjtWarning.mjWARN_BADQACC)]
+        self.forces = tuple(forces)
+        self._force_sum = np.zeros((n, 3))  # N s of external force since the last take
+        self._pushed = False  # some wrench is set in xfrc_applied
+        self._applied: Wrench | None = None  # the wrench set there, if one alone
+
+        self.rest_z = v.rest_height_m
+        start = np.array(s.start.position_m)
+        start[2] = self.rest_z if s.start.on_floor else start[2]
+        self.start = start
+        self.qpos[:, 0:3] = start
+        self.qpos[:, 3:7] = quat_from_euler(np.array([[0.0, 0.0, np.deg2rad(s.start.yaw_deg)]]))
+        total_mass = v.mass_kg + masses
+        # hovering: the lagged commands that hold the vehicle's weight with its real rotors
+        hold = (total_mass * G / 4.0)[:, None] / rotors.k_f_scale
+        self.act[:] = 0.0 if s.start.on_floor else hold
+        self.ctrl[:] = self.act
+        if s.start.on_floor:
+            # settle onto the soft floor contacts first, so that t = 0 is truly at rest
+            steps = int(round(SETTLE_S / r.sim_dt))
+            for done in range(0, steps, SETTLE_CHUNK):
+                b.step(nstep=min(SETTLE_CHUNK, steps - done))
+            self.qvel[:] = 0.0
+        b.forward()
+
+    def rotor_thrust(self) -> np.ndarray:
+        """(n, 4) N: the thrust each rotor gives now, its gain times its lagged command."""
+        return self.act if self._gains is None else self.act * self._gains.gain
+
+    def bad_state(self) -> np.ndarray:
+        """(n,) bool: MuJoCo found the position, velocity or acceleration unusable (and reset
+        the flight's simulation) at some step so far."""
+        return (self.batch.warning[:, self._bad, 1] > 0).any(axis=1)
+
+    def step(self, t: float, thrusts: np.ndarray, ids) -> None:
+        """From time ``t`` (s), command the rotor thrusts (n, 4) N and step the flights ``ids``
+        (None: all) one attitude tick, with the motor lag's up/down constant chosen per rotor
+        and the force models' wrenches."""
+        self.ctrl[:] = thrusts
+        self._tau[:, :, 0] = np.where(thrusts > self.act, self._tau_up, self._tau_down)
+        if self._gains is not None:
+            self._gains.update(t)
+        if not self.forces:
+            self.batch.step(ids, self.substeps)
+            return
+        runs = merge([f.update(t, self) for f in self.forces], self.substeps)
+        if runs is None:
+            if self._pushed:
+                self._xfrc[:, self._body] = 0.0
+                self._pushed, self._applied = False, None
+            self.batch.step(ids, self.substeps)
+            return
+        for nstep, wrench in runs:
+            self._apply(wrench, nstep)
+            self.batch.step(ids, nstep)
+
+    def _apply(self, w: Wrench | None, nstep: int) -> None:
+        xfrc = self._xfrc
+        if w is None:
+            xfrc[:, self._body] = 0.0
+            self._applied = None
+            return
+        if w is not self._applied:  # a held wrench (the same object) is in place already
+            xfrc[:, self._body, 0:3] = w.force
+            xfrc[:, self._body, 3:6] = 0.0 if w.torque is None else w.torque
+            self._applied = w
+        self._force_sum += w.force * (nstep * self.sim_dt)
+        self._pushed = True
+
+    def take_mean_force(self, period_s: float) -> np.ndarray:
+        """The mean external force (n,3) N since the last call, over ``period_s``."""
+        out = self._force_sum / period_s
+        self._force_sum[:] = 0.0
+        return out

@@ -1,0 +1,76 @@
+"""Fly a batch of flights to its end: :func:`fly` (one scenario, n flights) and
+:func:`fly_flights` (one scenario per flight), each a :class:`~quadmfc.flight.loop.Loop`
+stepped to its end (see that module for the stages and their order).
+"""
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from quadmfc.flight.flightlog import FlightLog
+from quadmfc.flight.loop import FlightInterrupted, Loop, run_to_end
+from quadmfc.scenario import Scenario
+from quadmfc.world import actuators, forces, sensors
+
+__all__ = ["FlightInterrupted", "Loop", "fly", "fly_flights"]  # the Loop's, for callers of fly
+
+
+def fly(
+    scenario: Scenario,
+    controller: str = "ipd",
+    n: int = 1,
+    seeds: Sequence[int] | None = None,
+    payload_mass_kg: Sequence[float] | None = None,
+    **options: Any,
+) -> FlightLog:
+    """Fly ``n`` flights of ``scenario`` with its controller named ``controller`` (a key of
+    ``scenario.controller``: ``[controller.NAME]``).
+
+    ``seeds`` (default: the scenario's seed for every flight) seed each flight's measurement
+    noise; ``payload_mass_kg`` (default: the scenario's) gives each flight its own payload, a
+    per-flight model field of the batch. ``options`` are :func:`fly_flights`'s (``nthread``,
+    ``progress``, ``force_models``, ``sensor_effects``, ``attitude_effects``, ``rotors``,
+    ``contract``). The flights are those of :class:`Loop` stepped to their end.
+    """
+    return run_to_end(Loop(scenario, controller, n, seeds, payload_mass_kg, **options))
+
+
+def fly_flights(
+    flights: Sequence[Scenario],
+    controller: str = "ipd",
+    nthread: int | None = None,
+    progress: Callable[[float], None] | None = None,
+    force_models: Sequence[forces.ForceModel] = (),
+    sensor_effects: Sequence[sensors.SensorEffect] = (),
+    attitude_effects: Sequence[sensors.AttitudeEffect] = (),
+    rotors: actuators.PerFlight | None = None,
+    contract: bool = True,
+) -> FlightLog:
+    """Fly one batch: flight i flies ``flights[i]``, which may differ from the others only in
+    per-flight keys (:mod:`quadmfc.flight.population`: seed, payload mass, nominal mass, tilt limit,
+    the controller's numeric parameters), with their controller named ``controller``.
+
+    ``force_models`` and ``sensor_effects`` are added to the scenario's own (see
+    :mod:`quadmfc.world.forces`, :mod:`quadmfc.world.sensors`), and ``attitude_effects`` to its
+    attitude-rate ones. ``rotors`` (default: the scenario's ``[actuators]`` and
+    ``[[motor_fault]]`` for every flight) gives each flight its own rotors
+    (:class:`quadmfc.world.actuators.PerFlight`). ``progress(fraction)`` is called now and then.
+    Ctrl-C ends the flights where they are and raises :class:`FlightInterrupted`, whose ``log``
+    holds them (status ``interrupted``). Bad arguments raise one :class:`ConfigError` naming
+    them, before anything is built: every flight is validated (the first in full, the others in
+    their per-flight keys, :func:`quadmfc.scenario.validate`).
+
+    A controller kind that is not built in first passes the quick contract check
+    (:func:`quadmfc.controllers.contract.ensure_contract`: a ConfigError if its batch or population
+    identity fails, a warning for the rest), unless ``contract`` is false or the environment sets
+    ``QUADMFC_NO_CONTRACT_CHECK=1``. A controller that raises (SystemExit too, not
+    KeyboardInterrupt) in ``__init__``, ``reset``, ``update`` or its attitude loop, returns a
+    command of a wrong shape or not a Command, ends every flight of the batch with status
+    ``controller_error``; one whose command is NaN or inf in some rows from a finite measurement
+    ends those flights. The measurement and reference it gets are read-only. The flights are those
+    of :meth:`Loop.from_flights` stepped to their end.
+    """
+    return run_to_end(Loop.from_flights(
+        flights, controller, nthread=nthread, progress=progress, force_models=force_models,
+        sensor_effects=sensor_effects, attitude_effects=attitude_effects, rotors=rotors,
+        contract=contract))
+

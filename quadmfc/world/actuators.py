@@ -1,0 +1,125 @@
+"""Actuators: the rotors as they are, against the nominal ones that the controllers and the
+mixer believe in.
+
+The thrust of rotor i (N) is T_i = g_i(t) a_i: a_i is the motor-lagged command (the actuator's
+activation ``act``, what a nominal rotor would give), and the gain g_i(t) = k_f_scale x the
+product of the effectiveness of every fault of rotor i started by t. MuJoCo applies it as the
+actuator's ``gainprm``, given per flight (``Batch.expand('actuator_gainprm')``); the yaw
+reaction torque, k_M T_i, follows it. The motor lag's constants are per flight and rotor too
+(``actuator_dynprm``, chosen up or down every attitude tick by :class:`quadmfc.flight.plant.Plant`).
+
+Scenario keys: ``[actuators]`` (the same for every flight) and ``[[motor_fault]]`` (a rotor
+loses effectiveness from a time on). A sweep gives each flight its own with
+:class:`PerFlight` (``sim.fly(..., actuators=...)``). The controllers, the mixer and the
+monitor are not told: the monitor reports what follows (crashed, flipped, diverged or ok).
+"""
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadmfc.schema import non_negative, param, positive
+
+N_ROTORS = 4
+TIME_TOL_S = 1e-9  # a fault at start_s acts from the first attitude tick at t >= start_s - this
+
+
+@dataclass(frozen=True)
+class ActuatorParams:
+    """The real rotors against the model's nominal ones, every flight alike."""
+
+    k_f_scale: float = param(1.0, "thrust constant k_f of the rotors over the nominal: each "
+                             "gives this times the thrust asked", positive, "a positive number")
+    tau_up_scale: float = param(1.0, "the motor lag's time constant speeding up, times the "
+                                "model's 0.0125 s", positive, "a positive number")
+    tau_down_scale: float = param(1.0, "the motor lag's time constant slowing down, times the "
+                                  "model's 0.025 s", positive, "a positive number")
+
+
+@dataclass(frozen=True)
+class MotorFault:
+    """Rotor ``rotor`` gives ``effectiveness`` times its thrust from ``start_s`` on (from the
+    first attitude tick at or after it). Faults of one rotor multiply."""
+
+    rotor: int = param(0, "which rotor: 0 front (+x), 1 left (+y), 2 back (-x), 3 right (-y)",
+                       lambda v: 0 <= v < N_ROTORS, "0, 1, 2 or 3")
+    start_s: float = param(0.0, "from when, s", non_negative, "a time >= 0")
+    effectiveness: float = param(1.0, "the share of its thrust it keeps: 0.7 loses 30 %, 0 "
+                                 "stops it", lambda v: 0.0 <= v <= 1.0, "a fraction in [0, 1]")
+
+
+@dataclass(frozen=True)
+class Fault:
+    """One fault per flight: ``rotor`` (n,) int, ``start_s`` (n,) (inf: none for that flight),
+    ``effectiveness`` (n,)."""
+
+    rotor: np.ndarray
+    start_s: np.ndarray
+    effectiveness: np.ndarray
+
+
+@dataclass(frozen=True)
+class PerFlight:
+    """Each flight's actuators: ``k_f_scale``, ``tau_up_s``, ``tau_down_s`` (n, 4) and its
+    ``faults``."""
+
+    k_f_scale: np.ndarray
+    tau_up_s: np.ndarray
+    tau_down_s: np.ndarray
+    faults: tuple[Fault, ...] = ()
+
+    @classmethod
+    def of(cls, n: int, tau_up_s: float, tau_down_s: float, params: ActuatorParams,
+           faults: Sequence[MotorFault] = ()) -> "PerFlight":
+        """Every flight alike: the model's lag constants ``tau_up_s``, ``tau_down_s`` scaled by
+        ``params``, and the scenario's faults."""
+        def rotors(x: float) -> np.ndarray:
+            return np.full((n, N_ROTORS), float(x))
+
+        return cls(rotors(params.k_f_scale), rotors(tau_up_s * params.tau_up_scale),
+                   rotors(tau_down_s * params.tau_down_scale),
+                   tuple(Fault(np.full(n, f.rotor), np.full(n, f.start_s),
+                               np.full(n, f.effectiveness)) for f in faults))
+
+    @property
+    def nominal_gain(self) -> bool:
+        """The model's own gain (1) on every rotor, at every time."""
+        return bool((self.k_f_scale == 1.0).all()) and not self.faults
+
+
+class Gains:
+    """The per-flight rotor gains over time: ``gain`` (n, 4) now; ``update(t)`` at each attitude
+    tick (one comparison unless a fault starts) writes them to ``out`` (the batch's expanded
+    ``actuator_gainprm[..., 0]``) when they change."""
+
+    def __init__(self, per_flight: PerFlight, out: np.ndarray | None):
+        self._pf, self._out = per_flight, out
+        self._rows = np.arange(len(per_flight.k_f_scale))
+        self.gain = per_flight.k_f_scale.copy()
+        self._next = -np.inf
+        self.update(-np.inf)
+        if out is not None:
+            out[:] = self.gain
+
+    def update(self, t: float) -> bool:
+        """Apply the faults started by ``t`` (s); True if a gain changed."""
+        if t < self._next:
+            return False
+        gain = self._pf.k_f_scale.copy()
+        later = [np.inf]
+        for f in self._pf.faults:
+            on = f.start_s <= t + TIME_TOL_S
+            np.multiply.at(gain, (self._rows[on], f.rotor[on]), f.effectiveness[on])
+            later.append(float(np.min(f.start_s, initial=np.inf, where=~on)))
+        self._next = min(later) - TIME_TOL_S
+        changed = not np.array_equal(gain, self.gain)
+        self.gain = gain
+        if changed and self._out is not None:
+            self._out[:] = gain
+        return changed
+
+
+def from_scenario(s, n: int, tau_up_s: float, tau_down_s: float) -> PerFlight:
+    """Every flight with the scenario's ``[actuators]`` and ``[[motor_fault]]``."""
+    return PerFlight.of(n, tau_up_s, tau_down_s, s.actuators, s.motor_fault)

@@ -1,0 +1,56 @@
+"""The scenario's ``[[disturbance]]`` pulses: prescribed forces on the centre of mass, world frame,
+over [start_s, start_s + duration_s), both rounded to physics steps and applied exactly there,
+whatever the attitude rate (the paper's "100 N" is such a pulse: 1 N s, notes)."""
+
+import numpy as np
+
+from quadmfc.world.forces import Schedule, Wrench
+
+
+class Pulses:
+    """``force_per_step`` (steps, 3) N, the same for every flight; ``update`` returns a schedule
+    on the ticks where the force changes, the held wrench on the others."""
+
+    def __init__(self, force_per_step: np.ndarray, substeps: int, sim_dt: float, n: int):
+        self.substeps, self.n = substeps, n
+        self._tick_dt = substeps * sim_dt
+        steps = len(force_per_step)
+        ticks = -(-steps // substeps)
+        padded = np.zeros((ticks * substeps, 3))
+        padded[:steps] = force_per_step
+        self._per_tick = padded.reshape(ticks, substeps, 3)
+        active = np.any(self._per_tick != 0, axis=(1, 2))
+        self._active = set(np.flatnonzero(active).tolist())
+        self._wrench: dict[int, Wrench | Schedule] = {}
+
+    def update(self, t: float, plant) -> Wrench | Schedule | None:
+        tick = int(round(t / self._tick_dt))
+        if tick not in self._active:
+            return None
+        if tick not in self._wrench:
+            self._wrench[tick] = self._runs(self._per_tick[tick])
+        return self._wrench[tick]
+
+    def _runs(self, seq: np.ndarray) -> Wrench | Schedule:
+        """The tick's per-step forces (substeps, 3) as runs of equal force."""
+        out: Schedule = []
+        first = 0
+        for i in range(1, len(seq) + 1):
+            if i == len(seq) or not np.array_equal(seq[i], seq[first]):
+                f = seq[first]
+                out.append((i - first, Wrench(np.tile(f, (self.n, 1))) if f.any() else None))
+                first = i
+        return out[0][1] if len(out) == 1 else out
+
+
+def from_scenario(s, n: int) -> Pulses | None:
+    if not s.disturbance:
+        return None
+    r = s.rates
+    steps = int(round(s.duration_s * r.physics_hz))
+    force = np.zeros((steps, 3))
+    for d in s.disturbance:
+        a = int(round(d.start_s / r.sim_dt))
+        b = a + max(1, int(round(d.duration_s / r.sim_dt)))
+        force[a:min(b, steps)] += d.force_n
+    return Pulses(force, r.substeps, r.sim_dt, n)

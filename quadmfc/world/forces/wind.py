@@ -1,0 +1,292 @@
+"""The air's motion (``[wind]``): a steady wind, 1-cos gusts and Dryden turbulence, summed into
+the wind velocity that the drag models subtract from the vehicle's velocity (airspeed = vehicle
+velocity - wind, world ENU, m/s); and RotorS's wind *force* (``[wind.force]``), a force pushed
+directly on the body as ``gazebo_wind_plugin`` does, for parity with RotorS scenarios.
+
+Everything is per flight: the steady wind, the gusts' peaks, the turbulence's intensities and
+scale lengths are (n, ...) arrays, filled from the scenario's single values (a sweep may give
+each flight its own, see :class:`WindField`).
+
+Rates: the wind velocity is a function of time sampled ``aero.update_hz`` times a second (at
+the start of an attitude tick, held until the next sample, like the drag it feeds); the loop
+logs the sample of each position tick (signal ``wind``). The wind force is prescribed, so it
+is applied exactly at physics-step resolution, as the scenario's pulses are.
+
+Dryden turbulence (MIL-F-8785C / MIL-HDBK-1797, the low-altitude forms) is the output of the
+shaping filters, with T = L / V,
+
+    H_u(s) = sigma_u sqrt(2 L_u / (pi V)) / (1 + T_u s)
+    H_v(s) = sigma_v sqrt(L_v / (pi V)) (1 + sqrt(3) T_v s) / (1 + T_v s)^2   (w alike)
+
+driven by unit white noise, whose one-sided power spectra over omega (rad/s) are
+:func:`dryden_psd`: Phi_u = sigma_u^2 (2 L_u / (pi V)) / (1 + (L_u omega / V)^2) and
+Phi_v = sigma_v^2 (L_v / (pi V)) (1 + 3 (L_v omega / V)^2) / (1 + (L_v omega / V)^2)^2; each
+integrates to sigma^2. The filters are discretised exactly at that sampling period (the states'
+transition matrix and the noise covariance that keeps the stationary covariance), and start
+from their stationary distribution. u is along the steady wind's horizontal direction (world x
+when there is none), v horizontal to its left, w up. V is the mean airspeed the forms are
+written for; a hovering vehicle sees the frozen turbulence carried past it by the mean wind
+(Taylor), so V = max(|steady wind|, ``turbulence.min_airspeed_mps``): the floor keeps the forms
+finite in still air. The noise of each flight comes from its seed, on a stream of its own
+(``SeedSequence(seed, spawn_key=(DRYDEN_STREAM,))``), so it changes neither the measurement
+noise nor with the batch.
+
+The low-altitude forms relate the scale lengths to the height h: L_w = h and L_u = L_v =
+h / (0.177 + 0.000823 h)^1.2 (h in ft); the defaults are their values at the paper's 1 m
+(below the 10 ft the handbook specifies them for: an extrapolation).
+"""
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadmfc.schema import Vec3, all_non_negative, all_positive, non_negative, param, positive
+from quadmfc.world.forces import Schedule, Wrench
+
+DRYDEN_STREAM = 0xD12D  # the turbulence's spawn key: its own random stream per flight seed
+_BLOCK = 1024  # attitude ticks of white noise drawn at a time per flight
+
+
+@dataclass(frozen=True)
+class Gust:
+    """A 1-cos gust: w(t) = peak / 2 (1 - cos(2 pi (t - start) / duration)) on
+    [start, start + duration), zero elsewhere; its integral is peak * duration / 2."""
+
+    start_s: float = param(0.0, "when it starts, s", non_negative, "a time >= 0")
+    duration_s: float = param(1.0, "how long, s", positive, "a positive duration")
+    peak_mps: Vec3 = param((0.0, 0.0, 0.0), "peak wind velocity, m/s, world ENU")
+
+
+@dataclass(frozen=True)
+class Turbulence:
+    sigma_mps: Vec3 = param((0.0, 0.0, 0.0), "Dryden intensities sigma_u, sigma_v, sigma_w "
+                            "(along the wind, across it, up), m/s; 0: none", all_non_negative,
+                            "3 numbers >= 0")
+    scale_m: Vec3 = param((7.84, 7.84, 1.0), "Dryden scale lengths L_u, L_v, L_w, m (defaults: "
+                          "the low-altitude forms at h = 1 m)", all_positive,
+                          "3 positive numbers")
+    min_airspeed_mps: float = param(1.0, "floor of the mean airspeed V of the Dryden forms, m/s "
+                                    "(V = max(|steady wind|, this))", positive,
+                                    "a positive speed")
+
+
+@dataclass(frozen=True)
+class WindForce:
+    """RotorS's ``gazebo_wind_plugin``: a constant force ``mean_n`` along ``direction`` and,
+    over [gust_start_s, gust_start_s + gust_duration_s), a further ``gust_n`` along
+    ``gust_direction``, on the body's centre of mass, world frame (directions normalised)."""
+
+    mean_n: float = param(0.0, "constant wind force, N (RotorS windForceMean)")
+    direction: Vec3 = param((1.0, 0.0, 0.0), "its direction, world ENU (windDirection)")
+    gust_n: float = param(0.0, "gust force, N (windGustForceMean)")
+    gust_direction: Vec3 = param((0.0, 1.0, 0.0), "its direction, world ENU "
+                                 "(windGustDirection)")
+    gust_start_s: float = param(10.0, "gust start, s (windGustStart)", non_negative, "a time >= 0")
+    gust_duration_s: float = param(
+        0.0, "gust duration, s (windGustDuration)", non_negative, "a duration >= 0")
+
+
+@dataclass(frozen=True)
+class Wind:
+    """The air's velocity, world ENU, seen by the drag models (airspeed = velocity - wind):
+    steady + gusts + turbulence; and RotorS's wind force, pushed on the body directly."""
+
+    steady_mps: Vec3 = param((0.0, 0.0, 0.0), "steady wind velocity, m/s, world ENU")
+    gust: tuple[Gust, ...] = param((), "1-cos gusts")
+    turbulence: Turbulence = param(Turbulence(), "Dryden turbulence")
+    force: WindForce = param(WindForce(), "RotorS-style wind force on the body")
+
+    @property
+    def moves_air(self) -> bool:
+        return (any(self.steady_mps) or any(any(g.peak_mps) for g in self.gust)
+                or any(self.turbulence.sigma_mps))
+
+
+def dryden_psd(omega: np.ndarray, sigma: float, scale_m: float, airspeed_mps: float,
+               first_order: bool) -> np.ndarray:
+    """The Dryden one-sided power spectrum over omega >= 0 (rad/s), (m/s)^2 per rad/s: the u
+    form (``first_order``) or the v/w form; each integrates to sigma^2."""
+    x = scale_m * np.asarray(omega) / airspeed_mps
+    k = scale_m / (np.pi * airspeed_mps)
+    if first_order:
+        return sigma**2 * 2 * k / (1 + x**2)
+    return sigma**2 * k * (1 + 3 * x**2) / (1 + x**2) ** 2
+
+
+class Dryden:
+    """Turbulence for n flights, one sample per call of :meth:`step` (every ``dt_s``): (n, 3)
+    in the u, v, w axes, m/s. ``sigma_mps`` and ``scale_m`` are (n, 3), ``airspeed_mps`` (n,).
+
+    States per flight: z_u (the u filter, an exact Ornstein-Uhlenbeck step) and, for v and w,
+    the pair z1 = n / (1 + T s), z2 = z1 / (1 + T s) of unit-variance stationary noise
+    (covariance P = [[1, 1/2], [1/2, 1/2]]), whose output sigma / sqrt(2) (sqrt(3) z1 +
+    (1 - sqrt(3)) z2) has the transfer function (1 + sqrt(3) T s) / (1 + T s)^2 and variance
+    sigma^2. The per-flight constants are made with ``math`` one flight at a time, so a flight's
+    numbers never depend on its batch.
+    """
+
+    def __init__(self, sigma_mps: np.ndarray, scale_m: np.ndarray, airspeed_mps: np.ndarray,
+                 dt_s: float, seeds: Sequence[int]):
+        n = len(seeds)
+        self.sigma = np.broadcast_to(np.asarray(sigma_mps, dtype=float), (n, 3)).copy()
+        scale = np.broadcast_to(np.asarray(scale_m, dtype=float), (n, 3))
+        speed = np.broadcast_to(np.asarray(airspeed_mps, dtype=float), (n,))
+        # per flight and axis: e = exp(-dt/T), r = dt/T
+        e = np.empty((n, 3))
+        r = np.empty((n, 3))
+        for i in range(n):
+            for j in range(3):
+                r[i, j] = dt_s * float(speed[i]) / float(scale[i, j])
+                e[i, j] = math.exp(-r[i, j])
+        self._e = e
+        self._gain_u = np.sqrt(1.0 - e[:, 0] ** 2)
+        # v, w: transition e [[1, 0], [r, 1]]; noise covariance Q = P - Phi P Phi^T, Cholesky L
+        ev, rv = e[:, 1:], r[:, 1:]
+        q11 = 1.0 - ev**2
+        q12 = 0.5 - ev**2 * (rv + 0.5)
+        q22 = 0.5 - ev**2 * (rv**2 + rv + 0.5)
+        self._l11 = np.sqrt(q11)
+        self._l21 = q12 / self._l11
+        self._l22 = np.sqrt(np.maximum(q22 - self._l21**2, 0.0))
+        self._er = ev * rv
+        self._out = self.sigma[:, 1:] / math.sqrt(2.0)
+        self._rngs = [np.random.default_rng(np.random.SeedSequence(int(s),
+                                                                   spawn_key=(DRYDEN_STREAM,)))
+                      for s in seeds]
+        self._noise = np.empty((n, 0, 5))
+        self._at = 0
+        first = self._draw()
+        self._zu = first[:, 0].copy()  # stationary start: z_u ~ N(0, 1), (z1, z2) ~ N(0, P)
+        self._z1 = first[:, 1:3].copy()
+        self._z2 = 0.5 * first[:, 1:3] + 0.5 * first[:, 3:5]
+
+    def _draw(self) -> np.ndarray:
+        """The next tick's 5 unit normals per flight (u; v1, w1; v2, w2), drawn in blocks."""
+        if self._at == self._noise.shape[1]:
+            self._noise = np.stack([g.standard_normal((_BLOCK, 5)) for g in self._rngs])
+            self._at = 0
+        out = self._noise[:, self._at]
+        self._at += 1
+        return out
+
+    def step(self) -> np.ndarray:
+        """The turbulence now (n, 3), u, v, w; then advance one period."""
+        out = np.empty((len(self._zu), 3))
+        out[:, 0] = self.sigma[:, 0] * self._zu
+        out[:, 1:] = self._out * (math.sqrt(3.0) * self._z1 + (1.0 - math.sqrt(3.0)) * self._z2)
+        nz = self._draw()
+        e = self._e
+        self._zu = e[:, 0] * self._zu + self._gain_u * nz[:, 0]
+        z1 = self._z1
+        self._z1 = e[:, 1:] * z1 + self._l11 * nz[:, 1:3]
+        self._z2 = self._er * z1 + e[:, 1:] * self._z2 + self._l21 * nz[:, 1:3] \
+            + self._l22 * nz[:, 3:5]
+        return out
+
+
+class WindField:
+    """The wind velocity (n, 3), m/s, world ENU, of n flights: ``steady_mps`` (n, 3), gusts
+    as (start_s, duration_s, peak_mps (n, 3)), and turbulence (a :class:`Dryden` and its u axis
+    per flight, (n, 3) unit horizontal vectors). :meth:`velocity` is asked once per attitude
+    tick with a non-decreasing time; asking the same time again gives the same sample (the loop
+    logs the sample the drag uses)."""
+
+    def __init__(self, steady_mps: np.ndarray, gusts: Sequence[tuple[float, float, np.ndarray]],
+                 turbulence: Dryden | None = None, u_axis: np.ndarray | None = None):
+        self.steady = np.asarray(steady_mps, dtype=float)
+        self.gusts = [(float(a), float(d), np.asarray(p, dtype=float)) for a, d, p in gusts]
+        self.turbulence = turbulence
+        if turbulence is not None:
+            u = np.asarray(u_axis, dtype=float)
+            self._u = u
+            self._v = np.stack([-u[:, 1], u[:, 0], np.zeros(len(u))], axis=1)
+        self._t: float | None = None
+        self._now = self.steady
+
+    def velocity(self, t: float) -> np.ndarray:
+        if t == self._t:
+            return self._now
+        w = self.steady
+        for start, duration, peak in self.gusts:
+            if start <= t < start + duration:
+                w = w + peak * (0.5 * (1.0 - math.cos(2.0 * math.pi * (t - start) / duration)))
+        if self.turbulence is not None:
+            uvw = self.turbulence.step()
+            w = w + self._u * uvw[:, 0:1] + self._v * uvw[:, 1:2]
+            w[:, 2] += uvw[:, 2]
+        self._t, self._now = t, w
+        return w
+
+    def sample(self, t: float) -> dict[str, np.ndarray]:
+        """What the loop logs at position tick t: the signal ``wind``."""
+        return {"wind": self.velocity(t)}
+
+
+def field_from_scenario(s, n: int, seeds: Sequence[int]) -> WindField | None:
+    """The scenario's wind field for n flights (None: still air)."""
+    w = s.wind
+    if not w.moves_air:
+        return None
+    steady = np.tile(np.asarray(w.steady_mps, dtype=float), (n, 1))
+    gusts = [(g.start_s, g.duration_s, np.tile(np.asarray(g.peak_mps, dtype=float), (n, 1)))
+             for g in w.gust]
+    tb = w.turbulence
+    if not any(tb.sigma_mps):
+        return WindField(steady, gusts)
+    horizontal = [math.hypot(float(x), float(y)) for x, y in steady[:, :2]]
+    u_axis = np.array([[x / h, y / h, 0.0] if h > 0 else [1.0, 0.0, 0.0]
+                       for (x, y), h in zip(steady[:, :2], horizontal, strict=True)])
+    speed = np.array([max(math.sqrt(float(x * x + y * y + z * z)), tb.min_airspeed_mps)
+                      for x, y, z in steady])
+    dryden = Dryden(np.tile(tb.sigma_mps, (n, 1)), np.tile(tb.scale_m, (n, 1)), speed,
+                    1.0 / s.aero.rate_hz(s.rates), seeds)
+    return WindField(steady, gusts, dryden, u_axis)
+
+
+def _unit(v: Sequence[float]) -> np.ndarray:
+    v = np.asarray(v, dtype=float)
+    norm = float(np.linalg.norm(v))
+    return v / norm if norm > 0 else v
+
+
+class RotorsWindForce:
+    """RotorS's wind force: ``mean_n`` (n, 3) N always, plus ``gust_n`` (n, 3) N over the
+    physics steps [first, last) of the gust, on the centre of mass, world frame. Prescribed, so
+    exact at physics-step resolution: a tick the gust starts or ends in is a schedule."""
+
+    def __init__(self, mean_n: np.ndarray, gust_n: np.ndarray, first: int, last: int,
+                 substeps: int, sim_dt: float):
+        self._calm = Wrench(np.asarray(mean_n, dtype=float))
+        self._gusty = Wrench(self._calm.force + np.asarray(gust_n, dtype=float))
+        self._first, self._last = first, last
+        self._substeps, self._dt = substeps, sim_dt
+        self._calm_is_zero = not np.any(self._calm.force)
+
+    def _at(self, gusty: bool) -> Wrench | None:
+        if gusty:
+            return self._gusty
+        return None if self._calm_is_zero else self._calm
+
+    def update(self, t: float, plant) -> Wrench | Schedule | None:
+        a = int(round(t / self._dt))
+        b = a + self._substeps
+        lo, hi = max(a, self._first), min(b, self._last)
+        if hi <= lo:
+            return self._at(False)
+        if lo == a and hi == b:
+            return self._at(True)
+        runs = [(lo - a, self._at(False)), (hi - lo, self._at(True)), (b - hi, self._at(False))]
+        return [(steps, w) for steps, w in runs if steps > 0]
+
+
+def force_from_scenario(s, n: int) -> RotorsWindForce | None:
+    f, r = s.wind.force, s.rates
+    if f.mean_n == 0 and (f.gust_n == 0 or f.gust_duration_s == 0):
+        return None
+    first = int(round(f.gust_start_s / r.sim_dt))
+    last = first + int(round(f.gust_duration_s / r.sim_dt))
+    return RotorsWindForce(np.tile(f.mean_n * _unit(f.direction), (n, 1)),
+                           np.tile(f.gust_n * _unit(f.gust_direction), (n, 1)),
+                           first, last, r.substeps, r.sim_dt)

@@ -1,0 +1,197 @@
+"""The ``[sensors]`` effects at run time: one :class:`Channel` per measured signal.
+
+A channel turns each sample of the true signal into what its reader gets: the true value taken
+``delay`` samples earlier, with bias + random walk + white noise added (for the attitude: the
+rotation exp(e / 2) applied on the right, e in body axes), then possibly lost, in which case the
+reader keeps its last value. Every parameter is a per-flight array (n, ...), so one batch can
+fly a population of sensors; :func:`from_scenario` gives every flight the scenario's.
+
+Random numbers: each flight has its own stream per signal and per effect (white, walk, drop-out),
+``SeedSequence(seed, spawn_key=(signal, effect))``, drawn :data:`CHUNK` samples at a time. A
+flight's draws therefore depend only on its seed, not on its batch or on the other effects, and
+the ``[noise]`` table's draws (``default_rng(seed)``) are not among them.
+"""
+
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+
+import numpy as np
+
+from quadmfc.contracts import Measurement
+from quadmfc.world.sensors import spec
+
+CHUNK = 500  # samples drawn at a time, per flight and stream
+WHITE, WALK, DROP = 0, 1, 2  # effect ids of the random streams
+
+
+def quat_times_rotation(q: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """q exp(e / 2): quaternions (n, 4) w x y z turned by rotation vectors e (n, 3), body axes,
+    normalised."""
+    angle = np.sqrt((e * e).sum(axis=1, keepdims=True))
+    half = 0.5 * angle
+    scale = np.where(angle > 0, np.sin(half) / np.where(angle > 0, angle, 1.0), 0.5)
+    w2, v2 = np.cos(half), e * scale
+    w1, v1 = q[:, :1], q[:, 1:]
+    out = np.empty_like(q)
+    out[:, :1] = w1 * w2 - (v1 * v2).sum(axis=1, keepdims=True)
+    out[:, 1:] = w1 * v2 + w2 * v1 + np.cross(v1, v2)
+    return out / np.sqrt((out * out).sum(axis=1, keepdims=True))
+
+
+def _add(value: np.ndarray, e: np.ndarray) -> np.ndarray:
+    return value + e
+
+
+class _Draws:
+    """Per-flight random samples of one stream, ``CHUNK`` at a time: ``at(i)`` (n, ...) is the
+    i-th sample of each flight's own generator. ``walk``: the running sum of the samples before
+    i (0 at i = 0) instead of the sample."""
+
+    def __init__(self, seeds: Sequence[int], signal: int, effect: int, shape: tuple[int, ...],
+                 uniform: bool = False, walk: bool = False):
+        self._gens = [np.random.default_rng(np.random.SeedSequence(int(s),
+                                                                   spawn_key=(signal, effect)))
+                      for s in seeds]
+        self._shape, self._uniform, self._walk = shape, uniform, walk
+        self._start = -CHUNK
+        self._block = np.empty(0)
+        self._carry = np.zeros((len(seeds), *shape))
+
+    def at(self, i: int) -> np.ndarray:
+        j = i - self._start
+        if j >= CHUNK:
+            self._refill(i)
+            j = i - self._start
+        return self._block[:, j]
+
+    def _refill(self, i: int) -> None:
+        size = (CHUNK, *self._shape)
+        block = np.stack([g.random(size) if self._uniform else g.standard_normal(size)
+                          for g in self._gens])
+        if self._walk:
+            total = np.cumsum(block, axis=1)
+            block, self._carry = self._carry[:, None] + total - block, self._carry + total[:, -1]
+        self._block, self._start = block, i
+
+
+class Channel:
+    """One signal's sensor, called once per sample of its reader: ``channel(i, value)`` with
+    ``i`` the sample index (0, 1, ...) and ``value`` the truth (n, m), returns the measurement.
+
+    ``std``, ``walk`` (unit/sqrt(s)) and ``dropout`` are (n,) or scalars, ``bias`` (n, 3) or
+    (3,), ``delay`` whole samples (n,) or a scalar, ``period_s`` the reader's sampling period.
+    ``combine(value, e)`` applies the error e (n, 3) (default: adds it).
+    """
+
+    def __init__(self, n: int, seeds: Sequence[int], signal: int, period_s: float, *, std=0.0,
+                 bias=(0.0, 0.0, 0.0), walk=0.0, delay=0, dropout=0.0,
+                 combine: Callable[[np.ndarray, np.ndarray], np.ndarray] = _add):
+        def per_flight(x, shape=()) -> np.ndarray:
+            return np.broadcast_to(np.asarray(x, dtype=float), (n, *shape)).copy()
+
+        self._combine = combine
+        self._bias = per_flight(bias, (3,)) if np.any(bias) else None
+        self._std = per_flight(std)[:, None] if np.any(std) else None
+        self._walk = (per_flight(walk)[:, None] * np.sqrt(period_s)) if np.any(walk) else None
+        self._dropout = per_flight(dropout) if np.any(dropout) else None
+        self._white_draws = _Draws(seeds, signal, WHITE, (3,)) if self._std is not None else None
+        self._walk_draws = (_Draws(seeds, signal, WALK, (3,), walk=True)
+                            if self._walk is not None else None)
+        self._drop_draws = (_Draws(seeds, signal, DROP, (), uniform=True)
+                            if self._dropout is not None else None)
+        delay = np.broadcast_to(np.asarray(delay, dtype=int), (n,))
+        self._delay = delay.copy() if delay.any() else None
+        self._uniform_delay = int(delay[0]) if (delay == delay[0]).all() else None
+        self._buffer: np.ndarray | None = None
+        self._rows = np.arange(n)
+        self._held: np.ndarray | None = None
+
+    def __call__(self, i: int, value: np.ndarray) -> np.ndarray:
+        if self._delay is not None:
+            value = self._delayed(i, value)
+        e = self._bias
+        if self._walk_draws is not None:
+            w = self._walk * self._walk_draws.at(i)
+            e = w if e is None else e + w
+        if self._white_draws is not None:
+            w = self._std * self._white_draws.at(i)
+            e = w if e is None else e + w
+        if e is not None:
+            value = self._combine(value, e)
+        if self._drop_draws is not None:
+            if self._held is not None:
+                lost = self._drop_draws.at(i) < self._dropout
+                value = np.where(lost[:, None], self._held, value)
+            self._held = np.array(value)
+        return value
+
+    def _delayed(self, i: int, value: np.ndarray) -> np.ndarray:
+        """The value ``delay`` samples ago (the first sample until there is one)."""
+        if self._buffer is None:
+            self._buffer = np.repeat(np.asarray(value, dtype=float)[None],
+                                     int(self._delay.max()) + 1, axis=0)
+        size = len(self._buffer)
+        self._buffer[i % size] = value
+        if self._uniform_delay is not None:
+            return self._buffer[max(i - self._uniform_delay, 0) % size].copy()
+        return self._buffer[np.maximum(i - self._delay, 0) % size, self._rows]
+
+
+class PositionSensors:
+    """The position-rate channels: ``apply(k, meas)`` replaces the measurement's position,
+    velocity and specific force by what their channels give at position tick ``k``."""
+
+    def __init__(self, channels: dict[str, Channel]):
+        self.channels = dict(channels)
+
+    def apply(self, k: int, meas: Measurement) -> Measurement:
+        return replace(meas, **{f: ch(k, getattr(meas, f)) for f, ch in self.channels.items()})
+
+
+class AttitudeSensors:
+    """The attitude-rate channels: ``apply(i, quat (n,4), rates (n,3)) -> (quat, rates)`` at
+    attitude tick ``i``, what the attitude loop (and, at t_k, the position loop) reads."""
+
+    def __init__(self, attitude: Channel | None, rates: Channel | None):
+        self.attitude, self.rates = attitude, rates
+
+    def apply(self, i: int, quat: np.ndarray, rates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self.attitude is not None:
+            quat = self.attitude(i, quat)
+        if self.rates is not None:
+            rates = self.rates(i, rates)
+        return quat, rates
+
+
+# the Measurement field each position-rate signal replaces
+_FIELDS = {"position": "pos", "velocity": "vel", "accelerometer": "specific_force"}
+
+
+def _channels(s, seeds: Sequence[int], names: Sequence[str], period_s: float) -> dict:
+    out = {}
+    for name, _, _, stream in spec.SIGNALS:
+        if name not in names:
+            continue
+        e = spec.effects(s.sensors, name)
+        if not e.any:
+            continue
+        out[name] = Channel(
+            len(seeds), seeds, stream, period_s, std=e.std, bias=e.bias, walk=e.walk,
+            delay=spec.delay_steps(e.delay_s, period_s), dropout=e.dropout,
+            combine=quat_times_rotation if name == "attitude" else _add,
+        )
+    return out
+
+
+def from_scenario(s, seeds: Sequence[int], n_ticks: int) -> PositionSensors | None:
+    """The scenario's position-rate channels, or None if it has none."""
+    found = _channels(s, seeds, tuple(_FIELDS), s.rates.position_dt)
+    return PositionSensors({_FIELDS[k]: ch for k, ch in found.items()}) if found else None
+
+
+def attitude_from_scenario(s, seeds: Sequence[int], n_ticks: int) -> AttitudeSensors | None:
+    """The scenario's attitude-rate channels, or None if it has none."""
+    found = _channels(s, seeds, spec.ATTITUDE_RATE, s.rates.attitude_dt)
+    if not found:
+        return None
+    return AttitudeSensors(found.get("attitude"), found.get("rates"))
