@@ -225,8 +225,8 @@ def test_sigterm_and_kill_9_keep_the_finished_section_and_the_rerun_resumes(tmp_
 def test_a_stale_sweep_parts_folder_is_flown_again(tmp_path, monkeypatch):
     """An earlier report killed mid-sweep with another plan left ``data/*.parts``; the sweep
     section flies its own instead of failing after the flying before it."""
-    small = report.Plan(duration_s=0.3, budget=4, seeds=1, points=2, sweep_duration_s=0.3,
-                        popsize=4)
+    small = report.Plan(duration_s=0.3, budget=4, seeds=1, scenario_seeds=1, points=2,
+                        sweep_duration_s=0.3, popsize=4)
     real = report.sections
     monkeypatch.setattr(report.Plan, "of", classmethod(lambda cls, quick: small))
     monkeypatch.setattr(report, "SWEEPS", report.SWEEPS[:1])

@@ -78,6 +78,7 @@ class Plan:
     duration_s: float | None  # None: each scenario's own
     budget: int  # tuning flights per tuned value per CMA-ES seed
     seeds: int  # sweep seeds per point
+    scenario_seeds: int  # seeds of each scenario per controller (one batch)
     points: int  # sweep points per axis
     sweep_duration_s: float
     popsize: int | None  # CMA-ES's; None: its default for the number of parameters
@@ -85,10 +86,10 @@ class Plan:
     @classmethod
     def of(cls, quick: bool) -> "Plan":
         if quick:
-            return cls(duration_s=4.0, budget=1, seeds=1, points=3, sweep_duration_s=4.0,
-                       popsize=3)
-        return cls(duration_s=None, budget=100, seeds=10, points=7, sweep_duration_s=20.0,
-                   popsize=None)
+            return cls(duration_s=4.0, budget=1, seeds=1, scenario_seeds=2, points=3,
+                       sweep_duration_s=4.0, popsize=3)
+        return cls(duration_s=None, budget=100, seeds=10, scenario_seeds=10, points=7,
+                   sweep_duration_s=20.0, popsize=None)
 
 
 @dataclasses.dataclass
@@ -118,31 +119,38 @@ class Page:
         self.blocks.append(("img", (path, caption)))
 
     def html(self, title: str) -> str:
-        out = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
-               "</title><style>body{font-family:sans-serif;max-width:1100px;margin:auto;"
-               "padding:1em}table{border-collapse:collapse}td,th{border:1px solid #ccc;"
-               "padding:3px 8px;text-align:right}td:first-child,th:first-child{text-align:"
-               "left}img{max-width:100%}figcaption{color:#555;font-size:90%}pre{background:"
-               "#f4f4f4;padding:.5em;overflow-x:auto}</style></head><body>",
-               f"<h1>{html.escape(title)}</h1>"]
+        """One self-contained page: a table of contents beside the text (hidden in print),
+        figures inlined, nothing split across printed pages that can be kept whole."""
+        body, toc, ids = [], [], set()
         for kind, c in self.blocks:
             if kind == "h":
-                out.append(f"<h{c[0]}>{_inline(c[1])}</h{c[0]}>")
+                anchor = _anchor(c[1], ids)
+                if c[0] <= 3:  # a scenario's heading in the contents: its name only
+                    short = c[1].split(":")[0] if c[0] == 3 else c[1]
+                    toc.append(f"<li class='l{c[0]}'><a href='#{anchor}'>{_inline(short)}</a>"
+                               "</li>")
+                body.append(f"<h{c[0]} id='{anchor}'>{_inline(c[1])}</h{c[0]}>")
             elif kind == "p":
-                out.append(f"<p>{_inline(c)}</p>")
+                body.append(f"<p>{_inline(c)}</p>")
             elif kind == "code":
-                out.append(f"<pre>{html.escape(c)}</pre>")
+                body.append(f"<pre><code>{html.escape(c)}</code></pre>")
             elif kind == "table":
                 head = "".join(f"<th>{_inline(x)}</th>" for x in c[0])
-                body = "".join("<tr>" + "".join(f"<td>{_inline(x)}</td>" for x in r)
+                rows = "".join("<tr>" + "".join(f"<td>{_inline(x)}</td>" for x in r)
                                + "</tr>" for r in c[1:])
-                out.append(f"<table><tr>{head}</tr>{body}</table>")
+                body.append(f"<div class='wide'><table><tr>{head}</tr>{rows}</table></div>")
             else:  # a figure, inlined so that the page is one self-contained file
                 data = base64.b64encode((self.folder / c[0]).read_bytes()).decode()
-                out.append(f"<figure><img src='data:image/png;base64,{data}' alt=''>"
-                           f"<figcaption>{_inline(c[1])}</figcaption></figure>")
-        out.append("</body></html>")
-        return "\n".join(out)
+                body.append(f"<figure><img src='data:image/png;base64,{data}' "
+                            f"alt='{html.escape(c[1], quote=True)}'>"
+                            f"<figcaption>{_inline(c[1])}</figcaption></figure>")
+        return "\n".join([
+            f"<!doctype html><html lang='en'><head><meta charset='utf-8'>"
+            f"<meta name='viewport' content='width=device-width, initial-scale=1'>"
+            f"<title>{html.escape(title)}</title><style>{STYLE}</style></head><body>",
+            "<nav id='toc' aria-label='contents'><p><b>Contents</b></p><ul>" + "".join(toc)
+            + "</ul></nav><main>", f"<h1>{html.escape(title)}</h1>", *body,
+            "</main></body></html>"])
 
     def markdown(self, title: str) -> str:
         out = [f"# {title}", ""]
@@ -164,16 +172,118 @@ class Page:
 
 
 def _inline(text: str) -> str:
-    """Markdown's inline code as HTML: the text escaped, each `span` as <code>span</code>."""
-    return re.sub(r"`([^`]+)`", r"<code>\1</code>", html.escape(text))
+    """Markdown's inline code and bold as HTML: the text escaped, each `span` as
+    <code>span</code>, each **span** as <strong>span</strong>."""
+    out = re.sub(r"`([^`]+)`", r"<code>\1</code>", html.escape(text))
+    return re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", out)
+
+
+def _anchor(text: str, taken: set[str]) -> str:
+    """A heading's id: its words in lower case joined by ``-``, made unique on the page."""
+    base = re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-")[:60] or "section"
+    anchor, i = base, 2
+    while anchor in taken:
+        anchor, i = f"{base}-{i}", i + 1
+    taken.add(anchor)
+    return anchor
+
+
+# the page's one style sheet: a contents column beside the text on a screen; in print (and
+# on a narrow screen) the text alone, no figure or table split across pages
+STYLE = (
+    "body{font-family:system-ui,sans-serif;margin:0;display:flex;gap:1.5em;line-height:1.45;"
+    "color:#222}"
+    "nav#toc{position:sticky;top:0;align-self:flex-start;height:100vh;overflow-y:auto;"
+    "flex:0 0 15em;padding:1em;border-right:1px solid #ddd;font-size:88%;background:#fafafa}"
+    "nav#toc ul{list-style:none;padding:0;margin:0}nav#toc li.l3{padding-left:1em}"
+    "nav#toc a{text-decoration:none;color:#0a58a8}"
+    "main{max-width:1100px;padding:1em;min-width:0}"
+    "table{border-collapse:collapse;margin:.5em 0}.wide{overflow-x:auto}"
+    "td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}"
+    "td:first-child,th:first-child{text-align:left}"
+    "img{max-width:100%}figure{margin:1em 0}figcaption{color:#555;font-size:90%}"
+    "code{font-family:ui-monospace,monospace;background:#f0f0f0;padding:0 .2em;"
+    "border-radius:3px}pre{background:#f4f4f4;padding:.5em;overflow-x:auto}"
+    "pre code{background:none;padding:0}"
+    "@media (max-width:900px){nav#toc{display:none}}"
+    "@media print{nav#toc{display:none}body{display:block}main{max-width:none}"
+    "figure,table,pre{break-inside:avoid}h2,h3{break-after:avoid}"
+    "img{max-height:24cm;object-fit:contain}}")
 
 
 def _fmt(v: float | None) -> str:
     return "-" if v is None else f"{v:.3g}"
 
 
+# quick: a flight's first event is moved to this time if it comes later (from the floor the
+# vehicle needs its take-off and settling first), and the flight ends AFTER_EVENT_S after its
+# last event ends
+QUICK_EVENT_S = {True: 4.0, False: 1.0}  # start.on_floor -> s
+AFTER_EVENT_S = 2.0
+
+
+def events(s: scenario.Scenario) -> list[tuple[float, float]]:
+    """(start, end) in s of every event of ``s``: each table of the resolved scenario with a
+    ``start_s`` (a disturbance, a motor fault, a gust...), ending ``duration_s`` later if it
+    has one."""
+    out = []
+
+    def walk(v: Any) -> None:
+        if isinstance(v, dict):
+            if isinstance(v.get("start_s"), int | float):
+                out.append((float(v["start_s"]),
+                            float(v["start_s"]) + float(v.get("duration_s", 0.0))))
+            for x in v.values():
+                walk(x)
+        elif isinstance(v, list):
+            for x in v:
+                walk(x)
+
+    walk({k: v for k, v in to_table(s).items() if k != "duration_s"})
+    return sorted(out)
+
+
+def _shifted(obj: Any, dt: float) -> Any:
+    """``obj`` (a scenario or one of its tables) with every ``start_s`` in it moved by ``dt``."""
+    if isinstance(obj, tuple):
+        return tuple(_shifted(x, dt) for x in obj)
+    if not dataclasses.is_dataclass(obj) or isinstance(obj, type):
+        return obj
+    changes = {}
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if f.name == "start_s" and isinstance(v, float):
+            changes[f.name] = v + dt
+        elif dataclasses.is_dataclass(v) or isinstance(v, tuple):
+            new = _shifted(v, dt)
+            if new is not v:
+                changes[f.name] = new
+    return dataclasses.replace(obj, **changes) if changes else obj
+
+
 def _overrides(plan: Plan) -> list[str]:
     return [] if plan.duration_s is None else [f"duration_s={plan.duration_s}"]
+
+
+def flown_scenario(name: str, plan: Plan) -> tuple[scenario.Scenario, str]:
+    """The scenario ``name`` as the report flies it, and what was changed, in words. The full
+    report flies the file. Quick flies ``plan.duration_s``; a scenario with events has them
+    moved earlier together (its first to :data:`QUICK_EVENT_S`) and flies until
+    :data:`AFTER_EVENT_S` after the last one ends, so that every event happens in the
+    shortened flight."""
+    s = scenario.load(name, _overrides(plan))
+    if plan.duration_s is None:
+        return s, ""
+    own = scenario.load(name)
+    found = events(own)
+    if not found:
+        return s, f"flown for {s.duration_s:g} s (of {own.duration_s:g})"
+    dt = min(0.0, QUICK_EVENT_S[own.start.on_floor] - found[0][0])
+    duration = max(plan.duration_s, float(np.ceil(found[-1][1] + dt + AFTER_EVENT_S)))
+    s = dataclasses.replace(_shifted(own, dt), duration_s=min(duration, own.duration_s))
+    at = ", ".join(f"{a + dt:g} s" for a, _ in found)
+    moved = f", its events moved {-dt:g} s earlier (to {at})" if dt else ""
+    return s, f"flown for {s.duration_s:g} s (of {own.duration_s:g}){moved}"
 
 
 NUMERICAL_ZERO = 1e-9  # below this a metric is round-off, and equal values tie
@@ -251,40 +361,82 @@ class Section:
     read: Callable[[Any], None] = lambda result: None
 
 
-def _scenario_section(page: Page, name: str, plan: Plan, tuned: dict[str, Any]) -> None:
-    from quadmfc.outputs import plots
+def _scenario_section(page: Page, name: str, plan: Plan, tuned: dict[str, Any]) -> dict:
+    """One bundled scenario, every controller at stated and tuned gains, ``plan.scenario_seeds``
+    seeds each (one batch per controller): the metrics table (means over the seeds that flew to
+    the end), who wins each row, the tracking errors as small multiples. Returns, per
+    controller, each seed's 3-D RMSE (None if it did not fly to the end) and status."""
+    from quadmfc.outputs import reportfigures
 
-    s = scenario.load(name, _overrides(plan))
-    s = _with_tuned(s, tuned)
+    base, changed = flown_scenario(name, plan)
+    source = name
+    if changed:  # the quick scenario as flown, to fly it again
+        source = _quick_file(name)
+        with _writing(page.folder / source), replacing(page.folder / source) as tmp:
+            tmp.write_text(f"# {name} as `quadmfc report --quick` flies it: {changed}\n"
+                           + scenario.dump(base), encoding="utf-8")
+    s = _with_tuned(base, tuned)
     names = [*s.controllers, *tuned]
-    logs = [sim.fly(s, c) for c in names]
-    ms = [metrics.compute(log) for log in logs]
-    page.heading(f"{name}: {s.description}")
+    seeds = [s.seed + i for i in range(plan.scenario_seeds)]
+    logs = [sim.fly(s, c, n=len(seeds), seeds=seeds) for c in names]
+    ms = [[metrics.compute(log, i) for i in range(len(seeds))] for log in logs]
+    page.heading(f"{name}: {s.description}", 3)
+    shown = [e for e in events(s) if e[0] < s.duration_s]
+    if changed:
+        page.text(f"Quick: {changed}; as flown: `{source}` beside this page.")
     rows = [["measure", *names]]
     sentences = []
     for metric, axis, what in ROWS:
-        if metric not in ms[0]:
+        if metric not in ms[0][0]:
             continue
-        values = [m[metric][axis] for m in ms]
+        values = []
+        for log, m in zip(logs, ms, strict=True):
+            ok = [m[i][metric][axis] for i in range(len(seeds)) if log.status[i].completed]
+            ok = [v for v in ok if v is not None]
+            values.append(float(np.mean(ok)) if ok else None)
         if all(v is None for v in values):
             continue
-        # a flight that ended early keeps only its max_abs_error, over a shorter flight: shown
-        # with when it ended, never ranked
-        ended = [None if log.status[0].completed else log.status[0].t_s for log in logs]
-        rows.append([what, *(_fmt(v) if t is None or v is None else f"{_fmt(v)} until t = "
-                             f"{t:.4g} s" for v, t in zip(values, ended, strict=True))])
-        sentence = _winners(names, [v if t is None else None
-                                    for v, t in zip(values, ended, strict=True)], what)
+        rows.append([what, *map(_fmt, values)])
+        sentence = _winners(names, values, what + f" (mean over {len(seeds)} seeds)")
         if sentence:
             sentences.append(sentence)
-    rows.append(["status", *(log.status[0].code for log in logs)])
+    rows.append(["status", *(", ".join(f"{c} {k}" if len(seeds) > 1 else c for c, k in
+                                       _codes(log)) for log in logs)])
     page.table(rows)
     page.text(" ".join(sentences))
-    page.figure(Path(f"{name}.png"), f"{name} flown with " + ", ".join(names)
-                + (f" ({', '.join(_overrides(plan))})" if _overrides(plan) else "")
-                + "; *_tuned: the gains tuned below. Reproduce: quadmfc compare " + name
-                + "".join(f" --set {o}" for o in _overrides(plan)),
-                lambda path: plots.figure(logs, path, ", ".join(_overrides(plan))))
+    page.figure(Path(f"{name}.png"), f"{name}: the tracking error of each controller at its "
+                f"stated gains (solid) and tuned (dashed), seed {s.seed}"
+                + (f" ({changed})" if changed else "") + ". Reproduce"
+                + (" (in this page's folder)" if changed else "") + f": quadmfc compare {source} "
+                + " ".join(f"--ctrl {c}" for c in s.controllers),
+                lambda path: reportfigures.errors(logs, path, [a for a, _ in shown],
+                                                  "quick" if changed else ""))
+    return {c: {"rmse": [m[i]["rmse"]["3d"] if log.status[i].completed else None
+                         for i in range(len(seeds))],
+                "status": [st.code for st in log.status]}
+            for c, log, m in zip(names, logs, ms, strict=True)}
+
+
+def _quick_file(name: str) -> str:
+    return f"{DATA}/quick-{name}.toml"
+
+
+def _codes(log) -> list[tuple[str, int]]:
+    """Each status code of ``log``'s flights with how many flights ended so, in order."""
+    counts: dict[str, int] = {}
+    for st in log.status:
+        counts[st.code] = counts.get(st.code, 0) + 1
+    return list(counts.items())
+
+
+def _read_scenario(result: Any) -> None:
+    """A scenario section's result read back: controller -> rmse and status lists."""
+    for c, r in result.items():
+        if not isinstance(c, str) or len(r["rmse"]) != len(r["status"]):
+            raise ValueError(f"{c!r}: not a scenario section's result")
+        for v in r["rmse"]:
+            if v is not None and not isinstance(v, float):
+                raise TypeError(f"{c!r}: an RMSE that is not a number: {v!r}")
 
 
 def _with_tuned(s: scenario.Scenario, tuned: dict[str, Any]) -> scenario.Scenario:
@@ -300,7 +452,8 @@ def _tuned_json(result: tune.Result) -> dict[str, Any]:
     return {"controller": result.controller, "kind": result.kind,
             "params": to_table(result.params), "cost": result.cost,
             "start_cost": result.start_cost, "history": [list(h) for h in result.history],
-            "flights": result.flights}
+            "flights": result.flights,
+            "seed_best": [[h[0] for h in s.history] for s in result.seeds]}
 
 
 def _tuned(results: dict[str, Any]) -> dict[str, tune.Result]:
@@ -318,6 +471,8 @@ def _tuned(results: dict[str, Any]) -> dict[str, tune.Result]:
 
 
 def _tuning(page: Page, plan: Plan, progress: Callable[[str], None]) -> dict[str, Any]:
+    from quadmfc.outputs import reportfigures
+
     cost = tune.Cost(effort_weight=0.01)
     scenarios = [scenario.load(n, _overrides(plan)) for n in TUNING_SET]
     page.text(f"Each controller's numeric parameters were tuned by CMA-ES on the mean over "
@@ -332,12 +487,16 @@ def _tuning(page: Page, plan: Plan, progress: Callable[[str], None]) -> dict[str
                            seed=1)
         out[f"{name}_tuned"] = result
         rows.append([name, _fmt(result.start_cost), _fmt(result.cost), str(result.flights)])
-        if result.history:
-            page.figure(Path(f"tune-{name}.png"), f"tuning {name} on {' + '.join(TUNING_SET)}: "
-                        f"best and median cost per generation. Reproduce: quadmfc tune "
-                        f"{' '.join(TUNING_SET)} --ctrl {name} --budget-per-param {plan.budget} "
-                        f"--effort-weight {cost.effort_weight}",
-                        lambda path, r=result: tune.figure(r, path, " + ".join(TUNING_SET)))
+    histories = {r.controller: {"start": r.start_cost,
+                                "seeds": [[h[0] for h in s.history] for s in r.seeds]}
+                 for r in out.values()}
+    page.figure(Path("tuning.png"), f"every controller tuned on {' + '.join(TUNING_SET)}: "
+                f"the best cost so far per generation, {tune.MIN_SEEDS} CMA-ES seeds each. "
+                f"Reproduce: quadmfc tune {' '.join(TUNING_SET)} --ctrl NAME "
+                f"--budget-per-param {plan.budget} --effort-weight {cost.effort_weight} "
+                "--rng-seed 1" + (f" --popsize {plan.popsize}" if plan.popsize else "")
+                + "".join(f" --set {o}" for o in _overrides(plan)),
+                lambda path: reportfigures.tuning(histories, path, " + ".join(TUNING_SET)))
     page.table(rows)
     best = min(out.values(), key=lambda r: r.cost)
     page.text(f"After tuning, {best.controller} has the lowest cost ({_fmt(best.cost)}); "
@@ -375,7 +534,7 @@ def _fresh_parts(out: Path) -> None:
 
 
 def _robustness(page: Page, plan: Plan, progress: Callable[[str], None], title: str, name: str,
-                sets: tuple[str, ...], key: str, lo: float, hi: float) -> None:
+                sets: tuple[str, ...], key: str, lo: float, hi: float) -> dict[str, Any]:
     from quadmfc.outputs import sweepplot
 
     progress(f"sweep: {title}")
@@ -399,6 +558,7 @@ def _robustness(page: Page, plan: Plan, progress: Callable[[str], None], title: 
                 + f" --grid '{key}=[{', '.join(map(repr, grid.values))}]' --seeds "
                 f"{plan.seeds}", lambda path: sweepplot.figure(table, d, path))
     page.text(hardest(table, key, grid.values[-1]))
+    return {"title": title, "medians": medians(table, key, grid.values[-1])}
 
 
 def _points(key: str, lo: float, hi: float, plan: Plan) -> list[float]:
@@ -406,6 +566,17 @@ def _points(key: str, lo: float, hi: float, plan: Plan) -> list[float]:
     if key.endswith("delay_s"):  # whole position periods
         values = np.round(values / 0.01) * 0.01
     return [float(f"{v:.6g}") for v in dict.fromkeys(values)]
+
+
+def medians(table: Any, key: str, value: Any) -> dict[str, float | None]:
+    """Per controller, the median 3-D RMSE of the flights that were ok at ``key`` = ``value``
+    (None if none was)."""
+    rows = [r for r in table.to_pylist() if r[key] == value]
+    out = {}
+    for c in dict.fromkeys(r["controller"] for r in rows):
+        ok = [r["rmse_3d"] for r in rows if r["controller"] == c and r["status"] == OK]
+        out[c] = float(np.median(ok)) if ok else None
+    return out
 
 
 def hardest(table: Any, key: str, value: Any) -> str:
@@ -482,27 +653,83 @@ def _lag_free_miss(flown: dict, rates: np.ndarray) -> float:
 
 
 def sections(plan: Plan, quick: bool, progress: Callable[[str], None]) -> list[Section]:
-    """The report's sections, in page order."""
-    tuning = scenario.load(TUNING_SET[0], _overrides(plan)).controllers
-    out = [Section("tuning", lambda page, _: _tuning(page, plan, progress),
-                   tuple(f"tune-{c}.png" for c in tuning),
+    """The report's sections, in the order they are flown (the tuning first: the scenarios
+    fly its gains); :data:`PAGE_ORDER` places them on the page."""
+    out = [Section("tuning", lambda page, _: _tuning(page, plan, progress), ("tuning.png",),
                    "Tuning: every controller, the same cost and budget",
                    lambda result: _tuned({"tuning": result}))]
     for i, name in enumerate(scenario.bundled()):
-        def make(page: Page, results: dict[str, Any], name: str = name) -> None:
+        def make(page: Page, results: dict[str, Any], name: str = name) -> dict:
             progress(f"scenario {name}")
-            _scenario_section(page, name, plan, _tuned(results))
+            return _scenario_section(page, name, plan, _tuned(results))
 
-        out.append(Section(f"scenario-{name}", make, (f"{name}.png",), None if i else
-                           "The bundled scenarios, at stated and tuned gains"))
+        out.append(Section(f"scenario-{name}", make, (f"{name}.png", _quick_file(name)),
+                           None if i else
+                           "The bundled scenarios, at stated and tuned gains", _read_scenario))
     for i, (title, name, sets, key, (lo, hi)) in enumerate(SWEEPS):
         out.append(Section(
             f"sweep-{key}", lambda page, _, a=(title, name, sets, key, lo, hi):
             _robustness(page, plan, progress, *a), (f"sweep-{key}.png", _sweep_data(key)),
-            None if i else "Robustness"))
+            None if i else "Robustness", _read_sweep))
     out.append(Section("stability", lambda page, _: _stability(page, quick, progress),
                        () if quick else ("stability-map.png",), "The iPD's stability map"))
     return out
+
+
+# where each section goes on the page, by the start of its key: the details after the verdict,
+# the scenarios first, then robustness, then how the tuned gains were found
+PAGE_ORDER = ("scenario-", "sweep-", "tuning", "stability")
+OVERVIEW = "ranking.png"
+
+
+def _place(key: str) -> int:
+    """Where a section goes on the page (:data:`PAGE_ORDER`; any other after them, in the
+    order flown: Python's sort is stable)."""
+    return next((i for i, prefix in enumerate(PAGE_ORDER) if key.startswith(prefix)),
+                len(PAGE_ORDER))
+
+
+def _read_sweep(result: Any) -> None:
+    if not isinstance(result["title"], str) or not all(
+            v is None or isinstance(v, float) for v in result["medians"].values()):
+        raise ValueError("not a sweep section's result")
+
+
+def _verdict(page: Page, results: dict[str, Any], plan: Plan) -> None:
+    """The verdict, the results table and the overview figure, from the sections' results."""
+    from quadmfc.outputs import reportfigures
+    from quadmfc.studies import verdict
+
+    flown = {k.removeprefix("scenario-"): v for k, v in results.items()
+             if k.startswith("scenario-")}
+    hardest_ = {r["title"]: r["medians"] for k, r in results.items() if k.startswith("sweep-")}
+    page.heading("Verdict")
+    page.text(verdict.CLAIM)
+    if not flown:
+        page.text("No bundled scenario was flown: there is nothing to say of the claim.")
+        return
+    page.text(f"**{verdict.conclusion(flown)}**")
+    page.text(verdict.comparison(flown, "pd", "ipd", "At the paper's gains") + " "
+              + verdict.comparison(flown, "pd_tuned", "ipd_tuned",
+                                   "After tuning both on the same cost and budget")
+              + " Each ratio below is paired by seed (the same noise and world for both), "
+                "its mean with a 95 % bootstrap interval over the seeds:")
+    page.table(verdict.ratio_table(flown, [("pd", "ipd"), ("pd_tuned", "ipd_tuned")]))
+    for sentence in (
+            verdict.robustness(hardest_, "pd", "ipd"), verdict.best_per_scenario(flown),
+            "One airframe (RotorS's hummingbird); each scenario flown with "
+            f"{plan.scenario_seeds} seeds per controller, one batch each."):
+        if sentence:
+            page.text(sentence)
+    page.heading("Results")
+    page.text(f"3-D RMSE, m: the mean over the seeds that flew to the end (their range in "
+              f"brackets); {verdict.FLAG}: a flight flagged oscillating (its numbers kept); a "
+              "status code: flights that ended early (how many of the seeds).")
+    page.table(verdict.table(flown))
+    page.figure(Path(OVERVIEW), "every controller on every bundled scenario, ranked by RMSE. "
+                "Reproduce: quadmfc report" + (" --quick" if plan.duration_s else ""),
+                lambda path: reportfigures.ranking(flown, path, "quick" if plan.duration_s
+                                                   else ""))
 
 
 PAGES = ("index.html", "report.md")
@@ -515,7 +742,7 @@ def _checkpoint(folder: Path, key: str) -> Path:
 
 def _files(folder: Path, todo: Sequence[Section]) -> list[Path]:
     """Every file the report writes into ``folder``."""
-    names = [*PAGES, f"{DATA}/versions.json"]
+    names = [*PAGES, OVERVIEW, f"{DATA}/versions.json"]
     for s in todo:
         names += [*s.outputs, f"{DATA}/section-{s.key}.json"]
     return [folder / n for n in names]
@@ -646,27 +873,33 @@ def build(folder: Path, quick: bool = False,
               "computed from the numbers. Versions: " + ", ".join(
                   f"{k} {v}" for k, v in versions().items()) + ". Seeds: each scenario's own "
               f"(0 unless it says), sweeps {plan.seeds} per point from 0."
-              + (" Quick: shorter flights, fewer seeds and a small tuning budget; the numbers "
-                 "check the machinery, not the science." if quick else ""))
+              + (" **Quick: a smoke test.** Shorter flights (each long enough for its events), "
+                 "fewer seeds and a small tuning budget: the numbers check the machinery, not "
+                 "the science; `quadmfc report` without `--quick` is the report." if quick
+                 else ""))
     results: dict[str, Any] = {}
+    blocks: dict[str, list] = {}
     resumed, done = [], []
     try:
         for s in todo:
-            if s.heading:
-                page.heading(s.heading)
+            head = [("h", (2, s.heading))] if s.heading else []
             stamp = _stamp(s.key, plan, quick)
             kept = _resumed(folder, s, stamp)
             if kept is not None:
                 progress(f"{s.key}: kept from an earlier run")
-                page.blocks += kept["blocks"]
+                blocks[s.key] = head + kept["blocks"]
                 results[s.key] = kept["result"]
                 resumed.append(s.key)
             else:
                 part = Page(folder)
                 results[s.key] = s.make(part, results)
                 _keep(folder, s.key, stamp, part.blocks, results[s.key])
-                page.blocks += part.blocks
+                blocks[s.key] = head + part.blocks
             done.append(s.key)
+        with _writing(folder / OVERVIEW):
+            _verdict(page, results, plan)
+        for key in sorted(blocks, key=_place):
+            page.blocks += blocks[key]
         seconds = time.perf_counter() - start
         page.text(f"This report took {seconds:.0f} s to make"
                   + (f" ({len(resumed)} of {len(todo)} sections kept from an earlier run of "

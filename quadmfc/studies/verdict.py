@@ -1,0 +1,184 @@
+"""The report's verdict: the paper's claim, and what the flights say of it, every sentence
+computed from the numbers with its uncertainty; and the one results table.
+
+The inputs are what the report's sections return (JSON): per scenario, per controller, each
+seed's 3-D RMSE (m; None for a flight that did not fly to the end) and status code; the
+robustness sweeps' per-controller median RMSE at their hardest point.
+
+Comparisons are paired by seed (the same seed is the same noise and the same world for both
+controllers): the ratio PD RMSE / iPD RMSE of each seed, its mean with a 95 % bootstrap
+interval over seeds (:func:`quadmfc.studies.sweep.stats`). A scenario without randomness flies
+the same for every seed: then the ratio is exact and the sentence says so rather than
+printing an interval of zero width as if it were measured. A flight flagged oscillating
+(``oscillating``) keeps its numbers but is marked; one that ended early is never ranked.
+"""
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from quadmfc.studies.sweep import stats
+
+CLAIM = ("The paper's claim: the intelligent PD (iPD) improves on the classical PD in "
+         "tracking and in robustness, rejecting the impulse (its Fig. 5) and the extra payload "
+         "(its Fig. 7) better, at the gains of its Table II.")
+FLAG = "\u2691"  # marks a cell with a flight flagged oscillating
+
+Results = Mapping[str, Mapping[str, Mapping[str, Sequence[Any]]]]
+
+
+def _fmt(v: float | None) -> str:
+    return "-" if v is None else f"{v:.3g}"
+
+
+def ratios(results: Results, a: str, b: str) -> dict[str, dict[str, Any]]:
+    """Per scenario where both ``a`` and ``b`` flew: the ratio RMSE(a) / RMSE(b) per seed where
+    both flew to the end (``values``), its :func:`stats`, and ``exact`` when every seed gave
+    the same ratio (a scenario without randomness); ``missing`` counts the seeds left out."""
+    out = {}
+    for name, per in results.items():
+        if a not in per or b not in per:
+            continue
+        pairs = [(x, y) for x, y in zip(per[a]["rmse"], per[b]["rmse"], strict=True)
+                 if x is not None and y is not None and y > 0]
+        v = np.array([x / y for x, y in pairs])
+        out[name] = {"values": v, "stats": stats(v), "exact": v.size > 1 and np.ptp(v) == 0,
+                     "missing": len(per[a]["rmse"]) - v.size}
+    return out
+
+
+def _ratio_text(r: dict[str, Any]) -> str:
+    st = r["stats"]
+    if st["n"] == 0:
+        return "no seed where both flew to the end"
+    if r["exact"]:
+        text = f"{_fmt(st['mean'])} (the same for all {st['n']} seeds: nothing random)"
+    elif st["ci_low"] is None:
+        text = f"{_fmt(st['mean'])} (one seed: no interval)"
+    else:
+        text = f"{_fmt(st['mean'])} [95 % CI {_fmt(st['ci_low'])}, {_fmt(st['ci_high'])}]"
+    if r["missing"]:
+        text += f", {r['missing']} seed(s) left out (a flight ended early)"
+    return text
+
+
+def _better(r: dict[str, Any]) -> bool | None:
+    """True when ``b`` is better than ``a`` beyond the interval (ratio a/b above 1), False
+    when worse, None when the interval holds 1 or there is no number."""
+    st = r["stats"]
+    if st["n"] == 0:
+        return None
+    lo, hi = (st["mean"], st["mean"]) if st["ci_low"] is None else (st["ci_low"], st["ci_high"])
+    return True if lo > 1 else False if hi < 1 else None
+
+
+def comparison(results: Results, a: str, b: str, when: str) -> str:
+    """A sentence: on how many scenarios ``b`` has the lower RMSE than ``a`` beyond the
+    interval of the paired ratio (:func:`ratio_table` gives the ratios)."""
+    rs = ratios(results, a, b)
+    if not rs:
+        return f"{when}: {a} and {b} were not both flown."
+    verdicts = {name: _better(r) for name, r in rs.items()}
+    wins = [n for n, v in verdicts.items() if v]
+    losses = [n for n, v in verdicts.items() if v is False]
+    unsure = [n for n, v in verdicts.items() if v is None]
+    text = (f"{when}, {b} has a lower RMSE than {a} on {len(wins)} of {len(rs)} scenarios"
+            + (f" ({', '.join(wins)})" if wins else "")
+            + (f", a higher one on {len(losses)} ({', '.join(losses)})" if losses else "")
+            + (f", and cannot be told apart on {len(unsure)} ({', '.join(unsure)})"
+               if unsure else "") + ".")
+    return text
+
+
+def ratio_table(results: Results, pairs: Sequence[tuple[str, str]]) -> list[list[str]]:
+    """Scenarios x pairs (a, b): the paired ratio RMSE(a) / RMSE(b) of each scenario, its
+    interval, or why there is none."""
+    rows = [["scenario", *(f"RMSE({a}) / RMSE({b})" for a, b in pairs)]]
+    per = [ratios(results, a, b) for a, b in pairs]
+    for name in results:
+        rows.append([name, *(_ratio_text(r[name]) if name in r else "not flown" for r in per)])
+    return rows
+
+
+def best_per_scenario(results: Results) -> str:
+    """A sentence: who has the lowest mean RMSE on each scenario (over the seeds that flew to
+    the end; a flagged controller named as such)."""
+    parts = []
+    for name, per in results.items():
+        means = {c: float(np.mean([v for v in r["rmse"] if v is not None]))
+                 for c, r in per.items() if any(v is not None for v in r["rmse"])}
+        if not means:
+            parts.append(f"{name}: none flew to the end")
+            continue
+        best = min(means, key=means.get)
+        flagged = " (flagged oscillating)" if "oscillating" in per[best]["status"] else ""
+        parts.append(f"{name} {best}{flagged} ({_fmt(means[best])} m)")
+    return "Lowest mean RMSE, every controller counted: " + "; ".join(parts) + "."
+
+
+def robustness(hardest: Mapping[str, Mapping[str, float | None]], a: str, b: str) -> str | None:
+    """A sentence on the sweeps' hardest points: ``b``'s median RMSE against ``a``'s."""
+    parts = []
+    for title, medians in hardest.items():
+        x, y = medians.get(a), medians.get(b)
+        if x is None or y is None:
+            parts.append(f"{title}: {a} {_fmt(x)} m, {b} {_fmt(y)} m (a controller with no "
+                         "flight ok)")
+        else:
+            parts.append(f"{title}: median RMSE {b} {_fmt(y)} m against {a} {_fmt(x)} m "
+                         f"({_fmt(x / y) if y > 0 else '-'} times)")
+    if not parts:
+        return None
+    return "Under the world's disturbances, at the hardest point of each robustness sweep: " + \
+        "; ".join(parts) + "."
+
+
+def conclusion(stated: Results, a: str = "pd", b: str = "ipd") -> str:
+    """The one-line answer, from the paired comparisons at the stated gains and after tuning."""
+    def tally(a_: str, b_: str) -> tuple[int, int, int]:
+        v = [_better(r) for r in ratios(stated, a_, b_).values()]
+        return sum(x is True for x in v), sum(x is False for x in v), len(v)
+
+    w, lose, n = tally(a, b)
+    wt, lt, nt = tally(f"{a}_tuned", f"{b}_tuned")
+    if n == 0:
+        return "Verdict: the iPD and the PD were not both flown; nothing can be said."
+    at = (f"holds at the paper's gains on {w} of {n} scenarios"
+          + (f" and is reversed on {lose}" if lose else ""))
+    if nt:
+        after = (f"after tuning both on the same cost and budget the iPD stays ahead on {wt} "
+                 f"of {nt}" + (f" and falls behind on {lt}" if lt else ""))
+    else:
+        after = "the tuned variants were not flown"
+    whole = ("holds" if w == n and (nt == 0 or wt == nt)
+             else "holds in part" if w else "does not hold")
+    return f"Verdict: the claim {whole}. It {at}; {after}."
+
+
+def table(results: Results) -> list[list[str]]:
+    """Controllers x scenarios: the mean 3-D RMSE (m) over the seeds that flew to the end,
+    its range over seeds, a flag for a flight flagged oscillating, the status of those that
+    ended early."""
+    scenarios = list(results)
+    controllers = list(dict.fromkeys(c for per in results.values() for c in per))
+    rows = [["controller", *scenarios]]
+    for c in controllers:
+        row = [c]
+        for name in scenarios:
+            r = results[name].get(c)
+            if r is None:
+                row.append("")
+                continue
+            v = [x for x in r["rmse"] if x is not None]
+            cell = _fmt(float(np.mean(v))) if v else ""
+            if len(v) > 1 and np.ptp(v) > 0:
+                cell += f" ({_fmt(min(v))}-{_fmt(max(v))})"
+            ended = [s for s in r["status"] if s not in ("ok", "oscillating")]
+            if "oscillating" in r["status"]:
+                cell += f" {FLAG}"
+            if ended:
+                cell += (" " if cell else "") + f"{ended[0]} {len(ended)}/{len(r['status'])}"
+            row.append(cell)
+        rows.append(row)
+    return rows
