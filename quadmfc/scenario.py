@@ -390,12 +390,26 @@ def parse_override(text: str) -> tuple[str, Any]:
     return key, value
 
 
+_INDEXED = re.compile(r"(.+)\[(\d+)\]")  # a table of an array of tables: motor_fault[0]
+
+
 def apply_overrides(table: dict[str, Any], overrides: Iterable[tuple[str, Any]]) -> None:
+    """Set each dotted ``key`` (``NAME[i]`` the i-th table of an array of tables) to its
+    value in ``table``."""
     for key, value in overrides:
         node = table
         *parents, last = key.split(".")
         for part in parents:
-            child = node.setdefault(part, {})
+            indexed = _INDEXED.fullmatch(part)
+            if indexed:
+                tables, i = node.get(indexed[1], []), int(indexed[2])
+                if not isinstance(tables, list) or i >= len(tables):
+                    count = len(tables) if isinstance(tables, list) else 0
+                    raise ConfigError("--set", key, f"got index {i}, but {indexed[1]} has "
+                                      f"{count} table(s)")
+                child = tables[i]
+            else:
+                child = node.setdefault(part, {})
             if not isinstance(child, dict):
                 raise ConfigError("--set", key, f"{part} is not a table")
             node = child
@@ -626,9 +640,12 @@ def validate(s: Any, source: str, like: Scenario | None = None) -> None:
         seed = s.seed
         if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < SEED_END:
             raise ConfigError(source, "seed", f"got {seed!r}, expected an integer in [0, 2^63)")
-        for key, cls in (("payload", Payload), ("limits", Limits)):
-            if getattr(s, key) is not getattr(like, key):
-                from_table(cls, to_table(getattr(s, key)), source, key)
+        # every other part that is not ``like``'s own object, as a file's would be
+        changed = [f.name for f in dataclasses.fields(s) if f.name not in ("seed", "controller")
+                   and getattr(s, f.name) is not getattr(like, f.name)]
+        if changed:
+            table = to_table(s)
+            from_table(Scenario, {k: table[k] for k in changed}, source)
         for name, entry in s.controller.items():
             # a user kind's table kept as written is validated by flown(), when it flies
             if entry is not like.controller.get(name) and is_validated(entry):

@@ -75,7 +75,7 @@ def test_faults_per_flight_in_one_batch():
     """Effectiveness 1 and 0.7 in one batch: the PD sags 0 and g (1 - eta) / (4 eta k_p)."""
     s = hover(duration_s=20.0)
     n = 2
-    base = actuators.from_scenario(s, n, TAU_UP_S, TAU_DOWN_S)
+    base = actuators.from_scenario([s] * n, TAU_UP_S, TAU_DOWN_S)
     rotors = actuators.PerFlight(
         base.k_f_scale, base.tau_up_s, base.tau_down_s,
         (actuators.Fault(np.zeros(n, dtype=int), np.full(n, 5.0), np.array([1.0, 0.7])),))

@@ -2,6 +2,8 @@
 shifts the measurement by exactly the delay, a random walk's variance grows as rate^2 t,
 drop-outs hold the last value, seeds reproduce; bad delays are one-line errors."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from conftest import HOVER_START
@@ -119,7 +121,7 @@ def test_one_effect_does_not_change_another_s_draws():
     """The position noise's draws are the same with or without other effects configured."""
     def position_noise(extra):
         s = hover(["sensors.position.std_m=0.01", *extra], duration_s=1.0)
-        effect = channels.from_scenario(s, [3, 4], 100)
+        effect = channels.from_scenario([replace(s, seed=3), replace(s, seed=4)], 100)
         zero = np.zeros((2, 3))
         return np.stack([effect.channels["pos"](k, zero) for k in range(100)])
 
@@ -142,8 +144,8 @@ def test_no_effect_no_attitude_stage():
     s = hover(duration_s=1.0)
     from quadmfc.world import sensors
 
-    assert sensors.attitude_from_scenario(s, [0], 100) == []
-    assert sensors.from_scenario(s, [0], 100) == []
+    assert sensors.attitude_from_scenario([s], 100) == []
+    assert sensors.from_scenario([s], 100) == []
     log = sim.fly(s, "pd")
     np.testing.assert_array_equal(log.meas_quat, log.quat)
     np.testing.assert_array_equal(log.meas_omega, log.omega)

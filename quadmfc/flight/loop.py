@@ -40,6 +40,7 @@ import numpy as np
 
 from quadmfc import controllers
 from quadmfc.controllers.contract import ensure_contract
+from quadmfc.flight import population
 from quadmfc.flight.attitude import euler_from_quat
 from quadmfc.flight.flightlog import CONTROLLER_ERROR, INTERRUPTED, Event, FlightLog, Status
 from quadmfc.flight.memory import Log, batch_bytes, logged_signals
@@ -81,8 +82,9 @@ class Loop:
     :func:`fly` runs to the end, for those who drive it themselves (a learned policy, a live
     viewer, a stage of their own).
 
-    ``Loop(scenario, controller="ipd", n=1, seeds=None, payload_mass_kg=None, **options)``
-    takes :func:`fly`'s arguments, ``Loop.from_flights(flights, controller, **options)``
+    ``Loop(scenario, controller="ipd", n=1, seeds=None, payload_mass_kg=None, vary=None,
+    **options)`` takes :func:`fly`'s arguments (``vary``: each flight's own values of
+    per-flight keys, one batch), ``Loop.from_flights(flights, controller, **options)``
     :func:`fly_flights`'s; they are validated alike (one :class:`ConfigError` naming the bad
     one). A controller that fails in ``__init__``, ``reset`` or its attitude loop ends every
     flight ``controller_error`` at once (``done`` all true).
@@ -130,25 +132,13 @@ class Loop:
 
     def __init__(self, scenario: Scenario, controller: str = "ipd", n: int = 1,
                  seeds: Sequence[int] | None = None,
-                 payload_mass_kg: Sequence[float] | None = None, **options: Any):
+                 payload_mass_kg: Sequence[float] | None = None,
+                 vary: Mapping[str, Sequence[Any]] | None = None, **options: Any):
         validate(scenario, "fly: scenario")
         if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 1:
             raise ConfigError("fly", "n", f"got {n!r}, expected a whole number of flights >= 1")
-        seeds = _per_flight_values("seeds", seeds, n, scenario.seed)
-        masses = _per_flight_values("payload_mass_kg", payload_mass_kg, n,
-                                    scenario.payload.mass_kg)
-        _check_seeds("fly", seeds)
-        for i, m in enumerate(masses):
-            if (isinstance(m, bool) or not isinstance(m, numbers.Real)
-                    or not 0 <= m <= sys.float_info.max):
-                raise ConfigError("fly", f"payload_mass_kg[{i}]", f"got {m!r}, expected a "
-                                  "finite mass >= 0, kg")
-        flights = [replace(scenario, seed=int(seed), payload=replace(scenario.payload,
-                                                                     mass_kg=float(m)))
-                   for seed, m in zip(seeds, masses, strict=True)]
-        for i, f in enumerate(flights):
-            validate(f, f"fly: flight {i} (seeds[{i}], payload_mass_kg[{i}])", scenario)
-        self._build(flights, controller, **options)
+        vary, names = _with_shorthands(vary, n, seeds, payload_mass_kg)
+        self._build(population.flights(scenario, int(n), vary, names), controller, **options)
 
     @classmethod
     def from_flights(cls, flights: Sequence[Scenario], controller: str = "ipd",
@@ -169,6 +159,7 @@ class Loop:
         attitude_effects: Sequence[sensors.AttitudeEffect] = (),
         rotors: actuators.PerFlight | None = None,
         contract: bool = True,
+        replace_forces: bool = True,
     ) -> None:
         """Build every stage for ``flights`` (see :func:`fly_flights`), up to tick 0."""
         if (isinstance(flights, Scenario | str | bytes) or not isinstance(flights, Sequence)
@@ -185,15 +176,15 @@ class Loop:
         flights = _flown(flights, controller)
         s = flights[0]
         if not all(same_structure(s, f) for f in flights[1:]):
-            raise ValueError("the flights of one batch may differ only in per-flight keys "
-                             "(quadmfc.flight.population.PER_FLIGHT); group the others into "
-                             "batches")
+            raise ConfigError("fly_flights", "flights", "the flights of one batch may differ "
+                              "only in per-flight keys (quadmfc.flight.population.PER_FLIGHT); "
+                              "fly the others in separate batches (a sweep groups them)")
         # what reset() builds again
         self._again = dict(controller=controller, nthread=nthread, progress=progress,
                            force_models=force_models, sensor_effects=sensor_effects,
-                           attitude_effects=attitude_effects, rotors=rotors, contract=contract)
+                           attitude_effects=attitude_effects, rotors=rotors, contract=contract,
+                           replace_forces=replace_forces)
         entry = s.controller[controller]
-        seeds = tuple(f.seed for f in flights)
         masses = np.array([f.payload.mass_kg for f in flights])
         cls = controllers.resolve(entry.kind)
         if contract and entry.kind not in controllers.BUILTIN:
@@ -201,9 +192,9 @@ class Loop:
         n_ticks = int(round(s.duration_s * r.position_hz))
         log = Log(logged_signals(s, controller), n, n_ticks, s.name, batch_bytes(s, controller, n))
 
-        models = [*forces.from_scenario(s, n, seeds), *force_models]
+        models = forces.combined(forces.from_scenario(flights), force_models, replace_forces)
         plant = Plant(s, masses, bool(np.any(masses != s.payload.mass_kg)), nthread, models,
-                      rotors)
+                      rotors, flights)
         v = plant.vehicle
         setup = controllers.Setup(
             n=n, dt=r.pos_dt, attitude_dt=r.ctrl_dt,
@@ -216,7 +207,7 @@ class Loop:
         traj = sample(s.reference, plant.start, t)
         mon = Monitor(s, n, plant.rest_z, s.start.on_floor, reference=traj.pos,
                       weight_n=(v.mass_kg + masses) * G, thrust_max_n=v.thrust_max_n)
-        mon.events += _scenario_events(s, masses)
+        mon.events += _scenario_events(flights, masses)
         hook, ctrl, att = "__init__", None, None
         try:
             ctrl = cls(stack_params([f.controller[controller].params for f in flights]), setup)
@@ -240,8 +231,8 @@ class Loop:
         self._effects: tuple = ()
         self._att_effects: tuple = ()
         if att is not None:
-            self._effects = (*sensors.from_scenario(s, seeds, n_ticks), *sensor_effects)
-            self._att_effects = (*sensors.attitude_from_scenario(s, seeds, n_ticks),
+            self._effects = (*sensors.from_scenario(flights, n_ticks), *sensor_effects)
+            self._att_effects = (*sensors.attitude_from_scenario(flights, n_ticks),
                                  *attitude_effects)
         self._progress, self._every = progress, max(1, n_ticks // 100)
         qpos, qvel = plant.qpos, plant.qvel
@@ -648,6 +639,34 @@ def _per_flight_values(name: str, values: Any, n: int, default: Any) -> list:
     return values
 
 
+def _with_shorthands(vary: Any, n: int, seeds: Any, payload_mass_kg: Any
+                     ) -> tuple[Any, dict[str, str]]:
+    """``vary`` with ``seeds`` and ``payload_mass_kg`` as its ``seed`` and ``payload.mass_kg``
+    entries (ConfigError if both name one key), and the argument each entry came from."""
+    vary = {} if vary is None else vary
+    if not isinstance(vary, Mapping):
+        return vary, {}  # population.flights says what it expected
+    names: dict[str, str] = {}
+    out = dict(vary)
+    for key, name, values in (("seed", "seeds", seeds),
+                              ("payload.mass_kg", "payload_mass_kg", payload_mass_kg)):
+        if values is None:
+            continue
+        if key in vary:
+            raise ConfigError("fly", name, f"got both {name}= and vary[{key!r}], expected one "
+                              f"of them ({name} is the shorthand of vary[{key!r}])")
+        values = _per_flight_values(name, values, n, None)
+        if key == "seed":
+            _check_seeds("fly", values)
+        for i, m in enumerate(values if key != "seed" else ()):
+            if (isinstance(m, bool) or not isinstance(m, numbers.Real)
+                    or not 0 <= m <= sys.float_info.max):
+                raise ConfigError("fly", f"{name}[{i}]", f"got {m!r}, expected a finite mass "
+                                  ">= 0, kg")
+        out[key], names[key] = values, name
+    return out, names
+
+
 def _flown(flights: Sequence[Scenario], controller: str) -> list[Scenario]:
     """The flights with their controller's table validated (:func:`quadmfc.scenario.flown`),
     once per controller table that flights share."""
@@ -689,16 +708,21 @@ def _frozen(meas: controllers.Measurement) -> controllers.Measurement:
     return replace(meas, **changed) if changed else meas
 
 
-def _scenario_events(s: Scenario, masses: np.ndarray) -> list[Event]:
+def _scenario_events(flights: Sequence[Scenario], masses: np.ndarray) -> list[Event]:
+    """The payloads, faults and pulses of ``flights`` as events: a fault every flight has alike
+    is one event for all (flight -1), else one per flight."""
+    s = flights[0]
     out = [Event(0.0, i, "payload", f"payload {m:.3g} kg attached")
            for i, m in enumerate(masses) if m > 0]
-    for f in s.motor_fault:
-        out.append(Event(f.start_s, -1, "motor_fault",
-                         f"rotor {f.rotor} keeps {100 * f.effectiveness:.3g} % of its thrust"))
+    for j, f in enumerate(s.motor_fault):
+        own = [g.motor_fault[j] for g in flights]
+        alike = all(x == f for x in own)
+        for i, x in ((-1, f),) if alike else enumerate(own):
+            out.append(Event(x.start_s, i, "motor_fault", f"rotor {x.rotor} keeps "
+                             f"{100 * x.effectiveness:.3g} % of its thrust"))
     for d in s.disturbance:
         kind = "impulse" if d.duration_s <= 0.05 else "force"
         out.append(Event(d.start_s, -1, kind,
                          f"force {[f'{x:.4g}' for x in d.force_n]} N for {d.duration_s:g} s "
                          f"({np.linalg.norm(d.force_n) * d.duration_s:.4g} N s)"))
     return out
-

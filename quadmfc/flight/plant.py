@@ -58,7 +58,12 @@ class Plant:
 
     def __init__(self, s: Scenario, masses: np.ndarray, per_flight_mass: bool,
                  nthread: int | None, forces: Sequence[ForceModel] = (),
-                 rotors: actuators_mod.PerFlight | None = None):
+                 rotors: actuators_mod.PerFlight | None = None,
+                 flights: Sequence[Scenario] | None = None):
+        """``s`` the batch's shared scenario (rates, model, start), ``masses`` (n,) payload kg
+        (``per_flight_mass``: they differ from ``s``'s), ``rotors`` the flights' rotors (default:
+        from ``flights``, one scenario per flight, each with its own ``[actuators]`` and
+        ``[[motor_fault]]``; default ``s`` for every flight)."""
         r, n = s.rates, len(masses)
         self.model = build_model(r.sim_dt, s.payload.mass_kg, s.payload.offset_m)
         self.vehicle = Vehicle.from_model(self.model)
@@ -77,7 +82,7 @@ class Plant:
         self._tau = b.expand("actuator_dynprm")
         v = self.vehicle
         if rotors is None:
-            rotors = actuators_mod.from_scenario(s, n, v.tau_up_s, v.tau_down_s)
+            rotors = actuators_mod.from_scenario(flights or [s] * n, v.tau_up_s, v.tau_down_s)
         self.rotors = rotors
         self._tau_up, self._tau_down = rotors.tau_up_s, rotors.tau_down_s
         self._gains = (None if rotors.nominal_gain else

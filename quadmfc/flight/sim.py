@@ -3,7 +3,7 @@
 stepped to its end (see that module for the stages and their order).
 """
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from quadmfc.flight.flightlog import FlightLog
@@ -20,18 +20,25 @@ def fly(
     n: int = 1,
     seeds: Sequence[int] | None = None,
     payload_mass_kg: Sequence[float] | None = None,
+    vary: Mapping[str, Sequence[Any]] | None = None,
     **options: Any,
 ) -> FlightLog:
     """Fly ``n`` flights of ``scenario`` with its controller named ``controller`` (a key of
-    ``scenario.controller``: ``[controller.NAME]``).
+    ``scenario.controller``: ``[controller.NAME]``), as one batch.
 
-    ``seeds`` (default: the scenario's seed for every flight) seed each flight's measurement
-    noise; ``payload_mass_kg`` (default: the scenario's) gives each flight its own payload, a
-    per-flight model field of the batch. ``options`` are :func:`fly_flights`'s (``nthread``,
-    ``progress``, ``force_models``, ``sensor_effects``, ``attitude_effects``, ``rotors``,
-    ``contract``). The flights are those of :class:`Loop` stepped to their end.
+    ``vary`` gives each flight its own values: ``{KEY: [one value per flight]}``, KEY a dotted
+    key as ``--set`` writes it (``wind.steady_mps``, ``motor_fault[0].effectiveness``,
+    ``controller.pd.kp``, ``sensors.position.delay_s``...), any key that may differ within one
+    batch (:data:`quadmfc.flight.population.PER_FLIGHT`); each value is converted and checked
+    as in a file. A key that cannot (a rate, the duration, a switch, a count of tables) is one
+    ConfigError naming it: a sweep flies such values in separate batches. ``seeds`` and
+    ``payload_mass_kg`` are shorthands for ``vary={"seed": ..., "payload.mass_kg": ...}``
+    (default: the scenario's for every flight; one of the two forms per key). ``options`` are
+    :func:`fly_flights`'s (``nthread``, ``progress``, ``force_models``, ``replace_forces``,
+    ``sensor_effects``, ``attitude_effects``, ``rotors``, ``contract``). The flights are those
+    of :class:`Loop` stepped to their end.
     """
-    return run_to_end(Loop(scenario, controller, n, seeds, payload_mass_kg, **options))
+    return run_to_end(Loop(scenario, controller, n, seeds, payload_mass_kg, vary, **options))
 
 
 def fly_flights(
@@ -44,20 +51,26 @@ def fly_flights(
     attitude_effects: Sequence[sensors.AttitudeEffect] = (),
     rotors: actuators.PerFlight | None = None,
     contract: bool = True,
+    replace_forces: bool = True,
 ) -> FlightLog:
     """Fly one batch: flight i flies ``flights[i]``, which may differ from the others only in
-    per-flight keys (:mod:`quadmfc.flight.population`: seed, payload mass, nominal mass, tilt limit,
-    the controller's numeric parameters), with their controller named ``controller``.
+    per-flight keys (:data:`quadmfc.flight.population.PER_FLIGHT`: seed, payload and nominal
+    mass, tilt limit, wind, drag coefficients, sensor effects, rotors and faults, the
+    controller's numeric parameters; else a ConfigError), with their controller named
+    ``controller``.
 
-    ``force_models`` and ``sensor_effects`` are added to the scenario's own (see
-    :mod:`quadmfc.world.forces`, :mod:`quadmfc.world.sensors`), and ``attitude_effects`` to its
-    attitude-rate ones. ``rotors`` (default: the scenario's ``[actuators]`` and
-    ``[[motor_fault]]`` for every flight) gives each flight its own rotors
-    (:class:`quadmfc.world.actuators.PerFlight`). ``progress(fraction)`` is called now and then.
-    Ctrl-C ends the flights where they are and raises :class:`FlightInterrupted`, whose ``log``
-    holds them (status ``interrupted``). Bad arguments raise one :class:`ConfigError` naming
-    them, before anything is built: every flight is validated (the first in full, the others in
-    their per-flight keys, :func:`quadmfc.scenario.validate`).
+    ``force_models`` (see :mod:`quadmfc.world.forces`) replace the scenario's own of the same
+    kind (its ``kind`` attribute, else its class: a given drag model takes the place of the
+    scenario's drag and wind) and are added otherwise; ``replace_forces=False`` adds them all.
+    ``sensor_effects`` are added to the scenario's own (:mod:`quadmfc.world.sensors`), and
+    ``attitude_effects`` to its attitude-rate ones. ``rotors``
+    (:class:`quadmfc.world.actuators.PerFlight`; default: each flight's own ``[actuators]``
+    and ``[[motor_fault]]``) replaces the flights' rotors. ``progress(fraction)`` is called
+    now and then. Ctrl-C ends the flights where they are and raises
+    :class:`FlightInterrupted`, whose ``log`` holds them (status ``interrupted``). Bad
+    arguments raise one :class:`ConfigError` naming them, before anything is built: every
+    flight is validated (the first in full, the others in the parts they do not share with it,
+    :func:`quadmfc.scenario.validate`).
 
     A controller kind that is not built in first passes the quick contract check
     (:func:`quadmfc.controllers.contract.ensure_contract`: a ConfigError if its batch or population
@@ -72,5 +85,5 @@ def fly_flights(
     return run_to_end(Loop.from_flights(
         flights, controller, nthread=nthread, progress=progress, force_models=force_models,
         sensor_effects=sensor_effects, attitude_effects=attitude_effects, rotors=rotors,
-        contract=contract))
+        contract=contract, replace_forces=replace_forces))
 

@@ -8,10 +8,11 @@ actuator's ``gainprm``, given per flight (``Batch.expand('actuator_gainprm')``);
 reaction torque, k_M T_i, follows it. The motor lag's constants are per flight and rotor too
 (``actuator_dynprm``, chosen up or down every attitude tick by :class:`quadmfc.flight.plant.Plant`).
 
-Scenario keys: ``[actuators]`` (the same for every flight) and ``[[motor_fault]]`` (a rotor
-loses effectiveness from a time on). A sweep gives each flight its own with
-:class:`PerFlight` (``sim.fly(..., actuators=...)``). The controllers, the mixer and the
-monitor are not told: the monitor reports what follows (crashed, flipped, diverged or ok).
+Scenario keys: ``[actuators]`` and ``[[motor_fault]]`` (a rotor loses effectiveness from a
+time on), each flight's own (:func:`from_scenario` takes one scenario per flight; a caller may
+give :class:`PerFlight` itself, ``sim.fly_flights(..., rotors=...)``). The controllers, the
+mixer and the monitor are not told: the monitor reports what follows (crashed, flipped,
+diverged or ok).
 """
 
 from collections.abc import Sequence
@@ -27,7 +28,7 @@ TIME_TOL_S = 1e-9  # a fault at start_s acts from the first attitude tick at t >
 
 @dataclass(frozen=True)
 class ActuatorParams:
-    """The real rotors against the model's nominal ones, every flight alike."""
+    """The real rotors against the model's nominal ones."""
 
     k_f_scale: float = param(1.0, "thrust constant k_f of the rotors over the nominal: each "
                              "gives this times the thrust asked", positive, "a positive number")
@@ -69,19 +70,6 @@ class PerFlight:
     tau_down_s: np.ndarray
     faults: tuple[Fault, ...] = ()
 
-    @classmethod
-    def of(cls, n: int, tau_up_s: float, tau_down_s: float, params: ActuatorParams,
-           faults: Sequence[MotorFault] = ()) -> "PerFlight":
-        """Every flight alike: the model's lag constants ``tau_up_s``, ``tau_down_s`` scaled by
-        ``params``, and the scenario's faults."""
-        def rotors(x: float) -> np.ndarray:
-            return np.full((n, N_ROTORS), float(x))
-
-        return cls(rotors(params.k_f_scale), rotors(tau_up_s * params.tau_up_scale),
-                   rotors(tau_down_s * params.tau_down_scale),
-                   tuple(Fault(np.full(n, f.rotor), np.full(n, f.start_s),
-                               np.full(n, f.effectiveness)) for f in faults))
-
     @property
     def nominal_gain(self) -> bool:
         """The model's own gain (1) on every rotor, at every time."""
@@ -120,6 +108,19 @@ class Gains:
         return changed
 
 
-def from_scenario(s, n: int, tau_up_s: float, tau_down_s: float) -> PerFlight:
-    """Every flight with the scenario's ``[actuators]`` and ``[[motor_fault]]``."""
-    return PerFlight.of(n, tau_up_s, tau_down_s, s.actuators, s.motor_fault)
+def from_scenario(flights: Sequence, tau_up_s: float, tau_down_s: float) -> PerFlight:
+    """Each flight with its own scenario's ``[actuators]`` and ``[[motor_fault]]`` (``flights``
+    one scenario each, with as many faults as the first: a batch shares their count); the
+    model's lag constants ``tau_up_s``, ``tau_down_s`` (s) scaled per flight."""
+    def rotors(get) -> np.ndarray:
+        return np.repeat(np.array([get(f) for f in flights], dtype=float)[:, None], N_ROTORS,
+                         axis=1)
+
+    faults = tuple(
+        Fault(np.array([f.motor_fault[j].rotor for f in flights]),
+              np.array([f.motor_fault[j].start_s for f in flights], dtype=float),
+              np.array([f.motor_fault[j].effectiveness for f in flights], dtype=float))
+        for j in range(len(flights[0].motor_fault)))
+    return PerFlight(rotors(lambda f: f.actuators.k_f_scale),
+                     rotors(lambda f: tau_up_s * f.actuators.tau_up_scale),
+                     rotors(lambda f: tau_down_s * f.actuators.tau_down_scale), faults)

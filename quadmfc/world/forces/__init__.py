@@ -13,10 +13,12 @@ tick's attitude ticks.
 
 The scenario's own force models are built by :func:`from_scenario` from :data:`BUILDERS`; a
 new model is a new file here plus one entry there. A library caller passes more to
-``quadmfc.fly(..., force_models=[...])``.
+``quadmfc.fly(..., force_models=[...])``: a model of the same :func:`kind` as one of the
+scenario's (its ``kind`` attribute, else its class; the drag and wind,
+:class:`~quadmfc.world.forces.aero.AirDrag`, is ``"aero"``) replaces it, unless
+``replace_forces=False`` adds it (:func:`combined`).
 """
 
-import inspect
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -82,17 +84,29 @@ def _builders() -> tuple[Callable[..., ForceModel | None], ...]:
 
 
 BUILDERS = _builders()
-"""Each ``builder(scenario, n) -> ForceModel | None`` adds a model when the scenario asks; a
-builder with a ``seeds`` parameter also gets each flight's seed (random models)."""
+"""Each ``builder(flights) -> ForceModel | None`` adds a model when the scenarios ask, for
+``len(flights)`` flights, one scenario each (their per-flight keys their own, see
+:mod:`quadmfc.flight.population`; the seeds of random models are the flights')."""
 
 
-def from_scenario(s: Any, n: int, seeds: Sequence[int] | None = None) -> list[ForceModel]:
-    """The force models scenario ``s`` asks for, for ``n`` flights (``seeds``: one per flight,
-    default the scenario's)."""
-    seeds = tuple(seeds) if seeds is not None else (s.seed,) * n
-    out = []
-    for b in BUILDERS:
-        seeded = "seeds" in inspect.signature(b).parameters
-        if (m := b(s, n, seeds=seeds) if seeded else b(s, n)) is not None:
-            out.append(m)
-    return out
+def from_scenario(flights: Sequence[Any]) -> list[ForceModel]:
+    """The force models the scenarios ``flights`` (one per flight) ask for."""
+    return [m for b in BUILDERS if (m := b(flights)) is not None]
+
+
+def kind(model: Any) -> Any:
+    """What a force model is a model of: its ``kind`` attribute, else its class. A model given
+    from Python replaces the scenario's model of the same kind (see
+    :func:`quadmfc.flight.sim.fly_flights`)."""
+    return getattr(model, "kind", None) or type(model)
+
+
+def combined(own: Sequence[ForceModel], given: Sequence[ForceModel],
+             replace: bool = True) -> list[ForceModel]:
+    """The scenario's models ``own`` and the caller's ``given``: with ``replace``, a given
+    model takes the place of the scenario's of the same :func:`kind` (the others are kept);
+    else every given model is added."""
+    if not replace:
+        return [*own, *given]
+    kinds = {kind(m) for m in given}
+    return [*(m for m in own if kind(m) not in kinds), *given]

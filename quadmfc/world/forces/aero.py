@@ -24,7 +24,8 @@ Rate: evaluated once per attitude tick from the state at its start and held for 
 physics steps (2 at the defaults). tests/test_aero.py measures what that costs against the drag
 evaluated every physics step (attitude rate = physics rate).
 
-Per flight: the coefficients are (n,) arrays, so a sweep may give each flight its own. The
+Per flight: the coefficients are (n,) arrays, each flight's own (:func:`from_scenario` takes one
+scenario per flight). The
 arithmetic is elementwise or row sums over the 4 rotors and 3 axes (no matrix product over the
 batch), so a flight of a batch is bit-identical to the same flight alone.
 """
@@ -113,6 +114,8 @@ class AirDrag:
     changes with the slow velocity and rotor speeds (a test bounds the error against evaluating
     it every physics step); ``sample`` gives the loop the wind to log."""
 
+    kind = "aero"  # a given model of this kind replaces it (forces.combined)
+
     def __init__(self, n: int, positions_m: np.ndarray, k_f: float,
                  rotor_drag_ns2pm: np.ndarray | None = None,
                  rolling_moment_ns2: np.ndarray | None = None,
@@ -186,22 +189,33 @@ class AirDrag:
         return {} if self.wind is None else self.wind.sample(t)
 
 
-def from_scenario(s, n: int, seeds: Sequence[int] | None = None) -> AirDrag | None:
-    """The scenario's drag and wind field; None when no drag is on and the air is still."""
+def from_scenario(flights: Sequence) -> AirDrag | None:
+    """The drag and wind field of ``flights`` (one scenario each: each flight's own
+    coefficients and wind; ``rotor_drag`` and ``update_hz`` are the first's, shared by a
+    batch); None when no drag is on and the air is still. A drag that some flights have and
+    others not is built for all, with zero coefficients for the others."""
     from quadmfc.flight.vehicle import default
 
+    s, n = flights[0], len(flights)
     a = s.aero
-    seeds = tuple(seeds) if seeds is not None else (s.seed,) * n
-    wind = field_from_scenario(s, n, seeds)
-    quadratic = 0.5 * a.air_density_kgpm3 * a.body_drag_cd * a.body_area_m2
-    if not (a.rotor_drag or a.body_drag_linear_nspm or quadratic or wind is not None):
+    wind = field_from_scenario(flights)
+
+    def coefficient(get) -> np.ndarray | None:
+        values = np.array([get(f.aero) for f in flights], dtype=float)
+        return values if values.any() else None
+
+    linear = coefficient(lambda x: x.body_drag_linear_nspm)
+    quadratic = coefficient(lambda x: 0.5 * x.air_density_kgpm3 * x.body_drag_cd
+                            * x.body_area_m2)
+    if not (a.rotor_drag or linear is not None or quadratic is not None or wind is not None):
         return None
     v = default()
     return AirDrag(
         n, v.geometry.positions_m, v.k_f,
-        rotor_drag_ns2pm=np.full(n, a.rotor_drag_ns2pm) if a.rotor_drag else None,
-        rolling_moment_ns2=np.full(n, a.rolling_moment_ns2) if a.rotor_drag else None,
-        linear_nspm=np.full(n, a.body_drag_linear_nspm) if a.body_drag_linear_nspm else None,
-        quadratic_kgpm=np.full(n, quadratic) if quadratic else None,
+        rotor_drag_ns2pm=(np.array([f.aero.rotor_drag_ns2pm for f in flights])
+                          if a.rotor_drag else None),
+        rolling_moment_ns2=(np.array([f.aero.rolling_moment_ns2 for f in flights])
+                            if a.rotor_drag else None),
+        linear_nspm=linear, quadratic_kgpm=quadratic,
         wind=wind, tick_s=s.rates.attitude_dt, hold=s.rates.attitude_hz // a.rate_hz(s.rates),
     )

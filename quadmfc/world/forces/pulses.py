@@ -11,6 +11,8 @@ class Pulses:
     """``force_per_step`` (steps, 3) N, the same for every flight; ``update`` returns a schedule
     on the ticks where the force changes, the held wrench on the others."""
 
+    kind = "disturbance"  # a given model of this kind replaces it (forces.combined)
+
     def __init__(self, force_per_step: np.ndarray, substeps: int, sim_dt: float, n: int):
         self.substeps, self.n = substeps, n
         self._tick_dt = substeps * sim_dt
@@ -43,7 +45,10 @@ class Pulses:
         return out[0][1] if len(out) == 1 else out
 
 
-def from_scenario(s, n: int) -> Pulses | None:
+def from_scenario(flights) -> Pulses | None:
+    """The pulses of ``flights`` (one scenario each; the pulses are shared by a batch: the
+    first's)."""
+    s, n = flights[0], len(flights)
     if not s.disturbance:
         return None
     r = s.rates

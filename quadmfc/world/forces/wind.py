@@ -3,9 +3,10 @@ the wind velocity that the drag models subtract from the vehicle's velocity (air
 velocity - wind, world ENU, m/s); and RotorS's wind *force* (``[wind.force]``), a force pushed
 directly on the body as ``gazebo_wind_plugin`` does, for parity with RotorS scenarios.
 
-Everything is per flight: the steady wind, the gusts' peaks, the turbulence's intensities and
-scale lengths are (n, ...) arrays, filled from the scenario's single values (a sweep may give
-each flight its own, see :class:`WindField`).
+Everything is per flight: the steady wind, the gusts' starts, durations and peaks, the
+turbulence's intensities, scale lengths and airspeed floor, RotorS's wind force and directions
+are (n, ...) arrays, each flight's own (the builders take one scenario per flight, see
+:mod:`quadmfc.flight.population`).
 
 Rates: the wind velocity is a function of time sampled ``aero.update_hz`` times a second (at
 the start of an attitude tick, held until the next sample, like the drag it feeds); the loop
@@ -188,15 +189,16 @@ class Dryden:
 
 class WindField:
     """The wind velocity (n, 3), m/s, world ENU, of n flights: ``steady_mps`` (n, 3), gusts
-    as (start_s, duration_s, peak_mps (n, 3)), and turbulence (a :class:`Dryden` and its u axis
-    per flight, (n, 3) unit horizontal vectors). :meth:`velocity` is asked once per attitude
-    tick with a non-decreasing time; asking the same time again gives the same sample (the loop
-    logs the sample the drag uses)."""
+    as (start_s, duration_s, peak_mps (n, 3)), start and duration scalars or (n,) (each
+    flight's own), and turbulence (a :class:`Dryden` and its u axis per flight, (n, 3) unit
+    horizontal vectors). :meth:`velocity` is asked once per attitude tick with a non-decreasing
+    time; asking the same time again gives the same sample (the loop logs the sample the drag
+    uses)."""
 
     def __init__(self, steady_mps: np.ndarray, gusts: Sequence[tuple[float, float, np.ndarray]],
                  turbulence: Dryden | None = None, u_axis: np.ndarray | None = None):
         self.steady = np.asarray(steady_mps, dtype=float)
-        self.gusts = [(float(a), float(d), np.asarray(p, dtype=float)) for a, d, p in gusts]
+        self.gusts = [_Gust(a, d, p) for a, d, p in gusts]
         self.turbulence = turbulence
         if turbulence is not None:
             u = np.asarray(u_axis, dtype=float)
@@ -209,9 +211,10 @@ class WindField:
         if t == self._t:
             return self._now
         w = self.steady
-        for start, duration, peak in self.gusts:
-            if start <= t < start + duration:
-                w = w + peak * (0.5 * (1.0 - math.cos(2.0 * math.pi * (t - start) / duration)))
+        for gust in self.gusts:
+            shape = gust.shape(t)
+            if shape is not None:
+                w = w + gust.peak * shape
         if self.turbulence is not None:
             uvw = self.turbulence.step()
             w = w + self._u * uvw[:, 0:1] + self._v * uvw[:, 1:2]
@@ -224,24 +227,60 @@ class WindField:
         return {"wind": self.velocity(t)}
 
 
-def field_from_scenario(s, n: int, seeds: Sequence[int]) -> WindField | None:
-    """The scenario's wind field for n flights (None: still air)."""
-    w = s.wind
-    if not w.moves_air:
+class _Gust:
+    """One 1-cos gust of n flights: ``peak`` (n, 3) m/s; ``start_s`` and ``duration_s`` one
+    value, or (n,) when the flights' differ. The shape 1/2 (1 - cos(2 pi (t - start) /
+    duration)) is computed with ``math`` once per distinct (start, duration), so a flight's
+    wind is the same number in any batch."""
+
+    def __init__(self, start_s, duration_s, peak_mps: np.ndarray):
+        self.peak = np.asarray(peak_mps, dtype=float)
+        starts = np.broadcast_to(np.asarray(start_s, dtype=float), (len(self.peak),))
+        durations = np.broadcast_to(np.asarray(duration_s, dtype=float), (len(self.peak),))
+        pairs = np.stack([starts, durations], axis=1)
+        self._pairs, self._which = np.unique(pairs, axis=0, return_inverse=True)
+        self._which = self._which.reshape(-1)
+        self._first = float(self._pairs[:, 0].min())
+        self._end = float((self._pairs[:, 0] + self._pairs[:, 1]).max())
+
+    def shape(self, t: float) -> float | np.ndarray | None:
+        """The gust's factor at ``t``: a number for all flights, (n, 1) per flight, or None
+        where no flight's gust blows."""
+        if not self._first <= t < self._end:
+            return None
+        values = [0.5 * (1.0 - math.cos(2.0 * math.pi * (t - a) / d)) if a <= t < a + d
+                  else 0.0 for a, d in self._pairs]
+        if len(values) == 1:
+            return values[0]
+        return np.array(values)[self._which][:, None]
+
+
+def _steady(flights: Sequence) -> np.ndarray:
+    return np.array([f.wind.steady_mps for f in flights], dtype=float)
+
+
+def field_from_scenario(flights: Sequence) -> WindField | None:
+    """The wind field of ``flights`` (one scenario each: their own steady wind, gusts and
+    turbulence; None: still air for all)."""
+    if not any(f.wind.moves_air for f in flights):
         return None
-    steady = np.tile(np.asarray(w.steady_mps, dtype=float), (n, 1))
-    gusts = [(g.start_s, g.duration_s, np.tile(np.asarray(g.peak_mps, dtype=float), (n, 1)))
-             for g in w.gust]
-    tb = w.turbulence
-    if not any(tb.sigma_mps):
+    steady = _steady(flights)
+    gusts = [(np.array([f.wind.gust[j].start_s for f in flights]),
+              np.array([f.wind.gust[j].duration_s for f in flights]),
+              np.array([f.wind.gust[j].peak_mps for f in flights], dtype=float))
+             for j in range(len(flights[0].wind.gust))]
+    if not any(any(f.wind.turbulence.sigma_mps) for f in flights):
         return WindField(steady, gusts)
     horizontal = [math.hypot(float(x), float(y)) for x, y in steady[:, :2]]
     u_axis = np.array([[x / h, y / h, 0.0] if h > 0 else [1.0, 0.0, 0.0]
                        for (x, y), h in zip(steady[:, :2], horizontal, strict=True)])
-    speed = np.array([max(math.sqrt(float(x * x + y * y + z * z)), tb.min_airspeed_mps)
-                      for x, y, z in steady])
-    dryden = Dryden(np.tile(tb.sigma_mps, (n, 1)), np.tile(tb.scale_m, (n, 1)), speed,
-                    1.0 / s.aero.rate_hz(s.rates), seeds)
+    speed = np.array([max(math.sqrt(float(x * x + y * y + z * z)),
+                          f.wind.turbulence.min_airspeed_mps)
+                      for (x, y, z), f in zip(steady, flights, strict=True)])
+    s = flights[0]
+    dryden = Dryden(np.array([f.wind.turbulence.sigma_mps for f in flights], dtype=float),
+                    np.array([f.wind.turbulence.scale_m for f in flights], dtype=float), speed,
+                    1.0 / s.aero.rate_hz(s.rates), [f.seed for f in flights])
     return WindField(steady, gusts, dryden, u_axis)
 
 
@@ -255,6 +294,8 @@ class RotorsWindForce:
     """RotorS's wind force: ``mean_n`` (n, 3) N always, plus ``gust_n`` (n, 3) N over the
     physics steps [first, last) of the gust, on the centre of mass, world frame. Prescribed, so
     exact at physics-step resolution: a tick the gust starts or ends in is a schedule."""
+
+    kind = "wind.force"  # a given model of this kind replaces it (forces.combined)
 
     def __init__(self, mean_n: np.ndarray, gust_n: np.ndarray, first: int, last: int,
                  substeps: int, sim_dt: float):
@@ -281,12 +322,15 @@ class RotorsWindForce:
         return [(steps, w) for steps, w in runs if steps > 0]
 
 
-def force_from_scenario(s, n: int) -> RotorsWindForce | None:
-    f, r = s.wind.force, s.rates
-    if f.mean_n == 0 and (f.gust_n == 0 or f.gust_duration_s == 0):
+def force_from_scenario(flights: Sequence) -> RotorsWindForce | None:
+    """RotorS's wind force of ``flights`` (each its own force and directions; the gust's start
+    and duration are shared, as its physics-step schedule is); None if none has one."""
+    s, r = flights[0], flights[0].rates
+    forces = [f.wind.force for f in flights]
+    if all(f.mean_n == 0 and (f.gust_n == 0 or f.gust_duration_s == 0) for f in forces):
         return None
-    first = int(round(f.gust_start_s / r.sim_dt))
-    last = first + int(round(f.gust_duration_s / r.sim_dt))
-    return RotorsWindForce(np.tile(f.mean_n * _unit(f.direction), (n, 1)),
-                           np.tile(f.gust_n * _unit(f.gust_direction), (n, 1)),
+    first = int(round(s.wind.force.gust_start_s / r.sim_dt))
+    last = first + int(round(s.wind.force.gust_duration_s / r.sim_dt))
+    return RotorsWindForce(np.array([f.mean_n * _unit(f.direction) for f in forces]),
+                           np.array([f.gust_n * _unit(f.gust_direction) for f in forces]),
                            first, last, r.substeps, r.sim_dt)

@@ -50,17 +50,18 @@ def _attitude_builders() -> tuple[Callable[..., AttitudeEffect | None], ...]:
 
 
 BUILDERS = _builders()
-"""Each ``builder(scenario, seeds, n_ticks) -> SensorEffect | None``."""
+"""Each ``builder(flights, n_ticks) -> SensorEffect | None``, ``flights`` one scenario per
+flight (its seed and per-flight keys its own)."""
 ATTITUDE_BUILDERS = _attitude_builders()
-"""Each ``builder(scenario, seeds, n_ticks) -> AttitudeEffect | None`` (n_ticks: position
-ticks)."""
+"""Each ``builder(flights, n_ticks) -> AttitudeEffect | None`` (n_ticks: position ticks)."""
 
 
-def from_scenario(s: Any, seeds: Sequence[int], n_ticks: int) -> list[SensorEffect]:
-    """The effects scenario ``s`` asks for, one seed per flight, over ``n_ticks`` ticks."""
-    return [e for b in BUILDERS if (e := b(s, seeds, n_ticks)) is not None]
+def from_scenario(flights: Sequence[Any], n_ticks: int) -> list[SensorEffect]:
+    """The effects the scenarios ``flights`` (one per flight) ask for, over ``n_ticks``
+    position ticks."""
+    return [e for b in BUILDERS if (e := b(flights, n_ticks)) is not None]
 
 
-def attitude_from_scenario(s: Any, seeds: Sequence[int], n_ticks: int) -> list[AttitudeEffect]:
-    """The attitude-rate effects scenario ``s`` asks for (n_ticks: position ticks)."""
-    return [e for b in ATTITUDE_BUILDERS if (e := b(s, seeds, n_ticks)) is not None]
+def attitude_from_scenario(flights: Sequence[Any], n_ticks: int) -> list[AttitudeEffect]:
+    """The attitude-rate effects the scenarios ``flights`` ask for (n_ticks: position ticks)."""
+    return [e for b in ATTITUDE_BUILDERS if (e := b(flights, n_ticks)) is not None]

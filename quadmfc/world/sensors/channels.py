@@ -4,7 +4,7 @@ A channel turns each sample of the true signal into what its reader gets: the tr
 ``delay`` samples earlier, with bias + random walk + white noise added (for the attitude: the
 rotation exp(e / 2) applied on the right, e in body axes), then possibly lost, in which case the
 reader keeps its last value. Every parameter is a per-flight array (n, ...), so one batch can
-fly a population of sensors; :func:`from_scenario` gives every flight the scenario's.
+fly a population of sensors; :func:`from_scenario` gives every flight its own scenario's.
 
 Random numbers: each flight has its own stream per signal and per effect (white, walk, drop-out),
 ``SeedSequence(seed, spawn_key=(signal, effect))``, drawn :data:`CHUNK` samples at a time. A
@@ -90,6 +90,11 @@ class Channel:
             return np.broadcast_to(np.asarray(x, dtype=float), (n, *shape)).copy()
 
         self._combine = combine
+        # rows without error keep their value exactly: a rotation by zero still renormalises
+        quiet = ((per_flight(std) == 0) & (per_flight(walk) == 0)
+                 & (per_flight(bias, (3,)) == 0).all(axis=1))
+        self._quiet = (quiet[:, None] if combine is not _add and quiet.any() and not quiet.all()
+                       else None)
         self._bias = per_flight(bias, (3,)) if np.any(bias) else None
         self._std = per_flight(std)[:, None] if np.any(std) else None
         self._walk = (per_flight(walk)[:, None] * np.sqrt(period_s)) if np.any(walk) else None
@@ -117,7 +122,8 @@ class Channel:
             w = self._std * self._white_draws.at(i)
             e = w if e is None else e + w
         if e is not None:
-            value = self._combine(value, e)
+            turned = self._combine(value, e)
+            value = turned if self._quiet is None else np.where(self._quiet, value, turned)
         if self._drop_draws is not None:
             if self._held is not None:
                 lost = self._drop_draws.at(i) < self._dropout
@@ -167,31 +173,38 @@ class AttitudeSensors:
 _FIELDS = {"position": "pos", "velocity": "vel", "accelerometer": "specific_force"}
 
 
-def _channels(s, seeds: Sequence[int], names: Sequence[str], period_s: float) -> dict:
+def _channels(flights: Sequence, names: Sequence[str], period_s: float) -> dict:
+    """A channel per signal of ``names`` that some flight has effects on, each flight with its
+    own (zero for those without: their numbers are what they would be alone)."""
     out = {}
+    seeds = [f.seed for f in flights]
     for name, _, _, stream in spec.SIGNALS:
         if name not in names:
             continue
-        e = spec.effects(s.sensors, name)
-        if not e.any:
+        per = [spec.effects(f.sensors, name) for f in flights]
+        if not any(e.any for e in per):
             continue
         out[name] = Channel(
-            len(seeds), seeds, stream, period_s, std=e.std, bias=e.bias, walk=e.walk,
-            delay=spec.delay_steps(e.delay_s, period_s), dropout=e.dropout,
+            len(flights), seeds, stream, period_s, std=[e.std for e in per],
+            bias=[e.bias for e in per], walk=[e.walk for e in per],
+            delay=[spec.delay_steps(e.delay_s, period_s) for e in per],
+            dropout=[e.dropout for e in per],
             combine=quat_times_rotation if name == "attitude" else _add,
         )
     return out
 
 
-def from_scenario(s, seeds: Sequence[int], n_ticks: int) -> PositionSensors | None:
-    """The scenario's position-rate channels, or None if it has none."""
-    found = _channels(s, seeds, tuple(_FIELDS), s.rates.position_dt)
+def from_scenario(flights: Sequence, n_ticks: int) -> PositionSensors | None:
+    """The position-rate channels of ``flights`` (one scenario each), or None if none has
+    any."""
+    found = _channels(flights, tuple(_FIELDS), flights[0].rates.position_dt)
     return PositionSensors({_FIELDS[k]: ch for k, ch in found.items()}) if found else None
 
 
-def attitude_from_scenario(s, seeds: Sequence[int], n_ticks: int) -> AttitudeSensors | None:
-    """The scenario's attitude-rate channels, or None if it has none."""
-    found = _channels(s, seeds, spec.ATTITUDE_RATE, s.rates.attitude_dt)
+def attitude_from_scenario(flights: Sequence, n_ticks: int) -> AttitudeSensors | None:
+    """The attitude-rate channels of ``flights`` (one scenario each), or None if none has
+    any."""
+    found = _channels(flights, spec.ATTITUDE_RATE, flights[0].rates.attitude_dt)
     if not found:
         return None
     return AttitudeSensors(found.get("attitude"), found.get("rates"))

@@ -11,13 +11,15 @@ from quadmfc.contracts import Measurement
 
 
 class WhiteNoise:
-    """Pre-drawn noise, (n, K, 3) for each of position, velocity and specific force."""
+    """Pre-drawn noise, (n, K, 3) for each of position, velocity and specific force; ``stds``
+    one (position, velocity, accelerometer) triple per flight."""
 
-    def __init__(self, stds: tuple[float, float, float], seeds: Sequence[int], n_ticks: int):
+    def __init__(self, stds: Sequence[tuple[float, float, float]], seeds: Sequence[int],
+                 n_ticks: int):
         out: tuple[list, list, list] = ([], [], [])
-        for seed in seeds:
+        for seed, triple in zip(seeds, stds, strict=True):
             rng = np.random.default_rng(seed)
-            for arr, std in zip(out, stds, strict=True):
+            for arr, std in zip(out, triple, strict=True):
                 arr.append(rng.normal(0.0, std, (n_ticks, 3)))
         self.pos, self.vel, self.force = (np.stack(a) for a in out)
 
@@ -26,7 +28,10 @@ class WhiteNoise:
                        specific_force=meas.specific_force + self.force[:, k])
 
 
-def from_scenario(s, seeds: Sequence[int], n_ticks: int) -> WhiteNoise | None:
-    n = s.noise
-    stds = (n.position_std_m, n.velocity_std_mps, n.accel_std_mps2)
-    return WhiteNoise(stds, seeds, n_ticks) if any(stds) else None
+def from_scenario(flights: Sequence, n_ticks: int) -> WhiteNoise | None:
+    """The ``[noise]`` of ``flights`` (one scenario each), or None if none has any."""
+    stds = [(f.noise.position_std_m, f.noise.velocity_std_mps, f.noise.accel_std_mps2)
+            for f in flights]
+    if not any(any(triple) for triple in stds):
+        return None
+    return WhiteNoise(stds, [f.seed for f in flights], n_ticks)
