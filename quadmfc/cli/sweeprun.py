@@ -231,41 +231,10 @@ def run(o: Options) -> int:
         if o.backend == "ray":
             sweep.connect_ray(o.address)
         identical = _identical_seeds(d, loader)
-        lock = sweep.prepare(d, out, all_chunks)
     except (ConfigError, BadInput, sweep.BackendFailed) as err:  # nothing flown or written
         typer.echo(f"quadmfc: error: {err}", err=True)
         return 2
-    if identical:
-        # flown as asked: rows are always the flights they name, whatever a plug-in draws
-        warn(f"{d.scenario} has no random stream (noise, sensor noise, turbulence): its "
-             + (f"{d.seeds} seeds per point" if d.seeds > 1 else "seed axis's seeds")
-              + " fly identical flights; flying them as asked (one seed gives the same "
-              "numbers)")
-    try:
-        return _fly_and_write(o, d, out, all_chunks, identical)
-    finally:
-        lock.release()
-
-
-def _fly(o: Options, d: sweep.Definition, out: Path, all_chunks: list) -> None:
-    """Fly the chunks not yet in the parts folder, each written there when done."""
-    parts = f"{out}{sweep.PARTS_SUFFIX}"
-    todo = sweep.pending(d, out, all_chunks)
-    total = sum(len(c.flights) for c in all_chunks)
-    left = sum(len(c.flights) for c in todo)
-    if not o.quiet and left < total:
-        typer.echo(f"resuming: {total - left} of {total} flights already in {parts}", err=True)
-    bar, progress = _progress(left, not o.quiet and sys.stderr.isatty())
-    try:
-        if bar is not None:
-            bar.__enter__()
-        if o.backend == "ray":
-            sweep.run_ray(d, out, all_chunks, todo, o.address, progress)
-        else:
-            sweep.run_local(d, out, all_chunks, todo, None, progress)
-    finally:
-        if bar is not None:
-            bar.__exit__(None, None, None)
+    return _fly_and_write(o, d, out, all_chunks, identical)
 
 
 def _kept(d: sweep.Definition, out: Path, all_chunks: list) -> str:
@@ -274,40 +243,83 @@ def _kept(d: sweep.Definition, out: Path, all_chunks: list) -> str:
             "command again to continue")
 
 
+class _Display:
+    """What the command says once the parts folder is locked: the identical-seeds warning, the
+    resume, then a progress bar on a terminal (flights per second, ETA)."""
+
+    def __init__(self, o: Options, d: sweep.Definition, out: Path, identical: bool):
+        self.o, self.d, self.out, self.identical = o, d, out, identical
+        self.bar = None
+        self.progress = None
+
+    def started(self, total: int, left: int) -> None:
+        o, d = self.o, self.d
+        if self.identical:
+            # flown as asked: rows are always the flights they name, whatever a plug-in draws
+            warn(f"{d.scenario} has no random stream (noise, sensor noise, turbulence): its "
+                 + (f"{d.seeds} seeds per point" if d.seeds > 1 else "seed axis's seeds")
+                 + " fly identical flights; flying them as asked (one seed gives the same "
+                 "numbers)")
+        if not o.quiet and left < total:
+            typer.echo(f"resuming: {total - left} of {total} flights already in "
+                       f"{self.out}{sweep.PARTS_SUFFIX}", err=True)
+        self.bar, self.progress = _progress(left, not o.quiet and sys.stderr.isatty())
+        if self.bar is not None:
+            self.bar.__enter__()
+
+    def update(self, n: int) -> None:
+        if self.progress is not None:
+            self.progress(n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.__exit__(None, None, None)
+            self.bar = None
+
+
 def _fly_and_write(o: Options, d: sweep.Definition, out: Path, all_chunks: list,
                    identical: bool) -> int:
+    """Fly the chunks not yet in the parts folder and join them into ``out``
+    (:func:`quadmfc.studies.sweep.run`), then the summary and the other outputs."""
+    display = _Display(o, d, out, identical)
+    failed = False
     try:
-        _fly(o, d, out, all_chunks)
+        table = sweep.run(d, out, o.backend, int(o.memory_gb * 2**30), o.chunk_flights,
+                          o.address, display.update, all_chunks, display.started)
     except KeyboardInterrupt:
+        display.close()
         typer.echo(f"quadmfc: interrupted; {_kept(d, out, all_chunks)}", err=True)
         return 130
     except ConfigError as err:
+        display.close()
         error(str(err))
         return 2
     except OSError as err:
-        error(f"--out {out}: cannot write a chunk: {err.strerror or err}; "
-              + _kept(d, out, all_chunks))
-        return 1
-    except sweep.BackendFailed as err:
-        error(f"{err}; {_kept(d, out, all_chunks)}")
-        return 1
-    except MemoryError:
-        error(f"--memory-gb {o.memory_gb:g}: out of memory flying a chunk; give less, or "
-              f"fewer --chunk-flights; {_kept(d, out, all_chunks)}")
-        return 2
-    try:
-        table = sweep.join(d, out, all_chunks)
-    except ConfigError as err:
-        error(str(err))
-        return 2
-    stats = sweep.summary(table, d.metrics, identical_seeds=identical)
-    failed = False
-    try:
-        sweep.finish(d, out, all_chunks, table)
-    except OSError as err:
+        display.close()
+        if sweep.pending(d, out, all_chunks):
+            error(f"--out {out}: cannot write a chunk: {err.strerror or err}; "
+                  + _kept(d, out, all_chunks))
+            return 1
+        # every chunk flown: only the file could not be written; the summary is still said
         error(f"--out {out}: cannot write: {err.strerror or err}; the flights stay in "
               f"{out}{sweep.PARTS_SUFFIX}: run the same command again to write it")
         failed = True
+        try:
+            table = sweep.join(d, out, all_chunks)
+        except ConfigError as err2:
+            error(str(err2))
+            return 2
+    except sweep.BackendFailed as err:
+        display.close()
+        error(f"{err}; {_kept(d, out, all_chunks)}")
+        return 1
+    except MemoryError:
+        display.close()
+        error(f"--memory-gb {o.memory_gb:g}: out of memory flying a chunk; give less, or "
+              f"fewer --chunk-flights; {_kept(d, out, all_chunks)}")
+        return 2
+    display.close()
+    stats = sweep.summary(table, d.metrics, identical_seeds=identical)
     rows = table.to_pylist()
     faulty = [r for r in rows if r["status"] == CONTROLLER_ERROR]
     if faulty:

@@ -1,9 +1,9 @@
 """Flying a sweep: each chunk in one batch, its rows written at once to ``<out>.parts/``
 (stamped with its sweep and chunk, one process at a time: a lock), here or on Ray, then joined
-into the one Parquet file. :func:`run` is the one call that plans, flies and joins (the report
-flies this way); ``quadmfc sweep`` calls the same steps itself, to check the memory
-and say each step's failure and the resume in its own words, and the benchmark to time the
-flying alone."""
+into the one Parquet file. :func:`run` is the one call that plans, flies and joins: the report
+and ``quadmfc sweep`` fly this way (the command plans first, to check the memory, and says the
+resume and each failure in its own words); the benchmark times :func:`run_local`, the flying
+alone."""
 
 import dataclasses
 import hashlib
@@ -362,13 +362,23 @@ def run_ray(d: Definition, out: Path, all_chunks: Sequence[Chunk], todo: Sequenc
 
 def run(d: Definition, out: Path, backend: str = "local",
         memory_bytes: int = DEFAULT_MEMORY_BYTES, chunk_flights: int | None = None,
-        address: str | None = None, progress: Callable[[int], None] | None = None):
+        address: str | None = None, progress: Callable[[int], None] | None = None,
+        all_chunks: Sequence[Chunk] | None = None,
+        started: Callable[[int, int], None] | None = None):
     """Plan, fly (``local`` or ``ray``) and join the sweep into ``out``, resuming its parts if
-    any; returns the table."""
-    all_chunks = plan_chunks(d, memory_bytes, chunk_flights)
+    any; returns the table. ``all_chunks``: the plan if the caller made it already
+    (:func:`plan_chunks` of the same arguments); ``started(total, left)`` is called once the
+    parts folder is locked, before any flight, with the plan's flights and those left to fly;
+    ``progress(flights)`` after each chunk. A failure leaves the chunks written so far in
+    ``<out>.parts`` (an OSError of the final write: every chunk is there, :func:`join` reads
+    them)."""
+    if all_chunks is None:
+        all_chunks = plan_chunks(d, memory_bytes, chunk_flights)
     lock = prepare(d, out, all_chunks)
     try:
         todo = pending(d, out, all_chunks)
+        if started is not None:
+            started(sum(len(c.flights) for c in all_chunks), sum(len(c.flights) for c in todo))
         if backend == "ray":
             run_ray(d, out, all_chunks, todo, address, progress)
         else:
