@@ -11,7 +11,8 @@
 (The names avoid the submodules' own: ``quadmfc.outputs.metrics`` is the module of the definitions,
 ``quadmfc.evaluate`` the function.)
 
-``fly`` flies one flight or a batch (``n``, per-flight ``seeds`` and ``payload_mass_kg``) and
+``fly`` flies one flight or a batch (``n``; each flight's own values of per-flight keys with
+``vary={"wind.steady_mps": [...], ...}``, ``seeds`` and ``payload_mass_kg`` its shorthands) and
 returns a :class:`~quadmfc.flight.flightlog.FlightLog`; Ctrl-C raises
 :class:`~quadmfc.flight.loop.FlightInterrupted` (a KeyboardInterrupt) whose ``log`` holds the
 flights so far. :class:`~quadmfc.flight.loop.Loop` is the same closed loop one position period per

@@ -157,6 +157,11 @@ def test_seeds_and_payload_shorthands_are_vary_entries():
     ({"motor_fault[0].effectiveness": [1.5]}, "motor_fault[0].effectiveness", "[0, 1]"),
     ({"sensors.velocity.delay_s": [0.015]}, "sensors.velocity.delay_s", "multiple of"),
     ({"seed": [-1]}, "seed", "[0, 2^63"),
+    ({"controller.pd.kp": [[float("nan"), 1.0, 1.0]]}, "controller.pd.kp", "finite"),
+    ({"controller.pd.kp": [[1.0, 1.0]]}, "controller.pd.kp", "3 numbers"),
+    ({"wind.turbulence.sigma_mps": [[-1.0, 0.0, 0.0]]}, "wind.turbulence.sigma_mps", ">= 0"),
+    ({"payload.mass_kg": [1e9]}, "payload.mass_kg", "at most 10x"),
+    ({"wind.steady_mps": [[float("inf"), 0, 0]]}, "wind.steady_mps", "finite"),
     ({3: [1]}, "3", "dotted key"),
 ])
 def test_hostile_vary_is_one_config_error_naming_the_key(vary, key, why):

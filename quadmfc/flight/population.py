@@ -137,9 +137,9 @@ def why_shared(s: Any, key: str) -> str | None:
         return "it switches a stage on or off for the whole batch"
     if isinstance(value, str):
         return "it is a kind or a choice, which builds the batch's stages"
-    return ("its stage is shared by the flights of a batch (rates, duration, model, reference, "
-            "start, pulses, attitude loop, limits other than nominal mass and tilt, a "
-            "controller's non-numeric or per_flight=False parameters)")
+    return ("its stage is shared by the batch's flights (a rate, the duration, model, "
+            "reference, start, pulses, attitude loop, a monitor limit, or a controller "
+            "parameter declared per_flight=False)")
 
 
 def structure(s: Any) -> str:
@@ -258,6 +258,9 @@ def _checked(s: Scenario, vary: Any, n: int, where: str) -> dict[str, list]:
         if not isinstance(key, str):
             raise ConfigError(where, repr(key), "expected a dotted key as a string, e.g. "
                               "\"wind.steady_mps\"")
+        unknown = _leaf(s, key)[1]
+        if unknown is not None:
+            raise ConfigError(where, key, unknown)
         why = why_shared(s, key)
         if why is not None:
             raise ConfigError(where, key, f"cannot differ within one batch: {why} (a sweep "
