@@ -138,6 +138,10 @@ def test_seeds_and_payload_shorthands_are_vary_entries():
     short = sim.fly(s, "pd", n=2, seeds=[3, 4], payload_mass_kg=[0.0, 0.1])
     long = sim.fly(s, "pd", n=2, vary={"seed": [3, 4], "payload.mass_kg": [0.0, 0.1]})
     assert_same_flights(short, [long.flight(0), long.flight(1)])
+    # numpy values are numbers like any other
+    arrays = sim.fly(s, "pd", n=2, seeds=np.array([3, 4]),
+                     vary={"payload.mass_kg": np.array([0.0, 0.1])})
+    assert_same_flights(arrays, [long.flight(0), long.flight(1)])
     with pytest.raises(ConfigError, match="seeds.*both"):
         sim.fly(s, "pd", n=2, seeds=[3, 4], vary={"seed": [1, 2]})
 

@@ -201,6 +201,8 @@ def stack_params(params: Sequence[Any]) -> Any:
 def _with_value(s: Scenario, key: str, value: Any, source: str) -> Scenario:
     """``s`` with dotted per-flight ``key`` set to ``value``, converted and checked as a file's
     value would be (ConfigError naming ``source`` and the key)."""
+    if isinstance(value, np.ndarray | np.generic):  # numbers from numpy, as Python's
+        value = value.tolist()
     parts = key.split(".")
     if parts[0] == "controller":
         name, field = parts[1], parts[2]
