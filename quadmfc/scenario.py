@@ -644,14 +644,20 @@ def validate(s: Any, source: str, like: Scenario | None = None) -> None:
         changed = [f.name for f in dataclasses.fields(s) if f.name not in ("seed", "controller")
                    and getattr(s, f.name) is not getattr(like, f.name)]
         if changed:
-            table = to_table(s)
-            from_table(Scenario, {k: table[k] for k in changed}, source)
+            from_table(Scenario, {k: _plain(getattr(s, k)) for k in changed}, source)
         for name, entry in s.controller.items():
             # a user kind's table kept as written is validated by flown(), when it flies
             if entry is not like.controller.get(name) and is_validated(entry):
                 from_table(type(entry.params), to_table(entry.params), source,
                            f"controller.{name}")
     check(s, source)
+
+
+def _plain(v: Any) -> Any:
+    """A part of a scenario (not its controllers) as a file's table would hold it."""
+    if dataclasses.is_dataclass(v):
+        return to_table(v)
+    return [_plain(x) for x in v] if isinstance(v, tuple) else v
 
 
 def differences(s: Scenario, base: Scenario) -> list[str]:

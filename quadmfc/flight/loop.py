@@ -47,7 +47,7 @@ from quadmfc.flight.memory import Log, batch_bytes, logged_signals
 from quadmfc.flight.mixer import Mixer
 from quadmfc.flight.monitor import Monitor
 from quadmfc.flight.plant import Plant
-from quadmfc.flight.population import per_flight, same_structure, stack_params
+from quadmfc.flight.population import per_flight, stack_params
 from quadmfc.flight.reference import sample
 from quadmfc.flight.vehicle import G
 from quadmfc.scenario import SEED_END, Scenario, flown, validate
@@ -175,7 +175,7 @@ class Loop:
                               + ", ".join(s.controller))
         flights = _flown(flights, controller)
         s = flights[0]
-        if not all(same_structure(s, f) for f in flights[1:]):
+        if not population.one_batch(flights):
             raise ConfigError("fly_flights", "flights", "the flights of one batch may differ "
                               "only in per-flight keys (quadmfc.flight.population.PER_FLIGHT); "
                               "fly the others in separate batches (a sweep groups them)")

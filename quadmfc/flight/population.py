@@ -30,6 +30,7 @@ differ there fly in separate batches (:func:`structure` is the grouping key; a s
 """
 
 import dataclasses
+import functools
 import json
 import re
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -76,6 +77,7 @@ def per_flight_param(params: Any, name: str) -> bool:
     return field.metadata.get("per_flight", True) and _numeric(getattr(params, name))
 
 
+@functools.lru_cache(maxsize=4096)  # a scenario's keys are few; asked for every flight
 def _listed(key: str) -> bool:
     """``key`` (not a controller's) matches a pattern of :data:`PER_FLIGHT`."""
     parts = _INDEX.sub("[]", key).split(".")
@@ -167,15 +169,21 @@ def structure(s: Any) -> str:
     return json.dumps(table, sort_keys=True)
 
 
-def same_structure(a: Any, b: Any) -> bool:
-    """True if scenarios ``a`` and ``b`` may fly in one batch. Quick when ``b`` was made from
-    ``a`` by ``dataclasses.replace`` of the seed and payload mass only (they share every other
-    part)."""
-    shared = all(getattr(a, f.name) is getattr(b, f.name) for f in dataclasses.fields(a)
-                 if f.name not in ("seed", "payload"))
-    if shared and a.payload.offset_m == b.payload.offset_m:
-        return True
-    return structure(a) == structure(b)
+def one_batch(flights: Sequence[Any]) -> bool:
+    """True if the scenarios ``flights`` may fly in one batch. Quick for flights made from the
+    first by ``dataclasses.replace`` of the seed and payload mass only (they share every other
+    part); else each flight's :func:`structure` against the first's, computed once."""
+    a = flights[0]
+    first: list[str] = []
+    for b in flights[1:]:
+        shared = all(getattr(a, f.name) is getattr(b, f.name) for f in dataclasses.fields(a)
+                     if f.name not in ("seed", "payload"))
+        if shared and a.payload.offset_m == b.payload.offset_m:
+            continue
+        first = first or [structure(a)]
+        if structure(b) != first[0]:
+            return False
+    return True
 
 
 def per_flight(flights: Sequence[Any], get: Callable[[Any], Any]) -> Any:
