@@ -29,14 +29,8 @@ import path ``package.module:Class``, or a file ``path/to/file.py:Class`` (relat
 working directory).
 """
 
-import functools
-import hashlib
-import importlib
-import importlib.util
 import math
-import sys
 from collections.abc import Mapping
-from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
@@ -51,13 +45,12 @@ from quadmfc.contracts import (
     Reference,
     Setup,
 )
+from quadmfc.plugins import CONTAINED, Group, UnknownKind
 
-__all__ = ["AttitudeLoop", "Command", "Measurement", "PositionController", "Reference", "Setup"]
+__all__ = ["CONTAINED", "AttitudeLoop", "Command", "Measurement", "PositionController",
+           "Reference", "Setup", "UnknownKind"]
 
 ENTRY_POINT_GROUP = "quadmfc.controllers"
-# What a controller's own code may raise and still be contained: every exception and
-# SystemExit (a plug-in that calls sys.exit); KeyboardInterrupt keeps its meaning.
-CONTAINED = (Exception, SystemExit)
 
 
 def _builtin() -> Mapping[str, str]:
@@ -73,126 +66,25 @@ def _builtin() -> Mapping[str, str]:
 BUILTIN: Mapping[str, str] = _builtin()
 """Built-in kind -> its import path."""
 
-
-class UnknownKind(LookupError):
-    """A kind that names no controller; ``str()`` says what was expected."""
-
-
-@functools.lru_cache(maxsize=1)
-def _entry_points() -> dict[str, Any]:
-    from importlib.metadata import entry_points
-
-    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
-
-
-def _load_file(path: Path) -> Any:
-    """Import a Python file outside any package, once per path."""
-    path = path.resolve()
-    name = "quadmfc_user_" + hashlib.sha1(str(path).encode()).hexdigest()[:12]
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, path)
-    if spec is None or spec.loader is None:
-        raise UnknownKind(f"cannot import {path}")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    try:
-        code = path.read_bytes()
-        spec.loader.exec_module(module)
-    except BaseException:
-        del sys.modules[name]
-        raise
-    # what was executed, for fingerprint(): the file may change while the module stays
-    _LOADED[path] = hashlib.sha256(code).hexdigest()
-    return module
-
-
-_LOADED: dict[Path, str] = {}  # file -> sha256 of the bytes imported from it
-
-
-def _import(path: str) -> type:
-    where, sep, attr = path.rpartition(":")
-    if not sep or not where or not attr:
-        raise UnknownKind(_expected(path))
-    try:
-        if where.endswith(".py") or "/" in where or "\\" in where:
-            file = Path(where)
-            if not file.is_file():
-                raise UnknownKind(f"got {path!r}: no such file {where}")
-            module = _load_file(file)
-        else:
-            module = importlib.import_module(where)
-    except UnknownKind:
-        raise
-    except CONTAINED as err:  # a user's module may fail in any way, sys.exit() too
-        raise UnknownKind(f"got {path!r}: importing {where} failed: "
-                          f"{type(err).__name__}: {err}") from None
-    cls = getattr(module, attr, None)
-    if cls is None:
-        raise UnknownKind(f"got {path!r}: {where} has no {attr}")
-    return cls
-
-
-def _expected(kind: str) -> str:
-    return (f"got {kind!r}, expected a controller kind: one of "
-            + ", ".join(available()) + ", an import path package.module:Class, or a file "
-            "path/to/file.py:Class")
+GROUP = Group("controller", "position controller", ENTRY_POINT_GROUP, lambda: BUILTIN,
+              ("Params", "reset", "update"), "quadmfc.controllers")
+"""How a controller kind is found (:mod:`quadmfc.plugins`)."""
 
 
 def resolve(kind: str) -> type:
     """The controller class of ``kind``; :class:`UnknownKind` if there is none."""
-    if kind in BUILTIN:
-        cls = _import(BUILTIN[kind])
-    elif ":" in kind:
-        cls = _import(kind)
-    else:
-        ep = _entry_points().get(kind)
-        if ep is None:
-            raise UnknownKind(_expected(kind))
-        try:
-            cls = ep.load()
-        except CONTAINED as err:  # an installed package may fail in any way
-            raise UnknownKind(f"got {kind!r}: its entry point {ep.value} failed to load: "
-                              f"{type(err).__name__}: {err}") from None
-    for attr in ("Params", "reset", "update"):
-        if not hasattr(cls, attr):
-            raise UnknownKind(f"got {kind!r}: {getattr(cls, '__name__', cls)} is not a "
-                              f"position controller (it has no {attr}; see "
-                              "quadmfc.controllers)")
-    return cls
+    return GROUP.resolve(kind)
 
 
 def fingerprint(kind: str) -> str | None:
-    """What identifies the code of a kind that is not built in, for a cache of its contract
-    check: the sha256 of its file (a file kind, or a module path's module file), or its
-    distribution's name and version (an entry point); None if unknown. Call after
-    :func:`resolve` (the module is imported then)."""
-    where, sep, _ = kind.rpartition(":")
-    if not sep:
-        ep = _entry_points().get(kind)
-        dist = getattr(ep, "dist", None)
-        return None if dist is None else f"{dist.name} {dist.version} {ep.value}"
-    if where.endswith(".py") or "/" in where or "\\" in where:
-        file = Path(where).resolve()
-        if file in _LOADED:
-            return _LOADED[file]
-    else:
-        origin = getattr(sys.modules.get(where), "__file__", None)
-        if origin is None:
-            return None
-        file = Path(origin)
-    try:
-        return hashlib.sha256(file.read_bytes()).hexdigest()
-    except OSError:
-        return None
+    """What identifies the code of a kind that is not built in (see
+    :meth:`quadmfc.plugins.Group.fingerprint`)."""
+    return GROUP.fingerprint(kind)
 
 
 def available() -> dict[str, str]:
     """Controller kinds known by name (built-ins, then entry points) -> their import path."""
-    out = dict(BUILTIN)
-    for name, ep in _entry_points().items():
-        out.setdefault(name, ep.value)
-    return out
+    return GROUP.available()
 
 
 def summary(cls: type) -> str:
