@@ -10,15 +10,20 @@ working directory, or to ``base`` when one is given (a scenario file's folder).
 Nothing here imports a kind until it is resolved: listing entry points loads none of them.
 """
 
+import dataclasses
 import functools
 import hashlib
 import importlib
 import importlib.util
+import keyword
 import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
+
+from quadmfc.schema import ConfigError, Variants
 
 # What a plug-in's own code may raise and still be contained: every exception and SystemExit
 # (a plug-in that calls sys.exit); KeyboardInterrupt keeps its meaning.
@@ -70,6 +75,49 @@ def is_file_kind(where: str) -> bool:
 def _file(where: str, base: Path | None) -> Path:
     path = Path(where)
     return path if base is None or path.is_absolute() else base / path
+
+
+class Unvalidated:
+    """The params of a table of a kind that is not built in (``[controller.NAME]``,
+    ``[[forces]]``, ``[[sensors.effects]]``), as written: a frozen dataclass whose fields are
+    the table's keys (lists as tuples). ``source`` and ``where`` say where it was read, for
+    :func:`quadmfc.scenario.flown`'s errors."""
+
+    source: str = ""
+    where: str = ""
+
+    def _items(self) -> tuple:
+        return tuple((f.name, getattr(self, f.name)) for f in dataclasses.fields(self))
+
+    # equal when the tables are, whatever the file they were read from
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Unvalidated) and self._items() == other._items()
+
+    def __hash__(self) -> int:
+        return hash(repr(self._items()))
+
+
+def _frozen_value(v: Any) -> Any:
+    if isinstance(v, list):
+        return tuple(_frozen_value(x) for x in v)
+    if isinstance(v, dict):
+        return MappingProxyType({k: _frozen_value(x) for k, x in v.items()})
+    return v
+
+
+def unvalidated(kind: str, table: Mapping[str, Any], source: str, where: str) -> Unvalidated:
+    """The table of a ``kind`` that is not built in, kept as written (see :class:`Unvalidated`);
+    ConfigError for a key that cannot be a parameter's name."""
+    for key in table:
+        if not key.isidentifier() or keyword.iskeyword(key) or key.startswith("__"):
+            raise ConfigError(source, f"{where}.{key}" if key else where,
+                              "expected a parameter name (letters, digits and _)")
+    cls = dataclasses.make_dataclass(
+        "Unvalidated", [(k, Any, dataclasses.field(default=_frozen_value(v)))
+                        for k, v in table.items()], bases=(Unvalidated,), frozen=True, eq=False)
+    cls.source, cls.where = source, where
+    return cls()
+
 
 
 @dataclass(frozen=True)
@@ -166,3 +214,19 @@ class Group:
             return hashlib.sha256(file.read_bytes()).hexdigest()
         except OSError:
             return None
+
+    def deferred(self, kind: str) -> bool:
+        """True for a kind whose table is kept as written when a scenario is loaded (a file,
+        an import path, an entry point): validating it would import, so execute, its code. A
+        name no entry point has is a typo, said at once (finding it imports nothing)."""
+        return kind not in self.builtin() and (":" in kind or kind in self.available())
+
+    def variants(self, doc: str) -> Variants:
+        """How an array of tables of this group (``[[forces]]``) is read: each entry's ``kind``
+        a built-in (validated against its ``Params`` at once) or a kind kept as written
+        (:class:`Unvalidated`, validated when it flies)."""
+        def keep(kind: str, table: Mapping[str, Any], source: str, where: str) -> Any:
+            return unvalidated(kind, table, source, where) if self.deferred(kind) else None
+
+        return Variants(lambda kind: self.resolve(kind).Params, lambda: MappingProxyType({}),
+                        doc, keep)

@@ -20,7 +20,6 @@ schema, field by field, and the two change together.
 """
 
 import dataclasses
-import keyword
 import math
 import os
 import re
@@ -34,6 +33,7 @@ from typing import Any
 
 from quadmfc import controllers as controllers_mod
 from quadmfc.flight.attitude import AttitudeParams
+from quadmfc.plugins import Unvalidated, unvalidated
 from quadmfc.resources import scenarios_dir
 from quadmfc.schema import (
     ENTRY_NAME,
@@ -188,47 +188,6 @@ def _default_controllers() -> Mapping[str, Variant]:
                      else Variant(kind, unvalidated(kind, {}, "an installed plug-in",
                                                     f"controller.{kind}")))
     return MappingProxyType(out)
-
-
-class Unvalidated:
-    """The params of a ``[controller.NAME]`` table of a kind that is not built in, as written:
-    a frozen dataclass whose fields are the table's keys (lists as tuples). ``source`` and
-    ``where`` say where it was read, for :func:`flown`'s errors."""
-
-    source: str = ""
-    where: str = ""
-
-    def _items(self) -> tuple:
-        return tuple((f.name, getattr(self, f.name)) for f in dataclasses.fields(self))
-
-    # equal when the tables are, whatever the file they were read from
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, Unvalidated) and self._items() == other._items()
-
-    def __hash__(self) -> int:
-        return hash(repr(self._items()))
-
-
-def _frozen_value(v: Any) -> Any:
-    if isinstance(v, list):
-        return tuple(_frozen_value(x) for x in v)
-    if isinstance(v, dict):
-        return MappingProxyType({k: _frozen_value(x) for k, x in v.items()})
-    return v
-
-
-def unvalidated(kind: str, table: Mapping[str, Any], source: str, where: str) -> Unvalidated:
-    """The table of a ``kind`` that is not built in, kept as written (see :class:`Unvalidated`);
-    ConfigError for a key that cannot be a parameter's name."""
-    for key in table:
-        if not key.isidentifier() or keyword.iskeyword(key) or key.startswith("__"):
-            raise ConfigError(source, f"{where}.{key}" if key else where,
-                              "expected a parameter name (letters, digits and _)")
-    cls = dataclasses.make_dataclass(
-        "Unvalidated", [(k, Any, dataclasses.field(default=_frozen_value(v)))
-                        for k, v in table.items()], bases=(Unvalidated,), frozen=True, eq=False)
-    cls.source, cls.where = source, where
-    return cls()
 
 
 def _defer(table: dict[str, Any], source: str) -> dict[str, Variant]:

@@ -7,9 +7,10 @@ file, the dotted key and what was expected. :func:`to_toml` writes a config back
 :func:`from_table` accepts.
 
 Supported field types: ``bool``, ``int``, ``float`` (an int is accepted), ``str``, ``Vec3``,
-tuples of those, nested config classes, tuples of config classes (TOML arrays of tables) and
+tuples of those, nested config classes, tuples of config classes (TOML arrays of tables),
 ``Mapping[str, Variant]`` (a table of tables whose entries each pick their class by a
-``kind`` key, see ``param(variants=...)``).
+``kind`` key, see ``param(variants=...)``) and ``tuple[Variant, ...]`` (an array of tables
+that each name their ``kind``).
 """
 
 import dataclasses
@@ -49,11 +50,14 @@ class Variant:
 class Variants:
     """How a ``variants`` table is read: ``resolve(kind)`` gives the params class of a kind (or
     raises LookupError whose text says what was expected); ``defaults()`` the entries present
-    when a file names none; ``kind_doc`` documents the ``kind`` key."""
+    when a file names none; ``kind_doc`` documents the ``kind`` key. In an array of such tables
+    (a ``tuple[Variant, ...]`` field), ``keep(kind, table, source, key)`` may return the params
+    of a kind kept as written (not resolved: not imported), or None to resolve it."""
 
     resolve: Callable[[str], type]
     defaults: Callable[[], Mapping[str, Variant]]
     kind_doc: str
+    keep: Callable[[str, Mapping[str, Any], str, str], Any] | None = None
 
 
 ENTRY_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_-]*")
@@ -156,6 +160,9 @@ def _convert(tp: Any, value: Any, source: str, key: str, meta: Mapping[str, Any]
         if not isinstance(value, list):
             raise bad()
         inner = args[0]
+        if inner is Variant:
+            return tuple(_variant(meta["variants"], v, source, f"{key}[{i}]")
+                         for i, v in enumerate(value))
         if dataclasses.is_dataclass(inner):
             return tuple(
                 from_table(inner, v, source, f"{key}[{i}]") for i, v in enumerate(value)
@@ -189,6 +196,26 @@ def _variants(spec: Variants, value: Any, source: str, key: str, bad) -> Mapping
         rest = {k: v for k, v in table.items() if k != "kind"}
         out[name] = Variant(kind, from_table(cls, rest, source, where))
     return types.MappingProxyType(out)
+
+
+def _variant(spec: Variants, table: Any, source: str, where: str) -> Variant:
+    """One entry of an array of tables that each name their ``kind`` (``[[forces]]``)."""
+    if not isinstance(table, dict):
+        raise ConfigError(source, where, f"got {_show(table)}, expected a table")
+    kind = table.get("kind")
+    if not isinstance(kind, str):
+        raise ConfigError(source, f"{where}.kind", f"got {_show(kind)}, expected a string "
+                          "naming the kind" if "kind" in table else "missing: every entry "
+                          "names its kind")
+    rest = {k: v for k, v in table.items() if k != "kind"}
+    kept = None if spec.keep is None else spec.keep(kind, rest, source, where)
+    if kept is not None:
+        return Variant(kind, kept)
+    try:
+        cls = spec.resolve(kind)
+    except LookupError as err:
+        raise ConfigError(source, f"{where}.kind", str(err)) from None
+    return Variant(kind, from_table(cls, rest, source, where))
 
 
 def _show(value: Any) -> str:
@@ -260,6 +287,8 @@ def _docs(obj: Any, prefix: str = "") -> dict[str, str]:
         variants = f.metadata.get("variants")
         if dataclasses.is_dataclass(value):
             out.update(_docs(value, key + "."))
+        elif isinstance(value, tuple) and value and isinstance(value[0], Variant):
+            out[f"{key}[].kind"] = variants.kind_doc
         elif isinstance(value, tuple) and value and dataclasses.is_dataclass(value[0]):
             out.update(_docs(value[0], key + "[]."))
         elif isinstance(value, Mapping):
