@@ -124,8 +124,9 @@ def unvalidated(kind: str, table: Mapping[str, Any], source: str, where: str) ->
 class Group:
     """One kind of plug-in: ``what`` it is called in errors ("controller"), ``noun`` what its
     class is ("position controller"), its entry-point group, ``builtin()`` (built-in kind ->
-    import path), the attributes its class must have (``required``), and where its protocol is
-    documented (``doc``, a module name)."""
+    import path), the attributes its class must have (``required``), where its protocol is
+    documented (``doc``, a module name), and ``check(cls)``: None, or what else is wrong with
+    a class (its declarations)."""
 
     what: str
     noun: str
@@ -133,6 +134,7 @@ class Group:
     builtin: Callable[[], Mapping[str, str]]
     required: tuple[str, ...]
     doc: str
+    check: Callable[[type], str | None] | None = None
 
     def available(self) -> dict[str, str]:
         """Kinds known by name (built-ins, then entry points) -> their import path."""
@@ -189,6 +191,10 @@ class Group:
             if not hasattr(cls, attr):
                 raise UnknownKind(f"got {kind!r}: {getattr(cls, '__name__', cls)} is not a "
                                   f"{self.noun} (it has no {attr}; see {self.doc})")
+        problem = None if self.check is None else self.check(cls)
+        if problem is not None:
+            raise UnknownKind(f"got {kind!r}: {getattr(cls, '__name__', cls)} {problem} (see "
+                              f"{self.doc})")
         return cls
 
     def fingerprint(self, kind: str, base: Path | None = None) -> str | None:

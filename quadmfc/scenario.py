@@ -33,7 +33,7 @@ from typing import Any
 
 from quadmfc import controllers as controllers_mod
 from quadmfc.flight.attitude import AttitudeParams
-from quadmfc.plugins import Unvalidated, unvalidated
+from quadmfc.plugins import Group, Unvalidated, is_file_kind, unvalidated
 from quadmfc.resources import scenarios_dir
 from quadmfc.schema import (
     ENTRY_NAME,
@@ -48,8 +48,11 @@ from quadmfc.schema import (
     to_table,
     to_toml,
 )
+from quadmfc.world import forces as forces_mod
+from quadmfc.world import sensors as sensors_mod
 from quadmfc.world.actuators import ActuatorParams, MotorFault
 from quadmfc.world.forces.aero import Aero
+from quadmfc.world.forces.pulses import Disturbance
 from quadmfc.world.forces.wind import Wind
 from quadmfc.world.sensors import spec as sensors_spec
 
@@ -135,16 +138,6 @@ class Payload:
     mass_kg: float = param(0.0, "extra mass rigidly attached, kg; unknown to the controllers",
                            non_negative, "a mass >= 0")
     offset_m: Vec3 = param((0.0, 0.0, -0.03), "where, in the body frame, m")
-
-
-@dataclass(frozen=True)
-class Disturbance:
-    """An external force on the body's centre of mass, world frame, over [start_s, start_s +
-    duration_s). Both times are rounded to physics steps."""
-
-    start_s: float = param(0.0, "when it starts, s", non_negative, "a time >= 0")
-    duration_s: float = param(0.01, "how long, s", positive, "a positive duration")
-    force_n: Vec3 = param((0.0, 0.0, 0.0), "force, N, world ENU")
 
 
 @dataclass(frozen=True)
@@ -236,8 +229,11 @@ def validate_params(cls: type, table: Mapping[str, Any], source: str, where: str
 def flown(s: "Scenario", name: str, source: str | None = None) -> "Scenario":
     """``s`` with its ``[controller.NAME]`` ready to fly: its table validated against the
     kind's ``Params`` if it was kept as written (this imports the kind), and the checks that
-    depend on the loop rates. ConfigError names the file (or ``source``), key and expectation.
+    depend on the loop rates; the same for its ``[[forces]]`` and ``[[sensors.effects]]``
+    entries of kinds kept as written. ConfigError names the file (or ``source``), key and
+    expectation.
     """
+    s = _world_flown(s)
     entry = s.controller[name]
     where = f"controller.{name}"
     if not is_validated(entry):
@@ -259,6 +255,60 @@ def flown(s: "Scenario", name: str, source: str | None = None) -> "Scenario":
         key, message = problem
         raise ConfigError(source or f"scenario {s.name!r}", f"{where}.{key}", message)
     return s
+
+
+def _validated(entries: tuple[Variant, ...], group: Group, key: str) -> tuple[Variant, ...]:
+    """``entries`` with each one kept as written validated against its kind's ``Params``."""
+    out = []
+    for i, entry in enumerate(entries):
+        if not is_validated(entry):
+            origin, where = entry.params.source, f"{key}[{i}]"
+            try:
+                cls = group.resolve(entry.kind)
+            except controllers_mod.UnknownKind as err:
+                raise ConfigError(origin, f"{where}.kind", str(err)) from None
+            entry = Variant(entry.kind, validate_params(cls, to_table(entry.params), origin,
+                                                        where))
+        out.append(entry)
+    return tuple(out)
+
+
+def _world_flown(s: "Scenario") -> "Scenario":
+    """``s`` with its ``[[forces]]`` and ``[[sensors.effects]]`` validated (see
+    :func:`flown`), the rate checks of their params made."""
+    forces = _validated(s.forces, forces_mod.GROUP, "forces")
+    effects = _validated(s.sensors.effects, sensors_mod.GROUP, "sensors.effects")
+    if forces != s.forces or effects != s.sensors.effects:
+        s = replace(s, forces=forces, sensors=replace(s.sensors, effects=effects))
+    _check_world_rates(s, f"scenario {s.name!r}")
+    return s
+
+
+def _check_world_rates(s: "Scenario", source: str) -> None:
+    """The rate checks of the validated ``[[forces]]`` and ``[[sensors.effects]]`` params that
+    have one (``check_rates(rates) -> (key, message) | None``)."""
+    for key, entries in (("forces", s.forces), ("sensors.effects", s.sensors.effects)):
+        for i, entry in enumerate(entries):
+            check_rates = getattr(entry.params, "check_rates", None)
+            problem = None if check_rates is None else check_rates(s.rates)
+            if problem is not None:
+                raise ConfigError(source, f"{key}[{i}].{problem[0]}", problem[1])
+
+
+def _anchored(table: dict[str, Any], path: Path) -> None:
+    """The relative file kinds of a file's ``[[forces]]`` and ``[[sensors.effects]]`` made
+    absolute, from the folder of the file ``path`` they were read from (so that the scenario
+    flies, and prints, the same from any working directory)."""
+    sensors = table.get("sensors")
+    for entries in (table.get("forces"), sensors.get("effects") if isinstance(sensors, dict)
+                    else None):
+        for entry in entries if isinstance(entries, list) else ():
+            kind = entry.get("kind") if isinstance(entry, dict) else None
+            if not isinstance(kind, str):
+                continue
+            where, sep, attr = kind.rpartition(":")
+            if sep and is_file_kind(where) and not Path(where).is_absolute():
+                entry["kind"] = f"{os.path.abspath(path.parent / where)}:{attr}"
 
 
 CONTROLLERS = Variants(
@@ -301,6 +351,11 @@ class Scenario:
     aero: Aero = param(Aero(), "aerodynamic drag: rotor drag and rolling moment, body drag")
     wind: Wind = param(Wind(), "the air's motion (steady, gusts, turbulence) and RotorS's wind "
                        "force")
+    forces: tuple[Variant, ...] = param(
+        (), "more force models, after those of [aero], [wind] and [[disturbance]]: each "
+        "[[forces]] names its kind and params", variants=forces_mod.GROUP.variants(
+            "a force model: a built-in or entry-point name, package.module:Class, or "
+            "path/file.py:Class (a file relative to the scenario's)"))
     limits: Limits = param(Limits(), "limits and failure thresholds")
     attitude: AttitudeParams = param(AttitudeParams(), "attitude inner loop")
     controller: Mapping[str, Variant] = param(
@@ -407,6 +462,7 @@ def read_fragment(path: str | Path) -> tuple[Path, dict[str, Any]]:
     except OSError as err:
         raise ConfigError(f"--with {path}", "", f"cannot read: {err.strerror or err}") from None
     table = _read_toml(data, path)
+    _anchored(table, path)
     if "sweep" in table:
         raise ConfigError(f"--with {path}", "sweep", "a fragment holds scenario keys; a "
                           "[sweep] table belongs in the scenario's file")
@@ -456,6 +512,7 @@ def parse(data: bytes, path: Path, overrides: Iterable[str] = (),
     (which errors name, and which names a scenario without a ``name``), with ``fragments``
     (from :func:`read_fragment`) merged; ``load`` without the reading."""
     table = _read_toml(data, path)
+    _anchored(table, path)
     table.setdefault("name", re.sub(r"[^\w.-]", "_", path.stem).lstrip(".-")[:100] or "scenario")
     table.pop("sweep", None)  # a sweep's definition: `quadmfc sweep` reads it, flights do not
     fragments = list(fragments)
@@ -494,11 +551,9 @@ def check(s: Scenario, source: str) -> None:
         raise ConfigError(source, "rates.position_hz",
                           f"got {r.position_hz}, expected a divisor of "
                           f"attitude_hz={r.attitude_hz}")
-    rate = s.aero.rate_hz(r)
-    if r.attitude_hz % rate or rate % r.position_hz:
-        raise ConfigError(source, "aero.update_hz",
-                          f"got {s.aero.update_hz}, expected 0 or a multiple of position_hz="
-                          f"{r.position_hz} that divides attitude_hz={r.attitude_hz}")
+    problem = s.aero.check_rates(r)
+    if problem is not None:
+        raise ConfigError(source, f"aero.{problem[0]}", problem[1])
     if s.duration_s < r.position_dt:
         raise ConfigError(source, "duration_s",
                           f"got {s.duration_s}, expected at least one position period")
@@ -520,6 +575,7 @@ def check(s: Scenario, source: str) -> None:
                               "[controller.NAME] tables: " + ", ".join(s.controller))
     # the controllers' own checks of the rates: flown(), for the controllers that fly
     sensors_spec.check(s, source)
+    _check_world_rates(s, source)
     for i, d in enumerate(s.disturbance):
         if d.duration_s < r.sim_dt:
             raise ConfigError(source, f"disturbance[{i}].duration_s",

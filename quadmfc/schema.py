@@ -238,7 +238,9 @@ def from_table(cls: type, table: Any, source: str, prefix: str = "") -> Any:
             )
     values = {}
     for name, f in fields.items():
-        if name not in table and f.metadata.get("variants") is None:
+        # a table of variants is filled with its defaults even when absent
+        if name not in table and (f.metadata.get("variants") is None
+                                  or typing.get_origin(hints[name]) is tuple):
             continue
         key = f"{prefix}.{name}" if prefix else name
         value = _convert(hints[name], table.get(name, {}), source, key, f.metadata)
@@ -289,6 +291,9 @@ def _docs(obj: Any, prefix: str = "") -> dict[str, str]:
             out.update(_docs(value, key + "."))
         elif isinstance(value, tuple) and value and isinstance(value[0], Variant):
             out[f"{key}[].kind"] = variants.kind_doc
+            for entry in value:  # the first entry of a kind documents a shared key
+                docs = _docs(entry.params, key + "[].")
+                out.update({k: d for k, d in docs.items() if k not in out})
         elif isinstance(value, tuple) and value and dataclasses.is_dataclass(value[0]):
             out.update(_docs(value[0], key + "[]."))
         elif isinstance(value, Mapping):

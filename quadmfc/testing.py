@@ -26,6 +26,11 @@ Before a command or the API flies a kind that is not built in, the *quick* contr
 (:func:`quadmfc.controllers.contract.ensure_contract`, re-exported here with
 :func:`quick_contract`): ``hover``, ``limits`` and ``direction`` as above, ``batch`` and
 ``population`` on synthetic measurements without MuJoCo; see that module.
+
+Force models and sensor effects have their contract too (:mod:`quadmfc.world.contract`):
+``check_force_model(kind, params)`` and ``check_sensor_effect(kind, params)`` (batch
+bit-identity, declared signal shapes, finite outputs, the plant's state and the measurement
+left untouched).
 """
 
 from collections.abc import Callable
@@ -47,10 +52,11 @@ from quadmfc.controllers.contract import (
 )
 from quadmfc.flight import sim
 from quadmfc.schema import Variant
+from quadmfc.world.contract import check_force_model, check_sensor_effect
 
 __all__ = ["CHECKS", "ContractWarning", "Finding", "check_batch", "check_contract",
-           "check_direction", "check_hold", "check_hover", "check_limits", "check_population",
-           "ensure_contract", "quick_contract"]
+           "check_direction", "check_force_model", "check_hold", "check_hover", "check_limits",
+           "check_population", "check_sensor_effect", "ensure_contract", "quick_contract"]
 
 HOVER_START = ["start.on_floor=false", "start.position_m=[0, 0, 1]", "disturbance=[]",
                "reference.target_m=[0, 0, 1]"]

@@ -22,7 +22,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from quadmfc import scenario
-from quadmfc.schema import ConfigError, Vec3, _value
+from quadmfc.schema import ConfigError, Variant, Vec3, _value
+from quadmfc.world import forces, sensors
 
 # text a TOML file can hold (UTF-8: no lone surrogates), odd characters included
 TEXT = st.text(st.characters(exclude_categories=("Cs",)), max_size=12)
@@ -57,6 +58,11 @@ def value_of(tp: Any, meta: Mapping[str, Any]) -> st.SearchStrategy:
     elif tp == Vec3:
         good = mostly(st.lists(value_of(float, {}), min_size=3, max_size=3),
                       st.lists(value_of(float, {}), max_size=4))
+    elif origin is tuple and args[0] is Variant:
+        # an array of tables that each name their kind ([[forces]]): a built-in's params
+        good = st.lists(st.one_of([
+            table_of(meta["variants"].resolve(k)).map(lambda t, k=k: {"kind": k, **t})
+            for k in kinds_of(meta["variants"])]), max_size=2)
     elif origin is tuple:
         good = st.lists(value_of(args[0], meta), max_size=3)
     elif dataclasses.is_dataclass(tp):
@@ -72,6 +78,16 @@ def value_of(tp: Any, meta: Mapping[str, Any]) -> st.SearchStrategy:
     else:
         raise TypeError(f"the fuzzer does not know config type {tp!r}")
     return mostly(good, JUNK)
+
+
+def kinds_of(variants: Any) -> list[str]:
+    """The built-in kinds an array of kind tables takes (a force model's, a sensor effect's)."""
+    out = []
+    for kind in (*forces.BUILTIN, *sensors.BUILTIN):
+        with contextlib.suppress(LookupError):
+            variants.resolve(kind)
+            out.append(kind)
+    return out
 
 
 def table_of(cls: type) -> st.SearchStrategy:

@@ -48,10 +48,12 @@ from quadmfc.flight.monitor import Monitor
 from quadmfc.flight.plant import Plant
 from quadmfc.flight.population import per_flight, same_structure, stack_params
 from quadmfc.flight.reference import sample
-from quadmfc.flight.vehicle import G
+from quadmfc.flight.vehicle import G, default
 from quadmfc.scenario import SEED_END, Scenario, flown, validate
 from quadmfc.schema import ConfigError
 from quadmfc.world import actuators, forces, sensors
+from quadmfc.world.setup import WorldSetup
+from quadmfc.world.setup import signals as signals_of
 
 
 class FlightInterrupted(KeyboardInterrupt):
@@ -199,9 +201,12 @@ class Loop:
         if contract and entry.kind not in controllers.BUILTIN:
             ensure_contract(entry.kind)
         n_ticks = int(round(s.duration_s * r.position_hz))
-        log = Log(logged_signals(s, controller), n, n_ticks, s.name, batch_bytes(s, controller, n))
+        given = (*force_models, *sensor_effects, *attitude_effects)
+        log = Log(logged_signals(s, controller, given), n, n_ticks, s.name,
+                  batch_bytes(s, controller, n, given))
 
-        models = [*forces.from_scenario(s, n, seeds), *force_models]
+        world = WorldSetup(n, seeds, r, s.duration_s, n_ticks, default())
+        models = [*forces.build(flights, world), *force_models]
         plant = Plant(s, masses, bool(np.any(masses != s.payload.mass_kg)), nthread, models,
                       rotors)
         v = plant.vehicle
@@ -240,9 +245,9 @@ class Loop:
         self._effects: tuple = ()
         self._att_effects: tuple = ()
         if att is not None:
-            self._effects = (*sensors.from_scenario(s, seeds, n_ticks), *sensor_effects)
-            self._att_effects = (*sensors.attitude_from_scenario(s, seeds, n_ticks),
-                                 *attitude_effects)
+            position, attitude = sensors.build(flights, world)
+            self._effects = (*position, *sensor_effects)
+            self._att_effects = (*attitude, *attitude_effects)
         self._progress, self._every = progress, max(1, n_ticks // 100)
         qpos, qvel = plant.qpos, plant.qvel
         self._qpos, self._qvel = qpos, qvel
@@ -258,7 +263,10 @@ class Loop:
         self._check = controllers.CommandCheck(n, diagnostics)
         self._given_check = controllers.CommandCheck(n)
         self._diagnostics = [sig.name for sig in diagnostics]
-        self._samplers = [m for m in plant.forces if hasattr(m, "sample")]
+        # what declares signals gives them (sample(t)); the effects' once the tick is measured
+        self._samplers = [m for m in plant.forces if signals_of(type(m))]
+        self._effect_samplers = [e for e in (*self._effects, *self._att_effects)
+                                 if signals_of(type(e))]
         self._sat_now = np.zeros(n, dtype=bool)
         self._ids = None  # all flights, until some end
         self._k, self._j = 0, 0  # the position tick flown next, the attitude tick in it
@@ -424,6 +432,9 @@ class Loop:
         d["meas_quat"][:, k], d["meas_euler"][:, k] = meas.quat, meas.euler
         d["meas_omega"][:, k] = meas.omega
         d["meas_specific_force"][:, k] = meas.specific_force
+        for effect in self._effect_samplers:
+            for name, value in effect.sample(float(self._time[k])).items():
+                d[name][:, k] = value
         self._meas = meas
 
     def _tick(self, given: controllers.Command | None) -> None:
@@ -649,16 +660,17 @@ def _per_flight_values(name: str, values: Any, n: int, default: Any) -> list:
 
 
 def _flown(flights: Sequence[Scenario], controller: str) -> list[Scenario]:
-    """The flights with their controller's table validated (:func:`quadmfc.scenario.flown`),
-    once per controller table that flights share."""
-    done: dict[int, Scenario] = {}
+    """The flights with their controller's table, ``[[forces]]`` and ``[[sensors.effects]]``
+    validated (:func:`quadmfc.scenario.flown`), once per such tables that flights share."""
+    done: dict[tuple[int, int, int], Scenario] = {}
     out = []
     for f in flights:
-        key = id(f.controller)
+        key = (id(f.controller), id(f.forces), id(f.sensors))
         if key not in done:
             done[key] = flown(f, controller)
         ready = done[key]
-        out.append(f if ready is f else replace(f, controller=ready.controller))
+        out.append(f if ready is f else replace(f, controller=ready.controller,
+                                                forces=ready.forces, sensors=ready.sensors))
     return out
 
 

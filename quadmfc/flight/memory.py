@@ -1,8 +1,8 @@
 """What a batch of flights needs in memory, and what this process may still take.
 
-:func:`batch_bytes` counts it from the signal declarations (:mod:`quadmfc.flight.signals` and
-the controller's ``DIAGNOSTICS``); :class:`Log` allocates the flight log's arrays after checking
-that need against :func:`available_memory`.
+:func:`batch_bytes` counts it from the signal declarations (:mod:`quadmfc.flight.signals`, the
+world's ``SIGNALS`` and the controller's ``DIAGNOSTICS``); :class:`Log` allocates the flight
+log's arrays after checking that need against :func:`available_memory`.
 """
 
 import contextlib
@@ -89,7 +89,7 @@ def _signal_bytes(s: Signal, per: int) -> int:
     return per * math.prod(s.shape) * (1 if s.kind == "bool" else 8)
 
 
-def batch_bytes(s: Scenario, controller: str, n: int) -> int:
+def batch_bytes(s: Scenario, controller: str, n: int, extra: Sequence[object] = ()) -> int:
     """The memory a batch of ``n`` flights of ``s`` takes while it flies and its metrics are
     computed, bytes, from the signal declarations (:mod:`quadmfc.flight.signals`, and the
     controller's ``DIAGNOSTICS``): the log (n, K, ...) per flight and (K, ...) shared, the reference
@@ -97,7 +97,7 @@ def batch_bytes(s: Scenario, controller: str, n: int) -> int:
     objects of the batch and of each flight, and one flight's log again for the metrics' copies (K
     position ticks)."""
     ticks = int(round(s.duration_s * s.rates.position_hz))
-    signals = logged_signals(s, controller)
+    signals = logged_signals(s, controller, extra)
     log = sum(_signal_bytes(sig, ticks) for sig in signals if not sig.shared)
     shared = sum(_signal_bytes(sig, ticks) for sig in signals if sig.shared)
     # what the controller holds beside the log (the iPD's algebraic window), if it says
@@ -113,11 +113,25 @@ def batch_bytes(s: Scenario, controller: str, n: int) -> int:
             + held + max(2 * n * noise, n * noise + log))
 
 
-def logged_signals(s: Scenario, controller: str) -> tuple[Signal, ...]:
+def logged_signals(s: Scenario, controller: str, extra: Sequence[object] = ()
+                   ) -> tuple[Signal, ...]:
     """What a batch of ``s`` flown by its controller ``controller`` logs: every declared
-    signal and the controller's diagnostics."""
+    signal, the world's (:func:`quadmfc.world.signals`: its built-in models', then those of
+    the scenario's ``[[forces]]`` and ``[[sensors.effects]]``, then those of the ``extra``
+    model and effect objects a library caller gives), and the controller's diagnostics.
+    ConfigError when two declare one name."""
+    from quadmfc import world
+
     cls = controllers.resolve(s.controller[controller].kind)
-    return LOGGED + tuple(getattr(cls, "DIAGNOSTICS", ()))
+    out = (*LOGGED, *world.signals(s, extra), *getattr(cls, "DIAGNOSTICS", ()))
+    seen: set[str] = set()
+    for sig in out:
+        if sig.name in seen:
+            raise ConfigError(f"scenario {s.name!r}", f"signal {sig.name!r}", "declared twice "
+                              "(by a force model's or sensor effect's SIGNALS, or a "
+                              "controller's DIAGNOSTICS, beside another): rename one")
+        seen.add(sig.name)
+    return out
 
 
 class Log:

@@ -6,7 +6,8 @@ NaN fill after a flight ends early (:mod:`quadmfc.flight.loop`),
 metadata (:mod:`quadmfc.outputs.export`), the recording's series and default layout
 (:mod:`quadmfc.outputs.recording`) and the figures' series (:mod:`quadmfc.outputs.plots`). Adding a
 logged signal is one line in :data:`LOGGED` and one assignment in the loop; a controller adds its
-own diagnostics by declaring them in its ``DIAGNOSTICS``.
+own diagnostics by declaring them in its ``DIAGNOSTICS``, a force model or sensor effect its
+signals in its ``SIGNALS`` (:mod:`quadmfc.world.forces`, :mod:`quadmfc.world.sensors`).
 
 Sample k of a signal is taken at t[k], just before the position controller's update of that
 tick; the command of sample k is what that update returned. World ENU, SI units, angles in rad,
@@ -119,9 +120,10 @@ LOGGED: tuple[Signal, ...] = (
     Signal("ext_force", "N", "mean external force (all force models) over the period after t, "
            "world ENU", XYZ),
     Signal("saturated", "", "a rotor hit a limit during the period after t", kind="bool"),
-    Signal("wind", "m/s", "wind velocity at the vehicle at t, world ENU (the drag sees the "
-           "airspeed vel - wind; 0 in still air)", XYZ, fill=0.0),
 )
+"""The loop's own signals; the force models and sensor effects declare theirs on their classes
+(``SIGNALS``, e.g. the drag's ``wind``: :func:`quadmfc.world.signals`), a controller its
+``DIAGNOSTICS``."""
 
 DERIVED: tuple[Signal, ...] = (
     Signal("error", "m", "tracking error e = x - x_d", XYZ, view=TRACKING, derive=_error,

@@ -33,6 +33,7 @@ from quadmfc.flight.flightlog import FlightLog
 from quadmfc.flight.signals import DERIVED, LOGGED, Signal
 from quadmfc.outputs.outfile import format_of, replacing
 from quadmfc.versions import FORMAT, versions
+from quadmfc.world import builtin_signals
 
 FORMATS = {".parquet": "parquet", ".csv": "csv"}
 
@@ -62,7 +63,7 @@ TAIL: tuple[Column, ...] = (
 def signals(logs: Sequence[FlightLog]) -> tuple[Signal, ...]:
     """The signals of the table: the logged ones, every controller's diagnostics (NaN for a log
     without them), the derived ones."""
-    out = {s.name: s for s in LOGGED}
+    out = {s.name: s for s in (*LOGGED, *builtin_signals())}
     for log in logs:
         out.update({s.name: s for s in log.signals if s.name not in out})
     out.update({s.name: s for s in DERIVED})
@@ -72,7 +73,7 @@ def signals(logs: Sequence[FlightLog]) -> tuple[Signal, ...]:
 def described(logs: Sequence[FlightLog] = ()) -> list[Column]:
     """Every column of the table for ``logs`` with its unit and meaning, in table order (with no
     logs: the columns every table has)."""
-    sigs = signals(logs) if logs else LOGGED + DERIVED
+    sigs = signals(logs) if logs else (*LOGGED, *builtin_signals(), *DERIVED)
     body = [Column(name, sig.unit, sig.doc) for sig in sigs for name in sig.columns]
     return [*HEAD, *body, *TAIL]
 

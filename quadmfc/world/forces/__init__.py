@@ -1,27 +1,43 @@
 """Force models: what pushes the vehicle besides its rotors and gravity.
 
-A force model is an object with one method, ``update(t, plant) -> Wrench | Schedule | None``,
-called once per attitude tick with the time (s) at the start of the tick and the plant (its
-live state: ``qpos`` (n,7), ``qvel`` (n,6), ``act`` (n,4) rotor thrusts in N, and ``vehicle``).
-It returns the wrench on each flight's centre of mass, world frame, held for the tick's physics
-steps; or a :data:`Schedule` of runs (physics steps, wrench) covering the tick, for a change
-inside it; or None for nothing this tick.
+A force model is a class (:class:`ForceModel`) found by its kind like a controller
+(:mod:`quadmfc.plugins`): a built-in name (:data:`BUILTIN`), an entry point in the group
+``quadmfc.forces``, an import path ``package.module:Class`` or a file ``path/file.py:Class``,
+named in a scenario's ``[[forces]]`` entry (``kind = "..."`` and its params). The class has
 
-Optional: ``sample(t) -> {signal name: (n, ...) array}``, the values the model logs at position
-tick t (signals declared in :data:`quadmfc.flight.signals.LOGGED`, e.g. ``wind``), asked before the
-tick's attitude ticks.
+- ``Params``, a frozen dataclass of :func:`quadmfc.schema.param` fields: the entry's keys are
+  validated against it (types, finite numbers, each field's check), as a controller's are;
+- ``SIGNALS``, the :class:`~quadmfc.flight.signals.Signal` s it logs (default none): logged,
+  exported and recorded like a controller's ``DIAGNOSTICS``; a class that declares any has
+  ``sample(t) -> {name: (n, ...) array}``, asked at each position tick t (s) before the tick's
+  attitude ticks;
+- ``__init__(params, setup)``: its params stacked over the batch and a
+  :class:`~quadmfc.world.setup.WorldSetup` (n, seeds, rates, duration, vehicle);
+- ``update(t, plant) -> Wrench | Schedule | None``, called once per attitude tick with the time
+  (s) at the start of the tick and the plant (its live state, read only: ``qpos`` (n,7),
+  ``qvel`` (n,6), ``act`` (n,4) rotor thrusts in N, and ``vehicle``). It returns the wrench on
+  each flight's centre of mass, world frame, held for the tick's physics steps; or a
+  :data:`Schedule` of runs (physics steps, wrench) covering the tick, for a change inside it;
+  or None for nothing this tick.
 
-The scenario's own force models are built by :func:`from_scenario` from :data:`BUILDERS`; a
-new model is a new file here plus one entry there. A library caller passes more to
-``quadmfc.fly(..., force_models=[...])``.
+The built-ins are registered the same way: ``drag`` (RotorS rotor drag and body drag in the
+wind: :class:`~quadmfc.world.forces.aero.Drag`), ``wind_force`` (RotorS's wind force) and
+``pulse`` (a force over an interval). A scenario's own tables (``[aero]``, ``[wind]``,
+``[[disturbance]]``) build those models as before (:data:`BUILDERS`), then each ``[[forces]]``
+entry adds one (:func:`build`). :func:`quadmfc.testing.check_force_model` checks a class
+against this contract. A library caller passes more objects with ``update`` (and
+``SIGNALS``/``sample``) to ``quadmfc.fly(..., force_models=[...])``.
 """
 
-import inspect
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol
+from types import MappingProxyType
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
+
+from quadmfc.plugins import Group
+from quadmfc.world.setup import WorldSetup, declared, entries
 
 
 @dataclass(frozen=True)
@@ -36,7 +52,32 @@ Schedule = list[tuple[int, Wrench | None]]  # (physics steps, wrench), covering 
 
 
 class ForceModel(Protocol):
+    """The protocol of a force model (see the module's docstring)."""
+
+    Params: ClassVar[type]
+    SIGNALS: ClassVar[tuple]
+
+    def __init__(self, params: Any, setup: WorldSetup) -> None: ...
+
     def update(self, t: float, plant: Any) -> Wrench | Schedule | None: ...
+
+    def sample(self, t: float) -> dict[str, np.ndarray]: ...
+
+
+def _builtin() -> Mapping[str, str]:
+    return MappingProxyType({
+        "drag": "quadmfc.world.forces.aero:Drag",
+        "wind_force": "quadmfc.world.forces.wind:WindForceModel",
+        "pulse": "quadmfc.world.forces.pulses:Pulse",
+    })
+
+
+BUILTIN: Mapping[str, str] = _builtin()
+"""Built-in force kind -> its import path."""
+
+GROUP = Group("force model", "force model", "quadmfc.forces", lambda: BUILTIN,
+              ("Params", "update"), "quadmfc.world.forces", declared)
+"""How a force kind is found (:mod:`quadmfc.plugins`)."""
 
 
 def _add(a: Wrench | None, b: Wrench | None) -> Wrench | None:
@@ -82,17 +123,19 @@ def _builders() -> tuple[Callable[..., ForceModel | None], ...]:
 
 
 BUILDERS = _builders()
-"""Each ``builder(scenario, n) -> ForceModel | None`` adds a model when the scenario asks; a
-builder with a ``seeds`` parameter also gets each flight's seed (random models)."""
+"""Each ``builder(scenario, n, seeds) -> ForceModel | None`` adds the model of the scenario's
+own tables when they ask for one (``seeds``: one per flight, for random models)."""
+
+
+def build(flights: Sequence[Any], setup: WorldSetup) -> list[ForceModel]:
+    """The force models of a batch of ``flights`` (scenarios): those of the scenario's own
+    tables (:func:`from_scenario`), then one per ``[[forces]]`` entry."""
+    return [*from_scenario(flights[0], setup.n, setup.seeds),
+            *entries(GROUP, flights, lambda f: f.forces, setup, "forces")]
 
 
 def from_scenario(s: Any, n: int, seeds: Sequence[int] | None = None) -> list[ForceModel]:
     """The force models scenario ``s`` asks for, for ``n`` flights (``seeds``: one per flight,
     default the scenario's)."""
     seeds = tuple(seeds) if seeds is not None else (s.seed,) * n
-    out = []
-    for b in BUILDERS:
-        seeded = "seeds" in inspect.signature(b).parameters
-        if (m := b(s, n, seeds=seeds) if seeded else b(s, n)) is not None:
-            out.append(m)
-    return out
+    return [m for b in BUILDERS if (m := b(s, n, seeds)) is not None]

@@ -29,6 +29,7 @@ arithmetic is elementwise or row sums over the 4 rotors and 3 axes (no matrix pr
 batch), so a flight of a batch is bit-identical to the same flight alone.
 """
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -36,7 +37,8 @@ import numpy as np
 
 from quadmfc.schema import non_negative, param
 from quadmfc.world.forces import Wrench
-from quadmfc.world.forces.wind import WindField, field_from_scenario
+from quadmfc.world.forces.wind import WIND, Wind, WindField, wind_field
+from quadmfc.world.setup import WorldSetup
 
 ROTOR_DRAG_NS2PM = 8.06428e-5  # RotorS hummingbird rotor_drag_coefficient
 ROLLING_MOMENT_NS2 = 1e-6  # RotorS hummingbird rolling_moment_coefficient
@@ -67,6 +69,15 @@ class Aero:
     def rate_hz(self, rates) -> int:
         """The evaluation rate, Hz: ``update_hz``, or the position-loop rate for 0."""
         return self.update_hz or rates.position_hz
+
+    def check_rates(self, rates) -> tuple[str, str] | None:
+        """None, or (key, what is wrong) when ``update_hz`` does not fit the loop rates."""
+        rate = self.rate_hz(rates)
+        if rates.attitude_hz % rate or rate % rates.position_hz:
+            return "update_hz", (f"got {self.update_hz}, expected 0 or a multiple of "
+                                 f"position_hz={rates.position_hz} that divides attitude_hz="
+                                 f"{rates.attitude_hz}")
+        return None
 
 
 # Quaternion (w x y z) products q_a q_b (index 4 a + b) -> rotation matrix, body to world,
@@ -112,6 +123,8 @@ class AirDrag:
     evaluated every ``hold`` attitude ticks (``aero.update_hz``) and held in between, since it
     changes with the slow velocity and rotor speeds (a test bounds the error against evaluating
     it every physics step); ``sample`` gives the loop the wind to log."""
+
+    SIGNALS = (WIND,)
 
     def __init__(self, n: int, positions_m: np.ndarray, k_f: float,
                  rotor_drag_ns2pm: np.ndarray | None = None,
@@ -188,11 +201,17 @@ class AirDrag:
 
 def from_scenario(s, n: int, seeds: Sequence[int] | None = None) -> AirDrag | None:
     """The scenario's drag and wind field; None when no drag is on and the air is still."""
+    seeds = tuple(seeds) if seeds is not None else (s.seed,) * n
+    return air_drag(s.aero, s.wind, s.rates, n, seeds)
+
+
+def air_drag(a: Aero, w: Wind, rates, n: int, seeds: Sequence[int]) -> AirDrag | None:
+    """The drag of ``a`` in the air of ``w`` (its steady wind, gusts and turbulence; not its
+    force) at loop rates ``rates``, for n flights; None when no drag is on and the air is
+    still."""
     from quadmfc.flight.vehicle import default
 
-    a = s.aero
-    seeds = tuple(seeds) if seeds is not None else (s.seed,) * n
-    wind = field_from_scenario(s, n, seeds)
+    wind = wind_field(w, a.rate_hz(rates), n, seeds)
     quadratic = 0.5 * a.air_density_kgpm3 * a.body_drag_cd * a.body_area_m2
     if not (a.rotor_drag or a.body_drag_linear_nspm or quadratic or wind is not None):
         return None
@@ -203,5 +222,40 @@ def from_scenario(s, n: int, seeds: Sequence[int] | None = None) -> AirDrag | No
         rolling_moment_ns2=np.full(n, a.rolling_moment_ns2) if a.rotor_drag else None,
         linear_nspm=np.full(n, a.body_drag_linear_nspm) if a.body_drag_linear_nspm else None,
         quadratic_kgpm=np.full(n, quadratic) if quadratic else None,
-        wind=wind, tick_s=s.rates.attitude_dt, hold=s.rates.attitude_hz // a.rate_hz(s.rates),
+        wind=wind, tick_s=rates.attitude_dt, hold=rates.attitude_hz // a.rate_hz(rates),
     )
+
+
+def _copy(f: dataclasses.Field) -> dataclasses.Field:
+    return dataclasses.field(default=f.default, default_factory=f.default_factory,
+                             metadata=f.metadata)
+
+
+_AIR = ("steady_mps", "gust", "turbulence")  # the fields of Wind that move the air
+DragParams = dataclasses.make_dataclass(
+    "DragParams", [(f.name, f.type, _copy(f)) for f in dataclasses.fields(Aero)]
+    + [(f.name, f.type, _copy(f)) for f in dataclasses.fields(Wind) if f.name in _AIR],
+    frozen=True, namespace={"check_rates": Aero.check_rates, "rate_hz": Aero.rate_hz})
+DragParams.__module__ = __name__
+DragParams.__doc__ = ("The ``drag`` kind's parameters: the keys of ``[aero]`` and the air's "
+                      "motion of ``[wind]`` (steady_mps, gust, turbulence; not its force).")
+
+
+class Drag:
+    """Kind ``drag``: rotor drag and body drag (:class:`AirDrag`) in a wind of its own
+    (``Params``: :data:`DragParams`); logs ``wind``. Its turbulence draws from each flight's
+    seed on the Dryden stream, as ``[wind]``'s does."""
+
+    Params = DragParams
+    SIGNALS = AirDrag.SIGNALS
+
+    def __init__(self, params, setup: WorldSetup):
+        aero = Aero(**{f.name: getattr(params, f.name) for f in dataclasses.fields(Aero)})
+        wind = Wind(**{k: getattr(params, k) for k in _AIR})
+        self._drag = air_drag(aero, wind, setup.rates, setup.n, setup.seeds)
+
+    def update(self, t: float, plant) -> Wrench | None:
+        return None if self._drag is None else self._drag.update(t, plant)
+
+    def sample(self, t: float) -> dict[str, np.ndarray]:
+        return {} if self._drag is None else self._drag.sample(t)

@@ -2,14 +2,31 @@
 over [start_s, start_s + duration_s), both rounded to physics steps and applied exactly there,
 whatever the attitude rate (the paper's "100 N" is such a pulse: 1 N s, notes)."""
 
+from collections.abc import Sequence
+from dataclasses import dataclass
+
 import numpy as np
 
+from quadmfc.schema import Vec3, non_negative, param, positive
 from quadmfc.world.forces import Schedule, Wrench
+from quadmfc.world.setup import WorldSetup
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """An external force on the body's centre of mass, world frame, over [start_s, start_s +
+    duration_s). Both times are rounded to physics steps."""
+
+    start_s: float = param(0.0, "when it starts, s", non_negative, "a time >= 0")
+    duration_s: float = param(0.01, "how long, s", positive, "a positive duration")
+    force_n: Vec3 = param((0.0, 0.0, 0.0), "force, N, world ENU")
 
 
 class Pulses:
     """``force_per_step`` (steps, 3) N, the same for every flight; ``update`` returns a schedule
     on the ticks where the force changes, the held wrench on the others."""
+
+    SIGNALS = ()
 
     def __init__(self, force_per_step: np.ndarray, substeps: int, sim_dt: float, n: int):
         self.substeps, self.n = substeps, n
@@ -43,14 +60,32 @@ class Pulses:
         return out[0][1] if len(out) == 1 else out
 
 
-def from_scenario(s, n: int) -> Pulses | None:
+def force_per_step(pulses: Sequence[Disturbance], rates, duration_s: float) -> np.ndarray:
+    """The summed force of ``pulses`` at each physics step of a flight, (steps, 3) N."""
+    steps = int(round(duration_s * rates.physics_hz))
+    force = np.zeros((steps, 3))
+    for d in pulses:
+        a = int(round(d.start_s / rates.sim_dt))
+        b = a + max(1, int(round(d.duration_s / rates.sim_dt)))
+        force[a:min(b, steps)] += d.force_n
+    return force
+
+
+class Pulse(Pulses):
+    """Kind ``pulse``: one force (``Params``: :class:`Disturbance`) on the centre of mass over
+    an interval, the same for every flight of the batch."""
+
+    Params = Disturbance
+
+    def __init__(self, params: Disturbance, setup: WorldSetup):
+        r = setup.rates
+        super().__init__(force_per_step((params,), r, setup.duration_s), r.substeps, r.sim_dt,
+                         setup.n)
+
+
+def from_scenario(s, n: int, seeds: Sequence[int]) -> Pulses | None:
+    """The scenario's ``[[disturbance]]`` pulses as one model (None: there are none)."""
     if not s.disturbance:
         return None
     r = s.rates
-    steps = int(round(s.duration_s * r.physics_hz))
-    force = np.zeros((steps, 3))
-    for d in s.disturbance:
-        a = int(round(d.start_s / r.sim_dt))
-        b = a + max(1, int(round(d.duration_s / r.sim_dt)))
-        force[a:min(b, steps)] += d.force_n
-    return Pulses(force, r.substeps, r.sim_dt, n)
+    return Pulses(force_per_step(s.disturbance, r, s.duration_s), r.substeps, r.sim_dt, n)

@@ -42,8 +42,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadmfc.flight.signals import XYZ, Signal
 from quadmfc.schema import Vec3, all_non_negative, all_positive, non_negative, param, positive
 from quadmfc.world.forces import Schedule, Wrench
+from quadmfc.world.setup import WorldSetup
+
+WIND = Signal("wind", "m/s", "wind velocity at the vehicle at t, world ENU (the drag sees the "
+              "airspeed vel - wind; 0 in still air)", XYZ, fill=0.0)
+"""The signal a model that moves the air logs (the drag's, :class:`WindField`'s sample)."""
 
 DRYDEN_STREAM = 0xD12D  # the turbulence's spawn key: its own random stream per flight seed
 _BLOCK = 1024  # attitude ticks of white noise drawn at a time per flight
@@ -226,7 +232,12 @@ class WindField:
 
 def field_from_scenario(s, n: int, seeds: Sequence[int]) -> WindField | None:
     """The scenario's wind field for n flights (None: still air)."""
-    w = s.wind
+    return wind_field(s.wind, s.aero.rate_hz(s.rates), n, seeds)
+
+
+def wind_field(w: Wind, rate_hz: int, n: int, seeds: Sequence[int]) -> WindField | None:
+    """The wind field of ``w`` (its steady wind, gusts and turbulence) for n flights, sampled
+    ``rate_hz`` times a second (None: still air)."""
     if not w.moves_air:
         return None
     steady = np.tile(np.asarray(w.steady_mps, dtype=float), (n, 1))
@@ -241,7 +252,7 @@ def field_from_scenario(s, n: int, seeds: Sequence[int]) -> WindField | None:
     speed = np.array([max(math.sqrt(float(x * x + y * y + z * z)), tb.min_airspeed_mps)
                       for x, y, z in steady])
     dryden = Dryden(np.tile(tb.sigma_mps, (n, 1)), np.tile(tb.scale_m, (n, 1)), speed,
-                    1.0 / s.aero.rate_hz(s.rates), seeds)
+                    1.0 / rate_hz, seeds)
     return WindField(steady, gusts, dryden, u_axis)
 
 
@@ -255,6 +266,8 @@ class RotorsWindForce:
     """RotorS's wind force: ``mean_n`` (n, 3) N always, plus ``gust_n`` (n, 3) N over the
     physics steps [first, last) of the gust, on the centre of mass, world frame. Prescribed, so
     exact at physics-step resolution: a tick the gust starts or ends in is a schedule."""
+
+    SIGNALS = ()
 
     def __init__(self, mean_n: np.ndarray, gust_n: np.ndarray, first: int, last: int,
                  substeps: int, sim_dt: float):
@@ -281,12 +294,27 @@ class RotorsWindForce:
         return [(steps, w) for steps, w in runs if steps > 0]
 
 
-def force_from_scenario(s, n: int) -> RotorsWindForce | None:
-    f, r = s.wind.force, s.rates
-    if f.mean_n == 0 and (f.gust_n == 0 or f.gust_duration_s == 0):
-        return None
+def _wind_force(f: WindForce, r, n: int) -> tuple:
+    """:class:`RotorsWindForce`'s arguments for ``f`` at rates ``r``, n flights."""
     first = int(round(f.gust_start_s / r.sim_dt))
     last = first + int(round(f.gust_duration_s / r.sim_dt))
-    return RotorsWindForce(np.tile(f.mean_n * _unit(f.direction), (n, 1)),
-                           np.tile(f.gust_n * _unit(f.gust_direction), (n, 1)),
-                           first, last, r.substeps, r.sim_dt)
+    return (np.tile(f.mean_n * _unit(f.direction), (n, 1)),
+            np.tile(f.gust_n * _unit(f.gust_direction), (n, 1)),
+            first, last, r.substeps, r.sim_dt)
+
+
+class WindForceModel(RotorsWindForce):
+    """Kind ``wind_force``: RotorS's wind force (``Params``: :class:`WindForce`)."""
+
+    Params = WindForce
+
+    def __init__(self, params: WindForce, setup: WorldSetup):
+        super().__init__(*_wind_force(params, setup.rates, setup.n))
+
+
+def force_from_scenario(s, n: int, seeds: Sequence[int]) -> RotorsWindForce | None:
+    """The scenario's ``[wind.force]`` (None: no force)."""
+    f = s.wind.force
+    if f.mean_n == 0 and (f.gust_n == 0 or f.gust_duration_s == 0):
+        return None
+    return RotorsWindForce(*_wind_force(f, s.rates, n))

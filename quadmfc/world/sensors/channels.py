@@ -7,18 +7,29 @@ reader keeps its last value. Every parameter is a per-flight array (n, ...), so 
 fly a population of sensors; :func:`from_scenario` gives every flight the scenario's.
 
 Random numbers: each flight has its own stream per signal and per effect (white, walk, drop-out),
-``SeedSequence(seed, spawn_key=(signal, effect))``, drawn :data:`CHUNK` samples at a time. A
-flight's draws therefore depend only on its seed, not on its batch or on the other effects, and
-the ``[noise]`` table's draws (``default_rng(seed)``) are not among them.
+``SeedSequence(seed, spawn_key=(signal, effect))`` for the ``[sensors]`` table and
+``SeedSequence(seed, spawn_key=(signal, effect, stream))`` for the ``stream``-th
+``[[sensors.effects]]`` entry, drawn :data:`CHUNK` samples at a time. A flight's draws therefore
+depend only on its seed, not on its batch or on the other effects.
+
+The ``[noise]`` table is another name for the position, velocity and accelerometer channels'
+white noise, kept with its own stream so that old scenario files fly as before: its draws
+come from ``default_rng(seed)``, all ticks of position, then velocity, then accelerometer,
+and are added to the sample before the channel's delay (as the old separate effect did; the
+``std_`` white noise is added after it: both are white, so either order gives the same
+statistics). :func:`quadmfc.world.sensors.spec.check` refuses both set for one signal.
 """
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 
 import numpy as np
 
 from quadmfc.contracts import Measurement
-from quadmfc.world.sensors import spec
+from quadmfc.schema import param
+from quadmfc.world.sensors import ATTITUDE, POSITION, spec
+from quadmfc.world.setup import WorldSetup
 
 CHUNK = 500  # samples drawn at a time, per flight and stream
 WHITE, WALK, DROP = 0, 1, 2  # effect ids of the random streams
@@ -48,9 +59,9 @@ class _Draws:
     i (0 at i = 0) instead of the sample."""
 
     def __init__(self, seeds: Sequence[int], signal: int, effect: int, shape: tuple[int, ...],
-                 uniform: bool = False, walk: bool = False):
-        self._gens = [np.random.default_rng(np.random.SeedSequence(int(s),
-                                                                   spawn_key=(signal, effect)))
+                 uniform: bool = False, walk: bool = False, stream: int = 0):
+        key = (signal, effect) if not stream else (signal, effect, stream)
+        self._gens = [np.random.default_rng(np.random.SeedSequence(int(s), spawn_key=key))
                       for s in seeds]
         self._shape, self._uniform, self._walk = shape, uniform, walk
         self._start = -CHUNK
@@ -80,24 +91,28 @@ class Channel:
 
     ``std``, ``walk`` (unit/sqrt(s)) and ``dropout`` are (n,) or scalars, ``bias`` (n, 3) or
     (3,), ``delay`` whole samples (n,) or a scalar, ``period_s`` the reader's sampling period.
-    ``combine(value, e)`` applies the error e (n, 3) (default: adds it).
+    ``combine(value, e)`` applies the error e (n, 3) (default: adds it). ``legacy`` (n, K, 3):
+    the ``[noise]`` table's pre-drawn white noise, added to sample i before the delay;
+    ``stream`` the entry's random streams (0: the ``[sensors]`` table's).
     """
 
     def __init__(self, n: int, seeds: Sequence[int], signal: int, period_s: float, *, std=0.0,
                  bias=(0.0, 0.0, 0.0), walk=0.0, delay=0, dropout=0.0,
-                 combine: Callable[[np.ndarray, np.ndarray], np.ndarray] = _add):
+                 combine: Callable[[np.ndarray, np.ndarray], np.ndarray] = _add,
+                 legacy: np.ndarray | None = None, stream: int = 0):
         def per_flight(x, shape=()) -> np.ndarray:
             return np.broadcast_to(np.asarray(x, dtype=float), (n, *shape)).copy()
 
-        self._combine = combine
+        self._combine, self._legacy = combine, legacy
         self._bias = per_flight(bias, (3,)) if np.any(bias) else None
         self._std = per_flight(std)[:, None] if np.any(std) else None
         self._walk = (per_flight(walk)[:, None] * np.sqrt(period_s)) if np.any(walk) else None
         self._dropout = per_flight(dropout) if np.any(dropout) else None
-        self._white_draws = _Draws(seeds, signal, WHITE, (3,)) if self._std is not None else None
-        self._walk_draws = (_Draws(seeds, signal, WALK, (3,), walk=True)
+        self._white_draws = (_Draws(seeds, signal, WHITE, (3,), stream=stream)
+                             if self._std is not None else None)
+        self._walk_draws = (_Draws(seeds, signal, WALK, (3,), walk=True, stream=stream)
                             if self._walk is not None else None)
-        self._drop_draws = (_Draws(seeds, signal, DROP, (), uniform=True)
+        self._drop_draws = (_Draws(seeds, signal, DROP, (), uniform=True, stream=stream)
                             if self._dropout is not None else None)
         delay = np.broadcast_to(np.asarray(delay, dtype=int), (n,))
         self._delay = delay.copy() if delay.any() else None
@@ -107,6 +122,8 @@ class Channel:
         self._held: np.ndarray | None = None
 
     def __call__(self, i: int, value: np.ndarray) -> np.ndarray:
+        if self._legacy is not None:
+            value = value + self._legacy[:, i]
         if self._delay is not None:
             value = self._delayed(i, value)
         e = self._bias
@@ -137,23 +154,75 @@ class Channel:
         return self._buffer[np.maximum(i - self._delay, 0) % size, self._rows]
 
 
-class PositionSensors:
-    """The position-rate channels: ``apply(k, meas)`` replaces the measurement's position,
-    velocity and specific force by what their channels give at position tick ``k``."""
+def _tables(names: Sequence[str], doc: str) -> type:
+    """A frozen dataclass of the ``[sensors]`` sub-tables ``names``: a channels kind's
+    ``Params``."""
+    fields = [(name, spec.TABLES[name], param(spec.TABLES[name](), text))
+              for name, text in ((f.name, f.metadata["doc"])
+                                 for f in dataclasses.fields(spec.Sensors)) if name in names]
+    cls = dataclasses.make_dataclass("".join(n.capitalize() for n in names[:1]) + "Channels",
+                                     fields, frozen=True)
+    cls.__module__, cls.__doc__ = __name__, doc
+    return cls
 
-    def __init__(self, channels: dict[str, Channel]):
-        self.channels = dict(channels)
+
+# the Measurement field each position-rate signal replaces
+_FIELDS = {"position": "pos", "velocity": "vel", "accelerometer": "specific_force"}
+PositionChannels = _tables(tuple(_FIELDS), "The position-rate channels' effects: position, "
+                           "velocity, accelerometer (as ``[sensors]``'s sub-tables).")
+AttitudeChannels = _tables(spec.ATTITUDE_RATE, "The attitude-rate channels' effects: attitude, "
+                           "rates (as ``[sensors]``'s sub-tables).")
+
+
+class PositionSensors:
+    """Kind ``position_channels`` (position rate): ``apply(k, meas)`` replaces the
+    measurement's position, velocity and specific force by what their channels give at
+    position tick ``k``."""
+
+    RATE = POSITION
+    Params = PositionChannels
+    SIGNALS = ()
+
+    def __init__(self, params, setup: WorldSetup):
+        self._set(_channels(params, setup.seeds, tuple(_FIELDS), setup.rates.position_dt,
+                            None, setup.stream))
+
+    @classmethod
+    def of(cls, channels: dict[str, Channel]) -> "PositionSensors":
+        """The effect of ``channels`` (by ``[sensors]`` sub-table name), made already."""
+        out = cls.__new__(cls)
+        out._set(channels)
+        return out
+
+    def _set(self, channels: dict[str, Channel]) -> None:
+        self.channels = {_FIELDS[k]: ch for k, ch in channels.items()}
 
     def apply(self, k: int, meas: Measurement) -> Measurement:
         return replace(meas, **{f: ch(k, getattr(meas, f)) for f, ch in self.channels.items()})
 
 
 class AttitudeSensors:
-    """The attitude-rate channels: ``apply(i, quat (n,4), rates (n,3)) -> (quat, rates)`` at
-    attitude tick ``i``, what the attitude loop (and, at t_k, the position loop) reads."""
+    """Kind ``attitude_channels`` (attitude rate): ``apply(i, quat (n,4), rates (n,3)) ->
+    (quat, rates)`` at attitude tick ``i``, what the attitude loop (and, at t_k, the position
+    loop) reads."""
 
-    def __init__(self, attitude: Channel | None, rates: Channel | None):
-        self.attitude, self.rates = attitude, rates
+    RATE = ATTITUDE
+    Params = AttitudeChannels
+    SIGNALS = ()
+
+    def __init__(self, params, setup: WorldSetup):
+        self._set(_channels(params, setup.seeds, spec.ATTITUDE_RATE, setup.rates.attitude_dt,
+                            None, setup.stream))
+
+    @classmethod
+    def of(cls, channels: dict[str, Channel]) -> "AttitudeSensors":
+        """The effect of ``channels`` (by ``[sensors]`` sub-table name), made already."""
+        out = cls.__new__(cls)
+        out._set(channels)
+        return out
+
+    def _set(self, channels: dict[str, Channel]) -> None:
+        self.attitude, self.rates = channels.get("attitude"), channels.get("rates")
 
     def apply(self, i: int, quat: np.ndarray, rates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if self.attitude is not None:
@@ -163,35 +232,53 @@ class AttitudeSensors:
         return quat, rates
 
 
-# the Measurement field each position-rate signal replaces
-_FIELDS = {"position": "pos", "velocity": "vel", "accelerometer": "specific_force"}
+def legacy_noise(noise, seeds: Sequence[int], n_ticks: int) -> dict[str, np.ndarray]:
+    """The ``[noise]`` table's white noise by signal, (n, K, 3) each, drawn as it always was:
+    per flight ``default_rng(seed)``, position, then velocity, then accelerometer, K ticks
+    each (all three drawn when any is set, so each keeps its draws whatever the others'
+    std)."""
+    stds = dict(zip(spec.LEGACY_STD, (getattr(noise, k) for k in spec.LEGACY_STD.values()),
+                    strict=True))
+    if not any(stds.values()):
+        return {}
+    out: dict[str, list] = {name: [] for name in stds}
+    for seed in seeds:
+        rng = np.random.default_rng(seed)
+        for name, std in stds.items():
+            out[name].append(rng.normal(0.0, std, (n_ticks, 3)))
+    return {name: np.stack(a) for name, a in out.items() if stds[name]}
 
 
-def _channels(s, seeds: Sequence[int], names: Sequence[str], period_s: float) -> dict:
+def _channels(tables, seeds: Sequence[int], names: Sequence[str], period_s: float,
+              legacy: dict[str, np.ndarray] | None = None, stream: int = 0) -> dict:
+    """The active channels of ``tables`` (the ``[sensors]`` table, or a channels kind's
+    params) among ``names``."""
+    legacy = legacy or {}
     out = {}
-    for name, _, _, stream in spec.SIGNALS:
+    for name, _, _, signal in spec.SIGNALS:
         if name not in names:
             continue
-        e = spec.effects(s.sensors, name)
-        if not e.any:
+        e = spec.effects(tables, name)
+        if not (e.any or name in legacy):
             continue
         out[name] = Channel(
-            len(seeds), seeds, stream, period_s, std=e.std, bias=e.bias, walk=e.walk,
+            len(seeds), seeds, signal, period_s, std=e.std, bias=e.bias, walk=e.walk,
             delay=spec.delay_steps(e.delay_s, period_s), dropout=e.dropout,
             combine=quat_times_rotation if name == "attitude" else _add,
+            legacy=legacy.get(name), stream=stream,
         )
     return out
 
 
 def from_scenario(s, seeds: Sequence[int], n_ticks: int) -> PositionSensors | None:
-    """The scenario's position-rate channels, or None if it has none."""
-    found = _channels(s, seeds, tuple(_FIELDS), s.rates.position_dt)
-    return PositionSensors({_FIELDS[k]: ch for k, ch in found.items()}) if found else None
+    """The scenario's position-rate channels (``[sensors]`` and ``[noise]``), or None if it
+    has none."""
+    found = _channels(s.sensors, seeds, tuple(_FIELDS), s.rates.position_dt,
+                      legacy_noise(s.noise, seeds, n_ticks))
+    return PositionSensors.of(found) if found else None
 
 
 def attitude_from_scenario(s, seeds: Sequence[int], n_ticks: int) -> AttitudeSensors | None:
     """The scenario's attitude-rate channels, or None if it has none."""
-    found = _channels(s, seeds, spec.ATTITUDE_RATE, s.rates.attitude_dt)
-    if not found:
-        return None
-    return AttitudeSensors(found.get("attitude"), found.get("rates"))
+    found = _channels(s.sensors, seeds, spec.ATTITUDE_RATE, s.rates.attitude_dt)
+    return AttitudeSensors.of(found) if found else None

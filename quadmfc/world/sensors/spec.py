@@ -35,7 +35,8 @@ import dataclasses
 import math
 from typing import Any
 
-from quadmfc.schema import ConfigError, Vec3, non_negative, param
+from quadmfc.schema import ConfigError, Variant, Vec3, non_negative, param
+from quadmfc.world.sensors import GROUP
 
 # (sub-table, unit suffix, unit in words, stream id): the stream id keys the signal's random
 # streams, fixed so that configuring one signal never changes another's draws.
@@ -75,12 +76,13 @@ def _signal_table(name: str, suffix: str, unit: str) -> type:
     return cls
 
 
-_TABLES = {name: _signal_table(name, suffix, unit) for name, suffix, unit, _ in SIGNALS}
-PositionSensor = _TABLES["position"]
-VelocitySensor = _TABLES["velocity"]
-AccelerometerSensor = _TABLES["accelerometer"]
-AttitudeSensor = _TABLES["attitude"]
-RatesSensor = _TABLES["rates"]
+TABLES = {name: _signal_table(name, suffix, unit) for name, suffix, unit, _ in SIGNALS}
+"""Each signal's sub-table class, by sub-table name."""
+PositionSensor = TABLES["position"]
+VelocitySensor = TABLES["velocity"]
+AccelerometerSensor = TABLES["accelerometer"]
+AttitudeSensor = TABLES["attitude"]
+RatesSensor = TABLES["rates"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -94,6 +96,11 @@ class Sensors:
     attitude: AttitudeSensor = param(AttitudeSensor(), "attitude (body rotation vector), read "
                                      "at attitude_hz")
     rates: RatesSensor = param(RatesSensor(), "body-rate gyro (body), read at attitude_hz")
+    effects: tuple[Variant, ...] = param(
+        (), "more sensor effects, in order after the channels of the sub-tables above: each "
+        "[[sensors.effects]] names its kind and params", variants=GROUP.variants(
+            "a sensor effect: a built-in or entry-point name, package.module:Class, or "
+            "path/file.py:Class"))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -112,8 +119,9 @@ class Effects:
         return bool(self.std or any(self.bias) or self.walk or self.delay_s or self.dropout)
 
 
-def effects(sensors: Sensors, name: str) -> Effects:
-    """The effects of signal ``name`` (a sub-table of ``[sensors]``)."""
+def effects(sensors: Any, name: str) -> Effects:
+    """The effects of signal ``name`` (a sub-table of ``[sensors]``, or of a channels kind's
+    params)."""
     table = getattr(sensors, name)
     suffix = next(s for n, s, _, _ in SIGNALS if n == name)
     return Effects(std=getattr(table, f"std_{suffix}"), bias=getattr(table, f"bias_{suffix}"),
