@@ -45,8 +45,9 @@ def show(
     sets: SetOpt = None, seed: SeedOpt = None,
 ) -> None:
     """Print the fully resolved scenario, every default filled in, as TOML `run` accepts. A
-    controller table of a kind that is not built in is printed as given, not validated (that
-    would execute its code): a comment says so."""
+    controller table, [[forces]] or [[sensors.effects]] entry of a kind that is not
+    built in is printed as given, not validated (that would execute its code): a comment says
+    so."""
     from quadmfc import scenario as scenario_mod
     from quadmfc.schema import printable
 
@@ -57,5 +58,9 @@ def show(
     notes = [f"# [controller.{name}] (kind = {printable(repr(entry.kind))}) is as given, not "
              "validated: that would execute its code; it is when it flies"
              for name, entry in s.controller.items() if not scenario_mod.is_validated(entry)]
+    notes += [f"# {key}[{i}] (kind = {printable(repr(entry.kind))}) is as given, not "
+              "validated: that would execute its code; it is when it flies"
+              for key, entries in (("forces", s.forces), ("sensors.effects", s.sensors.effects))
+              for i, entry in enumerate(entries) if not scenario_mod.is_validated(entry)]
     echo("\n".join(notes) + "\n" if notes else "", nl=False)
     echo(scenario_mod.dump(s), nl=False)
