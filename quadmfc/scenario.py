@@ -142,7 +142,10 @@ class Payload:
 
 @dataclass(frozen=True)
 class Noise:
-    """White Gaussian noise on what the position loop measures, drawn per flight from its seed."""
+    """White Gaussian noise on what the position loop measures, drawn per flight from its seed:
+    another name for the white noise of the position, velocity and accelerometer channels
+    (``sensors.<signal>.std_<u>``), kept on its own random stream so that old files fly as
+    they did (see :mod:`quadmfc.world.sensors.channels`); set one or the other per signal."""
 
     position_std_m: float = param(0.0, "position noise std, m", non_negative, "a number >= 0")
     velocity_std_mps: float = param(0.0, "velocity noise std, m/s", non_negative,

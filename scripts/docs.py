@@ -75,13 +75,13 @@ def _cell(text: str) -> str:
 
 
 def signals_table() -> str:
-    from quadmfc import controllers
+    from quadmfc import controllers, world
     from quadmfc.flight import signals
 
     rows = ["| signal | components | unit | columns | per | what it is |",
             "|---|---|---|---|---|---|"]
     declared = [(s, "derived" if s.derive else "shared" if s.shared else "flight")
-                for s in (*signals.LOGGED, *signals.DERIVED)]
+                for s in (*signals.LOGGED, *world.builtin_signals(), *signals.DERIVED)]
     for kind in controllers.BUILTIN:
         declared += [(s, f"flight, `{kind}` only")
                      for s in getattr(controllers.resolve(kind), "DIAGNOSTICS", ())]
