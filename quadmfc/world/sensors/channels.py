@@ -174,25 +174,38 @@ AttitudeChannels = _tables(spec.ATTITUDE_RATE, "The attitude-rate channels' effe
                            "rates (as ``[sensors]``'s sub-tables).")
 
 
-class PositionSensors:
+class _Channels:
+    """What the two channels kinds share: built from their sub-tables (``Params``) at the rate
+    of the loop that reads them, or from channels made already (:meth:`of`)."""
+
+    RATE: str
+    NAMES: tuple[str, ...]
+    SIGNALS = ()
+
+    def __init__(self, params, setup: WorldSetup):
+        r = setup.rates
+        period = r.attitude_dt if self.RATE == ATTITUDE else r.position_dt
+        self._set(_channels(params, setup.seeds, self.NAMES, period, None, setup.stream))
+
+    @classmethod
+    def of(cls, channels: dict[str, Channel]) -> "_Channels":
+        """The effect of ``channels`` (by ``[sensors]`` sub-table name), made already."""
+        out = cls.__new__(cls)
+        out._set(channels)
+        return out
+
+    def _set(self, channels: dict[str, Channel]) -> None:
+        raise NotImplementedError
+
+
+class PositionSensors(_Channels):
     """Kind ``position_channels`` (position rate): ``apply(k, meas)`` replaces the
     measurement's position, velocity and specific force by what their channels give at
     position tick ``k``."""
 
     RATE = POSITION
     Params = PositionChannels
-    SIGNALS = ()
-
-    def __init__(self, params, setup: WorldSetup):
-        self._set(_channels(params, setup.seeds, tuple(_FIELDS), setup.rates.position_dt,
-                            None, setup.stream))
-
-    @classmethod
-    def of(cls, channels: dict[str, Channel]) -> "PositionSensors":
-        """The effect of ``channels`` (by ``[sensors]`` sub-table name), made already."""
-        out = cls.__new__(cls)
-        out._set(channels)
-        return out
+    NAMES = tuple(_FIELDS)
 
     def _set(self, channels: dict[str, Channel]) -> None:
         self.channels = {_FIELDS[k]: ch for k, ch in channels.items()}
@@ -201,25 +214,14 @@ class PositionSensors:
         return replace(meas, **{f: ch(k, getattr(meas, f)) for f, ch in self.channels.items()})
 
 
-class AttitudeSensors:
+class AttitudeSensors(_Channels):
     """Kind ``attitude_channels`` (attitude rate): ``apply(i, quat (n,4), rates (n,3)) ->
     (quat, rates)`` at attitude tick ``i``, what the attitude loop (and, at t_k, the position
     loop) reads."""
 
     RATE = ATTITUDE
     Params = AttitudeChannels
-    SIGNALS = ()
-
-    def __init__(self, params, setup: WorldSetup):
-        self._set(_channels(params, setup.seeds, spec.ATTITUDE_RATE, setup.rates.attitude_dt,
-                            None, setup.stream))
-
-    @classmethod
-    def of(cls, channels: dict[str, Channel]) -> "AttitudeSensors":
-        """The effect of ``channels`` (by ``[sensors]`` sub-table name), made already."""
-        out = cls.__new__(cls)
-        out._set(channels)
-        return out
+    NAMES = spec.ATTITUDE_RATE
 
     def _set(self, channels: dict[str, Channel]) -> None:
         self.attitude, self.rates = channels.get("attitude"), channels.get("rates")
