@@ -216,3 +216,17 @@ def test_a_user_force_flies_and_its_params_are_validated_when_it_does(tmp_path, 
     # a batch of flights of the same file: one validation, the same push for each
     batch = sim.fly_flights([replace(s, seed=i) for i in range(3)], "pd")
     np.testing.assert_array_equal(batch.ext_force, np.full((3, log.t.size, 3), 0.25))
+
+
+@pytest.mark.parametrize("entry", ['forces=[{kind="drag", turbulence={sigma_mps=[1, 1, 1]}}]',
+                                   'sensors.effects=[{kind="./any.py:Thing"}]'])
+def test_an_entry_counts_as_a_random_stream_of_a_sweep(entry):
+    """Its code is not read, so it may draw from the seed: a sweep never says that its seeds
+    fly identical flights (the drag's turbulence does draw from them)."""
+    from quadmfc.studies import sweep
+
+    s = scenario.load("hover", [*HOVER, entry])
+    assert sweep.random_streams(s) == [entry.split("=")[0] + "[0]"]
+    if "drag" in entry:
+        log = sim.fly(s, "pd", n=2, seeds=[0, 1])
+        assert not np.array_equal(log.pos[0], log.pos[1])

@@ -196,8 +196,9 @@ def _stem(name: str) -> str:
 
 def random_streams(s: scenario.Scenario) -> list[str]:
     """The keys of ``s`` that draw from a flight's seed: the ``[noise]`` stds, the sensors'
-    white noise, random walk and dropout, the wind's turbulence. None: every seed flies the
-    same flight (a bias, a delay, a gust or a steady wind are not random)."""
+    white noise, random walk and dropout, the wind's turbulence, and every ``[[forces]]`` and
+    ``[[sensors.effects]]`` entry (which may). None: every seed flies the same flight (a bias, a
+    delay, a gust or a steady wind are not random)."""
     from quadmfc.world.sensors import spec
 
     out = [f"noise.{f.name}" for f in dataclasses.fields(s.noise) if getattr(s.noise, f.name)]
@@ -208,6 +209,10 @@ def random_streams(s: scenario.Scenario) -> list[str]:
                                                   ("dropout_prob", e.dropout)) if v]
     if any(s.wind.turbulence.sigma_mps):
         out.append("wind.turbulence.sigma_mps")
+    # an entry's model may draw from the seed (its code is not read): counted, so that seeds
+    # are never said to fly the same when they might not
+    out += [f"forces[{i}]" for i in range(len(s.forces))]
+    out += [f"sensors.effects[{i}]" for i in range(len(s.sensors.effects))]
     return out
 
 
