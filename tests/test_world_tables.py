@@ -230,3 +230,71 @@ def test_an_entry_counts_as_a_random_stream_of_a_sweep(entry):
     if "drag" in entry:
         log = sim.fly(s, "pd", n=2, seeds=[0, 1])
         assert not np.array_equal(log.pos[0], log.pos[1])
+
+
+class _EntryPoint:
+    def __init__(self, value, cls):
+        self.value, self._cls, self.dist = value, cls, None
+
+    def load(self):
+        return self._cls
+
+
+def test_an_entry_point_kind_flies(tmp_path, monkeypatch):
+    """A name registered in the group quadmfc.forces is a kind, loaded only when it flies."""
+    from quadmfc import plugins
+
+    namespace: dict = {}
+    exec(PLUGIN, namespace)  # the installed package's module, here
+    found = {"quadmfc.forces": {"push": _EntryPoint("pushpkg:Push", namespace["Push"])}}
+    monkeypatch.setattr(plugins, "entry_points", lambda group: found.get(group, {}))
+    s = scenario.load("hover", [*HOVER, "aero.rotor_drag=false",
+                                'forces=[{kind="push", gain=0.5}]'])
+    assert not scenario.is_validated(s.forces[0])
+    log = sim.fly(s, "pd")
+    np.testing.assert_array_equal(log.ext_force[0], np.full((log.t.size, 3), 0.5))
+
+
+BUILD_FAILS = PLUGIN + '''
+
+class Fails(Push):
+    def __init__(self, params, setup):
+        raise RuntimeError("no wind tunnel")
+
+
+class Logs(Push):
+    from quadmfc.flight.signals import Signal
+    SIGNALS = (Signal("pos", "m", "a name the log has already"),)
+    def sample(self, t): return {}
+'''
+
+
+@pytest.mark.parametrize("cls, words", [
+    ("Fails", "forces[0]: Fails(params, setup) failed: RuntimeError: no wind tunnel"),
+    ("Logs", "signal 'pos': declared twice"),
+])
+def test_a_kind_that_cannot_be_built_or_logged_is_one_line(tmp_path, invoke, cls, words):
+    (tmp_path / "push.py").write_text(BUILD_FAILS)
+    res = invoke("run", scenario_file(tmp_path, f'kind = "./push.py:{cls}"'), "--ctrl", "pd",
+                 "--no-record", "-q")
+    assert res.exit_code == 2, (res.stderr, res.exception)
+    (line,) = res.stderr.strip().splitlines()
+    assert words in line, line
+
+
+def test_a_library_model_s_signals_are_logged():
+    """quadmfc.fly(..., force_models=[obj]): what its class declares is logged from sample."""
+    from quadmfc.flight.signals import XYZ, Signal
+    from quadmfc.world.forces import Wrench
+
+    class Gusty:
+        SIGNALS = (Signal("gusty", "N", "its push", XYZ),)
+
+        def update(self, t, plant):
+            return Wrench(np.full((len(plant.qpos), 3), t))
+
+        def sample(self, t):
+            return {"gusty": np.full((1, 3), t)}
+
+    log = sim.fly(scenario.load("hover", HOVER), "pd", force_models=[Gusty()])
+    np.testing.assert_array_equal(log.gusty[0], np.tile(log.t[:, None], (1, 3)))
