@@ -273,7 +273,9 @@ class Logs(Push):
     ("Fails", "forces[0]: Fails(params, setup) failed: RuntimeError: no wind tunnel"),
     ("Logs", "signal 'pos': declared twice"),
 ])
-def test_a_kind_that_cannot_be_built_or_logged_is_one_line(tmp_path, invoke, cls, words):
+def test_a_kind_that_cannot_be_built_or_logged_is_one_line(tmp_path, invoke, monkeypatch, cls,
+                                                           words):
+    monkeypatch.setenv("QUADMFC_NO_CONTRACT_CHECK", "1")  # the flight's own build, unchecked
     (tmp_path / "push.py").write_text(BUILD_FAILS)
     res = invoke("run", scenario_file(tmp_path, f'kind = "./push.py:{cls}"'), "--ctrl", "pd",
                  "--no-record", "-q")
@@ -298,3 +300,31 @@ def test_a_library_model_s_signals_are_logged():
 
     log = sim.fly(scenario.load("hover", HOVER), "pd", force_models=[Gusty()])
     np.testing.assert_array_equal(log.gusty[0], np.tile(log.t[:, None], (1, 3)))
+
+
+WRONG = PLUGIN + '''
+
+class Raises(Push):
+    def update(self, t, plant):
+        raise ZeroDivisionError("no air")
+
+
+class Shared(Push):
+    def update(self, t, plant):  # each row pushed by the batch's mean velocity: coupled rows
+        return Wrench(np.tile(plant.qvel[:, 0:3].mean(axis=0), (len(plant.qvel), 1)))
+'''
+
+
+@pytest.mark.parametrize("cls, words", [
+    ("Raises", "forces[0]: fails the force model contract: force model "),
+    ("Shared", "batch: wrench of flight 0 differs from the same flight alone"),
+])
+def test_a_user_kind_that_breaks_the_contract_is_refused_before_it_flies(tmp_path, invoke, cls,
+                                                                        words):
+    (tmp_path / "push.py").write_text(WRONG)
+    res = invoke("run", scenario_file(tmp_path, f'kind = "./push.py:{cls}"'), "--ctrl", "pd",
+                 "--json", "r.json", "--no-record", "-q")
+    assert res.exit_code == 2, (res.stderr, res.exception)
+    (line,) = res.stderr.strip().splitlines()
+    assert words in line and "QUADMFC_NO_CONTRACT_CHECK=1" in line, line
+    assert not (tmp_path / "r.json").exists()

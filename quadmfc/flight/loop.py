@@ -52,6 +52,7 @@ from quadmfc.flight.vehicle import G, default
 from quadmfc.scenario import SEED_END, Scenario, flown, validate
 from quadmfc.schema import ConfigError
 from quadmfc.world import actuators, forces, sensors
+from quadmfc.world.contract import ensure_world_contract
 from quadmfc.world.setup import WorldSetup
 from quadmfc.world.setup import signals as signals_of
 
@@ -200,6 +201,8 @@ class Loop:
         cls = controllers.resolve(entry.kind)
         if contract and entry.kind not in controllers.BUILTIN:
             ensure_contract(entry.kind)
+        if contract:
+            _world_contracts(s)
         n_ticks = int(round(s.duration_s * r.position_hz))
         given = (*force_models, *sensor_effects, *attitude_effects)
         log = Log(logged_signals(s, controller, given), n, n_ticks, s.name,
@@ -672,6 +675,17 @@ def _flown(flights: Sequence[Scenario], controller: str) -> list[Scenario]:
         out.append(f if ready is f else replace(f, controller=ready.controller,
                                                 forces=ready.forces, sensors=ready.sensors))
     return out
+
+
+def _world_contracts(s: Scenario) -> None:
+    """The contract of each ``[[forces]]`` and ``[[sensors.effects]]`` entry of a kind that is
+    not built in (:func:`quadmfc.world.contract.ensure_world_contract`)."""
+    for group, key, entries in ((forces.GROUP, "forces", s.forces),
+                                (sensors.GROUP, "sensors.effects", s.sensors.effects)):
+        for i, entry in enumerate(entries):
+            if entry.kind not in group.builtin():
+                ensure_world_contract(group, entry.kind, entry.params, f"scenario {s.name!r}",
+                                      f"{key}[{i}]")
 
 
 def _controller_error(mon: Monitor, rows, t: float, why: str) -> None:

@@ -18,16 +18,23 @@ its seed and moves with time, or a measurement made the same way. What they ask:
   given read-only: a write raises, and fails the check).
 
 An exception the kind raises fails the check it raised in (an AssertionError naming it).
+
+Before a kind that is not built in flies, :func:`ensure_world_contract` runs these checks on it
+with the entry's params (once per process and params): a breach is a ConfigError naming the
+entry, nothing flown (``QUADMFC_NO_CONTRACT_CHECK=1`` skips them, as for controllers).
 """
 
+import dataclasses
+import os
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from quadmfc.contracts import Measurement
+from quadmfc.controllers.contract import SKIP_ENV
 from quadmfc.plugins import CONTAINED, Group
-from quadmfc.schema import from_table
+from quadmfc.schema import ConfigError, from_table
 from quadmfc.world import forces, sensors
 from quadmfc.world.setup import WorldSetup, signals
 
@@ -63,12 +70,13 @@ class SyntheticPlant:
         self.act = _read_only(hover * (1.0 + 0.2 * np.tanh(b[:, 12:16] + wobble)))
 
 
-def _build(group: Group, kind: str, table: Mapping[str, Any] | None, seeds: tuple[int, ...]):
+def _build(group: Group, kind: str, table: Any, seeds: tuple[int, ...]):
     from quadmfc.flight.vehicle import default
     from quadmfc.scenario import Rates
 
     cls = group.resolve(kind)
-    params = from_table(cls.Params, dict(table or {}), f"check {kind}", "params")
+    params = (table if dataclasses.is_dataclass(table) and not isinstance(table, type)
+              else from_table(cls.Params, dict(table or {}), f"check {kind}", "params"))
     rates = Rates()
     n_ticks = int(round(DURATION_S * rates.position_hz))
     setup = WorldSetup(len(seeds), seeds, rates, DURATION_S, n_ticks, default(), stream=1)
@@ -215,3 +223,24 @@ def check_sensor_effect(kind: str, params: Mapping[str, Any] | None = None) -> N
     """Every check of the module's docstring on the sensor effect ``kind`` with ``params``
     (its ``[[sensors.effects]]`` keys); AssertionError names the first breach."""
     _check(_fly_effect, sensors.GROUP, kind, params)
+
+
+_PASSED: set[tuple[str, str, str]] = set()  # (group, kind, params) checked in this process
+
+
+def ensure_world_contract(group: Group, kind: str, params: Any, source: str, key: str) -> None:
+    """The contract of the entry ``key`` (``forces[0]``) of a kind that is not built in, with
+    its validated ``params``, before it flies: ConfigError naming ``key`` on a breach. Once per
+    process per kind and params; nothing with ``QUADMFC_NO_CONTRACT_CHECK=1``."""
+    if os.environ.get(SKIP_ENV) == "1":
+        return
+    memo = (group.what, kind, repr(params))
+    if memo in _PASSED:
+        return
+    check = check_force_model if group is forces.GROUP else check_sensor_effect
+    try:
+        check(kind, params)
+    except AssertionError as err:
+        raise ConfigError(source, key, f"fails the {group.what} contract: {err} (to fly it "
+                          f"anyway: {SKIP_ENV}=1)") from None
+    _PASSED.add(memo)
