@@ -306,10 +306,15 @@ def _docs(obj: Any, prefix: str = "") -> dict[str, str]:
 
 
 def _write_table(
-    table: dict[str, Any], path: list[str], lines: list[str], docs: dict[str, str]
+    table: dict[str, Any], path: list[str], lines: list[str], docs: dict[str, str],
+    doc_path: list[str] | None = None,
 ) -> None:
-    def dotted(k: str) -> str:
-        return ".".join([*path, k])
+    # headers name the path (a table in an array of tables belongs to its last entry); docs
+    # are keyed by it with ``[]`` after each array (``forces[].kind``)
+    doc_path = path if doc_path is None else doc_path
+
+    def dotted(k: str, at: list[str] = path) -> str:
+        return ".".join([*at, k])
 
     subtables = {k: v for k, v in table.items() if isinstance(v, dict)}
     arrays = {
@@ -319,7 +324,7 @@ def _write_table(
     for key, value in table.items():
         if key in subtables or key in arrays:
             continue
-        doc = docs.get(dotted(key), "")
+        doc = docs.get(dotted(key, doc_path), "")
         comment = f"  # {printable(doc)}" if doc else ""  # a plug-in's doc is any text
         lines.append(f"{key} = {_value(value)}{comment}")
     for key, value in subtables.items():
@@ -327,12 +332,12 @@ def _write_table(
             # a table of tables only needs no header of its own
             lines.append("")
             lines.append(f"[{dotted(key)}]")
-        _write_table(value, [*path, key], lines, docs)
+        _write_table(value, [*path, key], lines, docs, [*doc_path, key])
     for key, items in arrays.items():
         for item in items:
             lines.append("")
             lines.append(f"[[{dotted(key)}]]")
-            _write_table(item, [*path, key + "[]"], lines, docs)
+            _write_table(item, [*path, key], lines, docs, [*doc_path, key + "[]"])
 
 
 def value_text(v: Any) -> str:

@@ -328,3 +328,17 @@ def test_a_user_kind_that_breaks_the_contract_is_refused_before_it_flies(tmp_pat
     (line,) = res.stderr.strip().splitlines()
     assert words in line and "QUADMFC_NO_CONTRACT_CHECK=1" in line, line
     assert not (tmp_path / "r.json").exists()
+
+
+def test_entries_with_tables_of_their_own_print_and_load_back(tmp_path):
+    """An entry's sub-tables and arrays ([forces.turbulence], [[forces.gust]]) are written
+    under its [[forces]] header, as TOML reads them back."""
+    s = scenario.load("hover", [
+        'sensors.effects=[{kind="position_channels", position={std_m=0.1}}]',
+        'forces=[{kind="drag", turbulence={sigma_mps=[1, 1, 1]}, gust=[{start_s=1}]}, '
+        '{kind="pulse", force_n=[1, 0, 0]}]'])
+    text = scenario.dump(s)
+    assert "[[forces]]\nkind = \"drag\"" in text and "\n[forces.turbulence]\n" in text
+    assert "\n[[forces.gust]]\n" in text and "\n[sensors.effects.position]\n" in text
+    (tmp_path / "d.toml").write_text(text)
+    assert scenario.load(str(tmp_path / "d.toml")) == s
