@@ -20,7 +20,6 @@ schema, field by field, and the two change together.
 """
 
 import dataclasses
-import keyword
 import math
 import os
 import re
@@ -34,6 +33,7 @@ from typing import Any
 
 from quadmfc import controllers as controllers_mod
 from quadmfc.flight.attitude import AttitudeParams
+from quadmfc.plugins import Group, Unvalidated, is_file_kind, unvalidated
 from quadmfc.resources import scenarios_dir
 from quadmfc.schema import (
     ENTRY_NAME,
@@ -48,8 +48,11 @@ from quadmfc.schema import (
     to_table,
     to_toml,
 )
+from quadmfc.world import forces as forces_mod
+from quadmfc.world import sensors as sensors_mod
 from quadmfc.world.actuators import ActuatorParams, MotorFault
 from quadmfc.world.forces.aero import Aero
+from quadmfc.world.forces.pulses import Disturbance
 from quadmfc.world.forces.wind import Wind
 from quadmfc.world.sensors import spec as sensors_spec
 
@@ -138,18 +141,11 @@ class Payload:
 
 
 @dataclass(frozen=True)
-class Disturbance:
-    """An external force on the body's centre of mass, world frame, over [start_s, start_s +
-    duration_s). Both times are rounded to physics steps."""
-
-    start_s: float = param(0.0, "when it starts, s", non_negative, "a time >= 0")
-    duration_s: float = param(0.01, "how long, s", positive, "a positive duration")
-    force_n: Vec3 = param((0.0, 0.0, 0.0), "force, N, world ENU")
-
-
-@dataclass(frozen=True)
 class Noise:
-    """White Gaussian noise on what the position loop measures, drawn per flight from its seed."""
+    """White Gaussian noise on what the position loop measures, drawn per flight from its seed:
+    another name for the white noise of the position, velocity and accelerometer channels
+    (``sensors.<signal>.std_<u>``), kept on its own random stream so that old files fly as
+    they did (see :mod:`quadmfc.world.sensors.channels`); set one or the other per signal."""
 
     position_std_m: float = param(0.0, "position noise std, m", non_negative, "a number >= 0")
     velocity_std_mps: float = param(0.0, "velocity noise std, m/s", non_negative,
@@ -188,47 +184,6 @@ def _default_controllers() -> Mapping[str, Variant]:
                      else Variant(kind, unvalidated(kind, {}, "an installed plug-in",
                                                     f"controller.{kind}")))
     return MappingProxyType(out)
-
-
-class Unvalidated:
-    """The params of a ``[controller.NAME]`` table of a kind that is not built in, as written:
-    a frozen dataclass whose fields are the table's keys (lists as tuples). ``source`` and
-    ``where`` say where it was read, for :func:`flown`'s errors."""
-
-    source: str = ""
-    where: str = ""
-
-    def _items(self) -> tuple:
-        return tuple((f.name, getattr(self, f.name)) for f in dataclasses.fields(self))
-
-    # equal when the tables are, whatever the file they were read from
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, Unvalidated) and self._items() == other._items()
-
-    def __hash__(self) -> int:
-        return hash(repr(self._items()))
-
-
-def _frozen_value(v: Any) -> Any:
-    if isinstance(v, list):
-        return tuple(_frozen_value(x) for x in v)
-    if isinstance(v, dict):
-        return MappingProxyType({k: _frozen_value(x) for k, x in v.items()})
-    return v
-
-
-def unvalidated(kind: str, table: Mapping[str, Any], source: str, where: str) -> Unvalidated:
-    """The table of a ``kind`` that is not built in, kept as written (see :class:`Unvalidated`);
-    ConfigError for a key that cannot be a parameter's name."""
-    for key in table:
-        if not key.isidentifier() or keyword.iskeyword(key) or key.startswith("__"):
-            raise ConfigError(source, f"{where}.{key}" if key else where,
-                              "expected a parameter name (letters, digits and _)")
-    cls = dataclasses.make_dataclass(
-        "Unvalidated", [(k, Any, dataclasses.field(default=_frozen_value(v)))
-                        for k, v in table.items()], bases=(Unvalidated,), frozen=True, eq=False)
-    cls.source, cls.where = source, where
-    return cls()
 
 
 def _defer(table: dict[str, Any], source: str) -> dict[str, Variant]:
@@ -277,8 +232,11 @@ def validate_params(cls: type, table: Mapping[str, Any], source: str, where: str
 def flown(s: "Scenario", name: str, source: str | None = None) -> "Scenario":
     """``s`` with its ``[controller.NAME]`` ready to fly: its table validated against the
     kind's ``Params`` if it was kept as written (this imports the kind), and the checks that
-    depend on the loop rates. ConfigError names the file (or ``source``), key and expectation.
+    depend on the loop rates; the same for its ``[[forces]]`` and ``[[sensors.effects]]``
+    entries of kinds kept as written. ConfigError names the file (or ``source``), key and
+    expectation.
     """
+    s = _world_flown(s)
     entry = s.controller[name]
     where = f"controller.{name}"
     if not is_validated(entry):
@@ -300,6 +258,60 @@ def flown(s: "Scenario", name: str, source: str | None = None) -> "Scenario":
         key, message = problem
         raise ConfigError(source or f"scenario {s.name!r}", f"{where}.{key}", message)
     return s
+
+
+def _validated(entries: tuple[Variant, ...], group: Group, key: str) -> tuple[Variant, ...]:
+    """``entries`` with each one kept as written validated against its kind's ``Params``."""
+    out = []
+    for i, entry in enumerate(entries):
+        if not is_validated(entry):
+            origin, where = entry.params.source, f"{key}[{i}]"
+            try:
+                cls = group.resolve(entry.kind)
+            except controllers_mod.UnknownKind as err:
+                raise ConfigError(origin, f"{where}.kind", str(err)) from None
+            entry = Variant(entry.kind, validate_params(cls, to_table(entry.params), origin,
+                                                        where))
+        out.append(entry)
+    return tuple(out)
+
+
+def _world_flown(s: "Scenario") -> "Scenario":
+    """``s`` with its ``[[forces]]`` and ``[[sensors.effects]]`` validated (see
+    :func:`flown`), the rate checks of their params made."""
+    forces = _validated(s.forces, forces_mod.GROUP, "forces")
+    effects = _validated(s.sensors.effects, sensors_mod.GROUP, "sensors.effects")
+    if forces != s.forces or effects != s.sensors.effects:
+        s = replace(s, forces=forces, sensors=replace(s.sensors, effects=effects))
+    _check_world_rates(s, f"scenario {s.name!r}")
+    return s
+
+
+def _check_world_rates(s: "Scenario", source: str) -> None:
+    """The rate checks of the validated ``[[forces]]`` and ``[[sensors.effects]]`` params that
+    have one (``check_rates(rates) -> (key, message) | None``)."""
+    for key, entries in (("forces", s.forces), ("sensors.effects", s.sensors.effects)):
+        for i, entry in enumerate(entries):
+            check_rates = getattr(entry.params, "check_rates", None)
+            problem = None if check_rates is None else check_rates(s.rates)
+            if problem is not None:
+                raise ConfigError(source, f"{key}[{i}].{problem[0]}", problem[1])
+
+
+def _anchored(table: dict[str, Any], path: Path) -> None:
+    """The relative file kinds of a file's ``[[forces]]`` and ``[[sensors.effects]]`` made
+    absolute, from the folder of the file ``path`` they were read from (so that the scenario
+    flies, and prints, the same from any working directory)."""
+    sensors = table.get("sensors")
+    for entries in (table.get("forces"), sensors.get("effects") if isinstance(sensors, dict)
+                    else None):
+        for entry in entries if isinstance(entries, list) else ():
+            kind = entry.get("kind") if isinstance(entry, dict) else None
+            if not isinstance(kind, str):
+                continue
+            where, sep, attr = kind.rpartition(":")
+            if sep and is_file_kind(where) and not Path(where).is_absolute():
+                entry["kind"] = f"{os.path.abspath(path.parent / where)}:{attr}"
 
 
 CONTROLLERS = Variants(
@@ -342,6 +354,11 @@ class Scenario:
     aero: Aero = param(Aero(), "aerodynamic drag: rotor drag and rolling moment, body drag")
     wind: Wind = param(Wind(), "the air's motion (steady, gusts, turbulence) and RotorS's wind "
                        "force")
+    forces: tuple[Variant, ...] = param(
+        (), "more force models, after those of [aero], [wind] and [[disturbance]]: each "
+        "[[forces]] names its kind and params", variants=forces_mod.GROUP.variants(
+            "a force model: a built-in or entry-point name, package.module:Class, or "
+            "path/file.py:Class (a file relative to the scenario's)"))
     limits: Limits = param(Limits(), "limits and failure thresholds")
     attitude: AttitudeParams = param(AttitudeParams(), "attitude inner loop")
     controller: Mapping[str, Variant] = param(
@@ -462,6 +479,7 @@ def read_fragment(path: str | Path) -> tuple[Path, dict[str, Any]]:
     except OSError as err:
         raise ConfigError(f"--with {path}", "", f"cannot read: {err.strerror or err}") from None
     table = _read_toml(data, path)
+    _anchored(table, path)
     if "sweep" in table:
         raise ConfigError(f"--with {path}", "sweep", "a fragment holds scenario keys; a "
                           "[sweep] table belongs in the scenario's file")
@@ -511,6 +529,7 @@ def parse(data: bytes, path: Path, overrides: Iterable[str] = (),
     (which errors name, and which names a scenario without a ``name``), with ``fragments``
     (from :func:`read_fragment`) merged; ``load`` without the reading."""
     table = _read_toml(data, path)
+    _anchored(table, path)
     table.setdefault("name", re.sub(r"[^\w.-]", "_", path.stem).lstrip(".-")[:100] or "scenario")
     table.pop("sweep", None)  # a sweep's definition: `quadmfc sweep` reads it, flights do not
     fragments = list(fragments)
@@ -549,11 +568,9 @@ def check(s: Scenario, source: str) -> None:
         raise ConfigError(source, "rates.position_hz",
                           f"got {r.position_hz}, expected a divisor of "
                           f"attitude_hz={r.attitude_hz}")
-    rate = s.aero.rate_hz(r)
-    if r.attitude_hz % rate or rate % r.position_hz:
-        raise ConfigError(source, "aero.update_hz",
-                          f"got {s.aero.update_hz}, expected 0 or a multiple of position_hz="
-                          f"{r.position_hz} that divides attitude_hz={r.attitude_hz}")
+    problem = s.aero.check_rates(r)
+    if problem is not None:
+        raise ConfigError(source, f"aero.{problem[0]}", problem[1])
     if s.duration_s < r.position_dt:
         raise ConfigError(source, "duration_s",
                           f"got {s.duration_s}, expected at least one position period")
@@ -575,6 +592,7 @@ def check(s: Scenario, source: str) -> None:
                               "[controller.NAME] tables: " + ", ".join(s.controller))
     # the controllers' own checks of the rates: flown(), for the controllers that fly
     sensors_spec.check(s, source)
+    _check_world_rates(s, source)
     for i, d in enumerate(s.disturbance):
         if d.duration_s < r.sim_dt:
             raise ConfigError(source, f"disturbance[{i}].duration_s",

@@ -7,9 +7,10 @@ file, the dotted key and what was expected. :func:`to_toml` writes a config back
 :func:`from_table` accepts.
 
 Supported field types: ``bool``, ``int``, ``float`` (an int is accepted), ``str``, ``Vec3``,
-tuples of those, nested config classes, tuples of config classes (TOML arrays of tables) and
+tuples of those, nested config classes, tuples of config classes (TOML arrays of tables),
 ``Mapping[str, Variant]`` (a table of tables whose entries each pick their class by a
-``kind`` key, see ``param(variants=...)``).
+``kind`` key, see ``param(variants=...)``) and ``tuple[Variant, ...]`` (an array of tables
+that each name their ``kind``).
 """
 
 import dataclasses
@@ -49,11 +50,14 @@ class Variant:
 class Variants:
     """How a ``variants`` table is read: ``resolve(kind)`` gives the params class of a kind (or
     raises LookupError whose text says what was expected); ``defaults()`` the entries present
-    when a file names none; ``kind_doc`` documents the ``kind`` key."""
+    when a file names none; ``kind_doc`` documents the ``kind`` key. In an array of such tables
+    (a ``tuple[Variant, ...]`` field), ``keep(kind, table, source, key)`` may return the params
+    of a kind kept as written (not resolved: not imported), or None to resolve it."""
 
     resolve: Callable[[str], type]
     defaults: Callable[[], Mapping[str, Variant]]
     kind_doc: str
+    keep: Callable[[str, Mapping[str, Any], str, str], Any] | None = None
 
 
 ENTRY_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_-]*")
@@ -156,6 +160,9 @@ def _convert(tp: Any, value: Any, source: str, key: str, meta: Mapping[str, Any]
         if not isinstance(value, list):
             raise bad()
         inner = args[0]
+        if inner is Variant:
+            return tuple(_variant(meta["variants"], v, source, f"{key}[{i}]")
+                         for i, v in enumerate(value))
         if dataclasses.is_dataclass(inner):
             return tuple(
                 from_table(inner, v, source, f"{key}[{i}]") for i, v in enumerate(value)
@@ -191,6 +198,26 @@ def _variants(spec: Variants, value: Any, source: str, key: str, bad) -> Mapping
     return types.MappingProxyType(out)
 
 
+def _variant(spec: Variants, table: Any, source: str, where: str) -> Variant:
+    """One entry of an array of tables that each name their ``kind`` (``[[forces]]``)."""
+    if not isinstance(table, dict):
+        raise ConfigError(source, where, f"got {_show(table)}, expected a table")
+    kind = table.get("kind")
+    if not isinstance(kind, str):
+        raise ConfigError(source, f"{where}.kind", f"got {_show(kind)}, expected a string "
+                          "naming the kind" if "kind" in table else "missing: every entry "
+                          "names its kind")
+    rest = {k: v for k, v in table.items() if k != "kind"}
+    kept = None if spec.keep is None else spec.keep(kind, rest, source, where)
+    if kept is not None:
+        return Variant(kind, kept)
+    try:
+        cls = spec.resolve(kind)
+    except LookupError as err:
+        raise ConfigError(source, f"{where}.kind", str(err)) from None
+    return Variant(kind, from_table(cls, rest, source, where))
+
+
 def _show(value: Any) -> str:
     text = repr(value) if not isinstance(value, bool) else str(value).lower()
     return text if len(text) < 60 else text[:57] + "..."
@@ -211,7 +238,9 @@ def from_table(cls: type, table: Any, source: str, prefix: str = "") -> Any:
             )
     values = {}
     for name, f in fields.items():
-        if name not in table and f.metadata.get("variants") is None:
+        # a table of variants is filled with its defaults even when absent
+        if name not in table and (f.metadata.get("variants") is None
+                                  or typing.get_origin(hints[name]) is tuple):
             continue
         key = f"{prefix}.{name}" if prefix else name
         value = _convert(hints[name], table.get(name, {}), source, key, f.metadata)
@@ -260,6 +289,11 @@ def _docs(obj: Any, prefix: str = "") -> dict[str, str]:
         variants = f.metadata.get("variants")
         if dataclasses.is_dataclass(value):
             out.update(_docs(value, key + "."))
+        elif isinstance(value, tuple) and value and isinstance(value[0], Variant):
+            out[f"{key}[].kind"] = variants.kind_doc
+            for entry in value:  # the first entry of a kind documents a shared key
+                docs = _docs(entry.params, key + "[].")
+                out.update({k: d for k, d in docs.items() if k not in out})
         elif isinstance(value, tuple) and value and dataclasses.is_dataclass(value[0]):
             out.update(_docs(value[0], key + "[]."))
         elif isinstance(value, Mapping):
@@ -272,10 +306,15 @@ def _docs(obj: Any, prefix: str = "") -> dict[str, str]:
 
 
 def _write_table(
-    table: dict[str, Any], path: list[str], lines: list[str], docs: dict[str, str]
+    table: dict[str, Any], path: list[str], lines: list[str], docs: dict[str, str],
+    doc_path: list[str] | None = None,
 ) -> None:
-    def dotted(k: str) -> str:
-        return ".".join([*path, k])
+    # headers name the path (a table in an array of tables belongs to its last entry); docs
+    # are keyed by it with ``[]`` after each array (``forces[].kind``)
+    doc_path = path if doc_path is None else doc_path
+
+    def dotted(k: str, at: list[str] = path) -> str:
+        return ".".join([*at, k])
 
     subtables = {k: v for k, v in table.items() if isinstance(v, dict)}
     arrays = {
@@ -285,7 +324,7 @@ def _write_table(
     for key, value in table.items():
         if key in subtables or key in arrays:
             continue
-        doc = docs.get(dotted(key), "")
+        doc = docs.get(dotted(key, doc_path), "")
         comment = f"  # {printable(doc)}" if doc else ""  # a plug-in's doc is any text
         lines.append(f"{key} = {_value(value)}{comment}")
     for key, value in subtables.items():
@@ -293,12 +332,12 @@ def _write_table(
             # a table of tables only needs no header of its own
             lines.append("")
             lines.append(f"[{dotted(key)}]")
-        _write_table(value, [*path, key], lines, docs)
+        _write_table(value, [*path, key], lines, docs, [*doc_path, key])
     for key, items in arrays.items():
         for item in items:
             lines.append("")
             lines.append(f"[[{dotted(key)}]]")
-            _write_table(item, [*path, key + "[]"], lines, docs)
+            _write_table(item, [*path, key], lines, docs, [*doc_path, key + "[]"])
 
 
 def value_text(v: Any) -> str:

@@ -8,7 +8,7 @@ run the whole contract on their own controllers; its docstring says what each ch
 ``hover``, ``limits`` and ``direction`` call the controller directly; ``batch`` and
 ``population`` do too here, on synthetic measurement sequences (a batch of three against each
 row alone, bit for bit; for ``population`` with per-flight parameters and nominal masses
-stacked as (n,) / (n, 3) arrays as :func:`quadmfc.flight.population.stack_params` does). A
+stacked as (n,) / (n, 3) arrays as :func:`quadmfc.flight.stacking.stack_params` does). A
 ``batch`` or ``population`` failure refuses to fly (ConfigError, exit 2); the others warn
 (:class:`ContractWarning`). A controller that raises or returns a malformed command on the
 synthetic input is left to the flight, which ends with status ``controller_error`` and says
@@ -252,7 +252,7 @@ def quick_batch(kind: str) -> None:
 def quick_population(kind: str) -> None:
     """Three flights with other numeric parameters, nominal masses and tilt limits in one
     batch (stacked as a sweep stacks them), each as alone (no MuJoCo)."""
-    from quadmfc.flight.population import stack_params
+    from quadmfc.flight.stacking import stack_params
 
     cls = controllers.resolve(kind)
     base = cls.Params()

@@ -33,7 +33,7 @@ import dataclasses
 import functools
 import json
 import re
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from types import MappingProxyType
 from typing import Any
 
@@ -184,24 +184,6 @@ def one_batch(flights: Sequence[Any]) -> bool:
         if structure(b) != first[0]:
             return False
     return True
-
-
-def per_flight(flights: Sequence[Any], get: Callable[[Any], Any]) -> Any:
-    """``get(flight)`` for every flight: the one value if all agree, else a (n, ...) array."""
-    values = [get(f) for f in flights]
-    if all(v == values[0] for v in values[1:]):
-        return values[0]
-    return np.array(values, dtype=float)
-
-
-def stack_params(params: Sequence[Any]) -> Any:
-    """One params dataclass for a batch: each field the common value, or the (n, ...) array of
-    the per-flight numeric values."""
-    first = params[0]
-    return dataclasses.replace(first, **{
-        f.name: per_flight(params, lambda p, name=f.name: getattr(p, name))
-        for f in dataclasses.fields(first)
-    })
 
 
 # -- vary: the flights of one batch from a scenario and per-flight values ---------------------

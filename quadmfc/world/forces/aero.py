@@ -30,14 +30,18 @@ arithmetic is elementwise or row sums over the 4 rotors and 3 axes (no matrix pr
 batch), so a flight of a batch is bit-identical to the same flight alone.
 """
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
+from quadmfc.flight.stacking import unstack
 from quadmfc.schema import non_negative, param
 from quadmfc.world.forces import Wrench
-from quadmfc.world.forces.wind import WindField, field_from_scenario
+from quadmfc.world.forces.wind import WIND, Wind, WindField, field_from_scenario
+from quadmfc.world.setup import WorldSetup
 
 ROTOR_DRAG_NS2PM = 8.06428e-5  # RotorS hummingbird rotor_drag_coefficient
 ROLLING_MOMENT_NS2 = 1e-6  # RotorS hummingbird rolling_moment_coefficient
@@ -68,6 +72,15 @@ class Aero:
     def rate_hz(self, rates) -> int:
         """The evaluation rate, Hz: ``update_hz``, or the position-loop rate for 0."""
         return self.update_hz or rates.position_hz
+
+    def check_rates(self, rates) -> tuple[str, str] | None:
+        """None, or (key, what is wrong) when ``update_hz`` does not fit the loop rates."""
+        rate = self.rate_hz(rates)
+        if rates.attitude_hz % rate or rate % rates.position_hz:
+            return "update_hz", (f"got {self.update_hz}, expected 0 or a multiple of "
+                                 f"position_hz={rates.position_hz} that divides attitude_hz="
+                                 f"{rates.attitude_hz}")
+        return None
 
 
 # Quaternion (w x y z) products q_a q_b (index 4 a + b) -> rotation matrix, body to world,
@@ -115,6 +128,8 @@ class AirDrag:
     it every physics step); ``sample`` gives the loop the wind to log."""
 
     kind = "aero"  # a given model of this kind replaces it (forces.combined)
+    SIGNALS = (WIND,)
+
 
     def __init__(self, n: int, positions_m: np.ndarray, k_f: float,
                  rotor_drag_ns2pm: np.ndarray | None = None,
@@ -219,3 +234,41 @@ def from_scenario(flights: Sequence) -> AirDrag | None:
         linear_nspm=linear, quadratic_kgpm=quadratic,
         wind=wind, tick_s=s.rates.attitude_dt, hold=s.rates.attitude_hz // a.rate_hz(s.rates),
     )
+
+
+def _copy(f: dataclasses.Field) -> dataclasses.Field:
+    return dataclasses.field(default=f.default, default_factory=f.default_factory,
+                             metadata=f.metadata)
+
+
+_AIR = ("steady_mps", "gust", "turbulence")  # the fields of Wind that move the air
+DragParams = dataclasses.make_dataclass(
+    "DragParams", [(f.name, f.type, _copy(f)) for f in dataclasses.fields(Aero)]
+    + [(f.name, f.type, _copy(f)) for f in dataclasses.fields(Wind) if f.name in _AIR],
+    frozen=True, namespace={"check_rates": Aero.check_rates, "rate_hz": Aero.rate_hz})
+DragParams.__module__ = __name__
+DragParams.__doc__ = ("The ``drag`` kind's parameters: the keys of ``[aero]`` and the air's "
+                      "motion of ``[wind]`` (steady_mps, gust, turbulence; not its force).")
+
+
+class Drag:
+    """Kind ``drag``: rotor drag and body drag (:class:`AirDrag`) in a wind of its own
+    (``Params``: :data:`DragParams`); logs ``wind``. Built per flight as the scenario's own
+    ``[aero]`` and ``[wind]`` are (:func:`from_scenario`); its turbulence draws from each
+    flight's seed on the Dryden stream, as ``[wind]``'s does."""
+
+    Params = DragParams
+    SIGNALS = AirDrag.SIGNALS
+
+    def __init__(self, params, setup: WorldSetup):
+        flights = [SimpleNamespace(
+            aero=Aero(**{f.name: getattr(p, f.name) for f in dataclasses.fields(Aero)}),
+            wind=Wind(**{k: getattr(p, k) for k in _AIR}), rates=setup.rates, seed=seed)
+            for p, seed in zip(unstack(params, setup.n), setup.seeds, strict=True)]
+        self._drag = from_scenario(flights)
+
+    def update(self, t: float, plant) -> Wrench | None:
+        return None if self._drag is None else self._drag.update(t, plant)
+
+    def sample(self, t: float) -> dict[str, np.ndarray]:
+        return {} if self._drag is None else self._drag.sample(t)

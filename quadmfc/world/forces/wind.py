@@ -43,8 +43,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadmfc.flight.signals import XYZ, Signal
+from quadmfc.flight.stacking import unstack
 from quadmfc.schema import Vec3, all_non_negative, all_positive, non_negative, param, positive
 from quadmfc.world.forces import Schedule, Wrench
+from quadmfc.world.setup import WorldSetup
+
+WIND = Signal("wind", "m/s", "wind velocity at the vehicle at t, world ENU (the drag sees the "
+              "airspeed vel - wind; 0 in still air)", XYZ, fill=0.0)
+"""The signal a model that moves the air logs (the drag's, :class:`WindField`'s sample)."""
 
 DRYDEN_STREAM = 0xD12D  # the turbulence's spawn key: its own random stream per flight seed
 _BLOCK = 1024  # attitude ticks of white noise drawn at a time per flight
@@ -296,6 +303,7 @@ class RotorsWindForce:
     exact at physics-step resolution: a tick the gust starts or ends in is a schedule."""
 
     kind = "wind.force"  # a given model of this kind replaces it (forces.combined)
+    SIGNALS = ()
 
     def __init__(self, mean_n: np.ndarray, gust_n: np.ndarray, first: int, last: int,
                  substeps: int, sim_dt: float):
@@ -322,15 +330,30 @@ class RotorsWindForce:
         return [(steps, w) for steps, w in runs if steps > 0]
 
 
+def _wind_force(forces: Sequence[WindForce], r) -> tuple:
+    """:class:`RotorsWindForce`'s arguments for each flight's force at rates ``r`` (each its
+    own force and directions; the gust's start and duration are the first's, shared, as its
+    physics-step schedule is)."""
+    first = int(round(forces[0].gust_start_s / r.sim_dt))
+    last = first + int(round(forces[0].gust_duration_s / r.sim_dt))
+    return (np.array([f.mean_n * _unit(f.direction) for f in forces]),
+            np.array([f.gust_n * _unit(f.gust_direction) for f in forces]),
+            first, last, r.substeps, r.sim_dt)
+
+
+class WindForceModel(RotorsWindForce):
+    """Kind ``wind_force``: RotorS's wind force (``Params``: :class:`WindForce`)."""
+
+    Params = WindForce
+
+    def __init__(self, params: WindForce, setup: WorldSetup):
+        super().__init__(*_wind_force(unstack(params, setup.n), setup.rates))
+
+
 def force_from_scenario(flights: Sequence) -> RotorsWindForce | None:
     """RotorS's wind force of ``flights`` (each its own force and directions; the gust's start
     and duration are shared, as its physics-step schedule is); None if none has one."""
-    s, r = flights[0], flights[0].rates
     forces = [f.wind.force for f in flights]
     if all(f.mean_n == 0 and (f.gust_n == 0 or f.gust_duration_s == 0) for f in forces):
         return None
-    first = int(round(s.wind.force.gust_start_s / r.sim_dt))
-    last = first + int(round(s.wind.force.gust_duration_s / r.sim_dt))
-    return RotorsWindForce(np.array([f.mean_n * _unit(f.direction) for f in forces]),
-                           np.array([f.gust_n * _unit(f.gust_direction) for f in forces]),
-                           first, last, r.substeps, r.sim_dt)
+    return RotorsWindForce(*_wind_force(forces, flights[0].rates))
