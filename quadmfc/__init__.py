@@ -1,9 +1,10 @@
 """quadmfc: a MuJoCo testbed for quadrotor position control (PD, model-free iPD and baselines).
 
 The Python API is in :mod:`quadmfc.api` and re-exported here, imported on first use so that
-``quadmfc --help`` stays fast: ``load``, ``with_controller``, ``fly``, ``compare``,
-``evaluate``, ``save_table``, ``plot``, ``record``, ``FlightLog``, ``Scenario``, ``ConfigError``,
-``FlightInterrupted``, ``Loop`` (the step-wise closed loop that ``fly`` runs to its end).
+``quadmfc --help`` stays fast: ``load``, ``with_controller``, ``with_reference``, ``fly``,
+``compare``, ``evaluate``, ``save_table``, ``plot``, ``record``, ``FlightLog``, ``Scenario``,
+``ConfigError``, ``FlightInterrupted``, ``Loop`` (the step-wise closed loop that ``fly`` runs to
+its end).
 
 The package by role, one folder each (``tests/test_architecture.py`` checks that no module
 imports another's private names and that there is no import cycle; the roles are not strict
@@ -28,7 +29,8 @@ controllers' classes):
 __version__ = "0.1.0"
 
 _API = ("ConfigError", "FlightInterrupted", "FlightLog", "Loop", "Scenario", "compare",
-        "evaluate", "fly", "load", "plot", "record", "save_table", "with_controller")
+        "evaluate", "fly", "load", "plot", "record", "save_table", "with_controller",
+        "with_reference")
 
 
 def __getattr__(name: str):

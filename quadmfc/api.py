@@ -3,6 +3,7 @@
     import quadmfc
     s = quadmfc.load("square", ["duration_s=10"])          # a validated Scenario
     s = quadmfc.with_controller(s, "pd_soft", kind="pd", kp=[1.0, 1.0, 2.0])
+    s = quadmfc.with_reference(s, my_path)  # optional: t (K,) s -> pos, vel, acc (K, 3)
     logs = [quadmfc.fly(s, name) for name in ("pd", "pd_soft", "ipd")]
     print(quadmfc.evaluate(logs[0])["rmse"]["3d"])         # m
     quadmfc.plot(logs, "square.png"); quadmfc.record(logs, "square.rrd")
@@ -35,14 +36,24 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+import numpy as np
+
 from quadmfc import controllers
 from quadmfc.flight.flightlog import FlightLog
 from quadmfc.flight.sim import FlightInterrupted, Loop, fly
-from quadmfc.scenario import Scenario, check, load, validate, validate_params
+from quadmfc.scenario import (
+    CallableReference,
+    Scenario,
+    check,
+    load,
+    validate,
+    validate_params,
+)
 from quadmfc.schema import ENTRY_NAME, ConfigError, Variant
 
 __all__ = ["ConfigError", "FlightInterrupted", "FlightLog", "Loop", "Scenario", "compare",
-           "evaluate", "fly", "load", "plot", "record", "save_table", "with_controller"]
+           "evaluate", "fly", "load", "plot", "record", "save_table", "with_controller",
+           "with_reference"]
 
 
 def with_controller(scenario: Scenario, name: str, kind: str | None = None,
@@ -67,6 +78,34 @@ def with_controller(scenario: Scenario, name: str, kind: str | None = None,
                                           f"controller.{name}"))
     out = replace(scenario, controller=MappingProxyType({**scenario.controller, name: entry}))
     check(out, "with_controller")
+    return out
+
+
+def with_reference(scenario: Scenario, fn: Any, yaw_deg: float = 0.0,
+                   yaw: str = "fixed") -> Scenario:
+    """``scenario`` tracking ``fn``: ``fn(t)``, ``t`` (K,) s from the flight's start, returns
+    the position (m), velocity (m/s) and acceleration (m/s^2), world ENU, (K, 3) each, or those
+    and jerk and snap; the same for every flight of a batch. Outputs record it as ``kind =
+    "callable"``, ``function = "callable:<qualname>"`` (a file that says so cannot be flown
+    again: the function is not in it). ``yaw``: ``"fixed"`` (``yaw_deg``) or ``"tangent"``."""
+    from quadmfc.flight import reference
+
+    validate(scenario, "with_reference: scenario")
+    if not callable(fn):
+        raise ConfigError("with_reference", "fn", f"got {type(fn).__name__}, expected a "
+                          "function t -> (pos, vel, acc)")
+    if yaw not in ("fixed", "tangent"):
+        raise ConfigError("with_reference", "yaw", f"got {yaw!r}, expected 'fixed' or "
+                          "'tangent'")
+    if isinstance(yaw_deg, bool) or not isinstance(yaw_deg, int | float) \
+            or not abs(yaw_deg) < float("inf"):
+        raise ConfigError("with_reference", "yaw_deg", f"got {yaw_deg!r}, expected a finite "
+                          "number")
+    spec = CallableReference(fn, float(yaw_deg), yaw)
+    dt = scenario.rates.position_dt
+    reference.sample(spec, scenario.start.position_m, np.array([0.0, dt]))  # says now if it fails
+    out = replace(scenario, reference=spec)
+    check(out, "with_reference")
     return out
 
 

@@ -39,12 +39,16 @@ class Measurement:
 @dataclass(frozen=True)
 class Reference:
     """The desired position (m), velocity (m/s) and acceleration (m/s^2), each (3,) or (n,3),
-    and yaw (rad)."""
+    world ENU, and yaw (rad); ``jerk`` (m/s^3) and ``snap`` (m/s^4) alike, or None where the
+    reference does not know them (a Python function that gives only the first three). No
+    built-in controller reads jerk or snap yet."""
 
     pos: np.ndarray
     vel: np.ndarray
     acc: np.ndarray
     yaw: float
+    jerk: np.ndarray | None = None
+    snap: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

@@ -113,21 +113,83 @@ class Start:
     yaw_deg: float = param(0.0, "start yaw, deg")
 
 
+REFERENCE_KINDS = ("step", "waypoints", "circle", "lemniscate", "minsnap", "csv", "callable")
+
+
 @dataclass(frozen=True)
 class ReferenceSpec:
-    """``step``: the target from t = 0 (a set point). ``waypoints``: from the start position
-    through each waypoint in turn, each move a quintic (position, velocity and acceleration
-    continuous, zero velocity and acceleration at the waypoints) of ``segment_s`` seconds, then a
-    hold of ``hold_s``; the last waypoint is held to the end."""
+    """What to track (:mod:`quadmfc.flight.reference` has the mathematics). ``step``: the
+    target from t = 0 (a set point). ``waypoints``: from the start position through each
+    waypoint in turn, each move a quintic (position, velocity and acceleration continuous, zero
+    velocity and acceleration at the waypoints) of ``segment_s`` seconds, then a hold of
+    ``hold_s``; the last waypoint is held to the end. ``circle`` (``centre_m``, ``radius_m``,
+    ``period_s`` or ``speed_mps``, ``plane``, ``phase_deg``) and ``lemniscate`` (Gerono's figure
+    eight, ``size_m`` wide each side of the centre and ``size_m`` tall): a move of
+    ``segment_s`` from the start to the first point, a hold of ``hold_s``, then the shape to
+    the end of the flight, its speed ramped in over ``ramp_s``. ``minsnap``: minimum-snap
+    polynomials from the start through ``waypoints_m`` at ``times_s`` (or times from
+    ``mean_speed_mps``), at rest at both ends, free at the waypoints. ``csv``: the rows ``t, x,
+    y, z[, yaw_deg]`` of ``file`` (relative to the scenario file), fitted with a low-pass of
+    ``smoothing_hz``. ``callable``: from Python only (``quadmfc.with_reference``), recorded as
+    ``function = "callable:<qualname>"``."""
 
-    kind: str = param("step", "step or waypoints", choices=("step", "waypoints"))
+    kind: str = param("step", "step, waypoints, circle, lemniscate, minsnap, csv (callable: "
+                      "from Python)", choices=REFERENCE_KINDS)
     target_m: Vec3 = param((0.0, 0.0, 1.0), "set point (kind step), m")
-    waypoints_m: tuple[Vec3, ...] = param((), "waypoints (kind waypoints), m")
-    segment_s: float = param(5.0, "duration of each move (kind waypoints), s", positive,
-                             "a positive number")
-    hold_s: float = param(0.0, "hold at each waypoint (kind waypoints), s", non_negative,
-                          "a number >= 0")
-    yaw_deg: float = param(0.0, "yaw to hold, deg")
+    waypoints_m: tuple[Vec3, ...] = param((), "waypoints (kinds waypoints, minsnap), m")
+    segment_s: float = param(5.0, "duration of each move (waypoints), of the move to the first "
+                             "point (circle, lemniscate), s", positive, "a positive number")
+    hold_s: float = param(0.0, "hold at each waypoint (waypoints), at the first point (circle, "
+                          "lemniscate), s", non_negative, "a number >= 0")
+    yaw_deg: float = param(0.0, "yaw to hold (yaw = \"fixed\"), deg")
+    yaw: str = param("fixed", "fixed (yaw_deg) or tangent (along the horizontal velocity)",
+                     choices=("fixed", "tangent"))
+    centre_m: Vec3 = param((0.0, 0.0, 1.0), "centre (circle, lemniscate), m")
+    radius_m: float = param(1.0, "radius (circle), m", positive, "a positive length")
+    size_m: float = param(1.0, "half-width and height (lemniscate), m", positive,
+                          "a positive length")
+    period_s: float = param(0.0, "time of one lap (circle, lemniscate), s; 0: from speed_mps "
+                            "(circle)", non_negative, "a time >= 0")
+    speed_mps: float = param(0.0, "speed along the circle once ramped in, m/s (with period_s "
+                             "= 0)", non_negative, "a speed >= 0")
+    plane: str = param("xy", "the shape's plane (circle, lemniscate)",
+                       choices=("xy", "xz", "yz"))
+    phase_deg: float = param(0.0, "start phase (circle, lemniscate), deg: 0 starts at centre "
+                             "+ (radius, 0) for a circle, at the centre for a lemniscate")
+    ramp_s: float = param(2.0, "time to ramp the speed in (circle, lemniscate), s", positive,
+                          "a positive time")
+    times_s: tuple[float, ...] = param((), "time of each waypoint from the start (minsnap), s",
+                                       lambda v: all(x > 0 for x in v),
+                                       "increasing positive times")
+    mean_speed_mps: float = param(0.0, "mean speed that sets the times (minsnap without "
+                                  "times_s), m/s", non_negative, "a speed >= 0")
+    file: str = param("", "t, x, y, z[, yaw_deg] rows (csv), relative to the scenario file")
+    smoothing_hz: float = param(2.0, "the csv fit's half-power frequency, Hz", positive,
+                                "a positive frequency")
+    function: str = param("", "the Python function (callable), callable:<qualname>: set by "
+                          "quadmfc.with_reference")
+
+
+class CallableReference(ReferenceSpec):
+    """A reference given from Python: ``fn(t)`` with ``t`` (K,) s returns position, velocity
+    and acceleration (K, 3) each, world ENU (optionally jerk and snap too), shared by a batch's
+    flights; recorded in outputs as ``kind = "callable"``, ``function = "callable:<qualname>"``.
+    """
+
+    def __init__(self, fn: Any, yaw_deg: float = 0.0, yaw: str = "fixed"):
+        name = getattr(fn, "__qualname__", type(fn).__qualname__)
+        super().__init__(kind="callable", function=f"callable:{name}", yaw_deg=yaw_deg, yaw=yaw)
+        object.__setattr__(self, "fn", fn)
+
+    def __eq__(self, other: object) -> bool:
+        return (isinstance(other, CallableReference) and other.fn is self.fn
+                and super().__eq__(other))
+
+    def __hash__(self) -> int:
+        return hash((self.function, id(self.fn)))
+
+    def __reduce__(self):
+        return CallableReference, (self.fn, self.yaw_deg, self.yaw)
 
 
 @dataclass(frozen=True)
@@ -513,6 +575,9 @@ def parse(data: bytes, path: Path, overrides: Iterable[str] = (),
     tables = table.get("controller")
     named = list(tables) if isinstance(tables, dict) else []
     deferred = _defer(table, source)
+    ref = table.get("reference")
+    if isinstance(ref, dict) and isinstance(ref.get("file"), str) and ref["file"]:
+        ref["file"] = str(path.parent / ref["file"])  # relative to the scenario file
     scenario = from_table(Scenario, table, source)
     if deferred:
         # in from_table's order: the defaults, then the file's other tables as written
@@ -552,9 +617,7 @@ def check(s: Scenario, source: str) -> None:
         raise ConfigError(source, "start.position_m",
                           f"got {list(s.start.position_m)}, expected within "
                           f"limits.max_distance_m = {far} m of the origin (farther is diverged)")
-    if s.reference.kind == "waypoints" and not s.reference.waypoints_m:
-        raise ConfigError(source, "reference.waypoints_m",
-                          "expected at least one waypoint for kind = \"waypoints\"")
+    check_reference(s.reference, source)
     for name in s.controllers:
         if name not in s.controller:
             raise ConfigError(source, "controllers", f"got {name!r}, expected names of "
@@ -567,6 +630,39 @@ def check(s: Scenario, source: str) -> None:
                               f"got {d.duration_s}, expected at least one physics step "
                               f"({r.sim_dt} s)")
     plausible(s, source)
+
+
+def check_reference(ref: ReferenceSpec, source: str) -> None:
+    """The constraints between the ``[reference]`` keys of its kind."""
+    if ref.kind in ("waypoints", "minsnap") and not ref.waypoints_m:
+        raise ConfigError(source, "reference.waypoints_m",
+                          f"expected at least one waypoint for kind = \"{ref.kind}\"")
+    if ref.kind == "circle" and (ref.period_s > 0) == (ref.speed_mps > 0):
+        raise ConfigError(source, "reference.period_s", f"got period_s = {ref.period_s:g} and "
+                          f"speed_mps = {ref.speed_mps:g}, expected exactly one of them > 0 "
+                          "for kind = \"circle\"")
+    if ref.kind == "lemniscate" and not ref.period_s > 0:
+        raise ConfigError(source, "reference.period_s",
+                          "expected a positive lap time for kind = \"lemniscate\"")
+    if ref.kind == "minsnap":
+        times = ref.times_s
+        if (len(times) > 0) == (ref.mean_speed_mps > 0):
+            raise ConfigError(source, "reference.times_s", "expected either times_s or "
+                              "mean_speed_mps > 0 for kind = \"minsnap\"")
+        if times and (len(times) != len(ref.waypoints_m)
+                      or any(b <= a for a, b in zip(times, times[1:], strict=False))):
+            raise ConfigError(source, "reference.times_s", f"got {list(times)}, expected "
+                              f"{len(ref.waypoints_m)} increasing times, one per waypoint")
+    if ref.kind == "csv":
+        if not ref.file:
+            raise ConfigError(source, "reference.file",
+                              "expected a CSV file for kind = \"csv\"")
+        from quadmfc.flight import trajectories  # read only for a csv reference
+
+        trajectories.read_csv(ref.file)
+    if ref.kind == "callable" and not isinstance(ref, CallableReference):
+        raise ConfigError(source, "reference.kind", "got \"callable\", which is given from "
+                          "Python (quadmfc.with_reference), not in a file")
 
 
 # Plausibility bounds, relative to the vehicle's own mass m and weight m g (read from its compiled

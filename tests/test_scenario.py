@@ -54,7 +54,7 @@ def write(tmp_path, text):
     ("[payload]\nmass_kg = -1.0", "payload.mass_kg", "expected a mass >= 0"),
     ("[rates]\nattitude_hz = 300", "rates.attitude_hz", "expected a divisor of physics_hz=1000"),
     ("[rates]\nposition_hz = 300", "rates.position_hz", "expected a divisor of attitude_hz=500"),
-    ("[reference]\nkind = 'circle'", "reference.kind", "expected one of 'step', 'waypoints'"),
+    ("[reference]\nkind = 'spiral'", "reference.kind", "expected one of 'step', 'waypoints'"),
     ("[reference]\ntarget_m = [1, 2]", "reference.target_m", "expected a list of 3 numbers"),
     ("[controller.lqr]\nkp = 1", "controller.lqr.kind", "got 'lqr', expected a controller kind"),
     ("[controller.ipd]\nlam = [10, 10, 0]", "controller.ipd.lam", "expected 3 positive numbers"),

@@ -253,7 +253,8 @@ class Loop:
         d = log.data
         self._ro = tuple(map(_read_only, (d["pos"], d["vel"], d["quat"], d["euler"],
                                           d["omega"], plant.specific_force)))
-        self._ref = tuple(map(_read_only, (traj.pos, traj.vel, traj.acc)))
+        self._ref = tuple(_read_only(a) if a is not None else None
+                          for a in (traj.pos, traj.vel, traj.acc, traj.jerk, traj.snap))
         diagnostics = getattr(ctrl, "DIAGNOSTICS", ())
         self._check = controllers.CommandCheck(n, diagnostics)
         self._given_check = controllers.CommandCheck(n)
@@ -313,10 +314,14 @@ class Loop:
     @property
     def reference(self) -> controllers.Reference:
         """The reference at the current tick: position (3,) m, velocity (3,) m/s,
-        acceleration (3,) m/s^2 (world ENU, read-only) and yaw (rad)."""
-        k = min(self._k, self._n_ticks - 1)
-        pos, vel, acc = self._ref
-        return controllers.Reference(pos[k], vel[k], acc[k], self._traj.yaw)
+        acceleration (3,) m/s^2, jerk and snap (or None) (world ENU, read-only) and yaw (rad)."""
+        return self._reference_at(min(self._k, self._n_ticks - 1))
+
+    def _reference_at(self, k: int) -> controllers.Reference:
+        pos, vel, acc, jerk, snap = self._ref
+        return controllers.Reference(pos[k], vel[k], acc[k], float(self._traj.yaw[k]),
+                                     None if jerk is None else jerk[k],
+                                     None if snap is None else snap[k])
 
     # -- stepping -----------------------------------------------------------------------------
 
@@ -489,11 +494,9 @@ class Loop:
         tk = float(self._time[k])
         if given is None:
             # the position controller; what it breaks ends its flights (controller_error)
-            ref_pos, ref_vel, ref_acc = self._ref
             check = self._check
             try:
-                cmd = self._ctrl.update(meas, controllers.Reference(
-                    ref_pos[k], ref_vel[k], ref_acc[k], self._traj.yaw))
+                cmd = self._ctrl.update(meas, self._reference_at(k))
                 problem = check.shape(cmd)
             except controllers.CONTAINED as err:
                 problem = f"{controllers.error_summary(err)} in update"
