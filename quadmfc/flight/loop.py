@@ -47,7 +47,7 @@ from quadmfc.flight.mixer import Mixer
 from quadmfc.flight.monitor import Monitor
 from quadmfc.flight.plant import Plant
 from quadmfc.flight.population import per_flight, same_structure, stack_params
-from quadmfc.flight.reference import sample
+from quadmfc.flight.reference import demand, sample
 from quadmfc.flight.vehicle import G
 from quadmfc.scenario import SEED_END, Scenario, flown, validate
 from quadmfc.schema import ConfigError
@@ -215,7 +215,8 @@ class Loop:
         t = np.arange(n_ticks) * r.pos_dt
         traj = sample(s.reference, plant.start, t)
         mon = Monitor(s, n, plant.rest_z, s.start.on_floor, reference=traj.pos,
-                      weight_n=(v.mass_kg + masses) * G, thrust_max_n=v.thrust_max_n)
+                      weight_n=(v.mass_kg + masses) * G, thrust_max_n=v.thrust_max_n,
+                      demand=demand(traj, s.limits.nominal_mass_kg, G))
         mon.events += _scenario_events(s, masses)
         hook, ctrl, att = "__init__", None, None
         try:

@@ -27,6 +27,14 @@ the first window that found it: up to a period late, or early by a transient's s
 shorter than 7 s cannot be found oscillating, nor an oscillation slower than about 0.85 Hz
 (``MIN_PERIODS`` whole periods in the window) or smaller than ``OSC_MIN_AMPLITUDE``.
 
+On a moving reference the commands swing with it (a figure eight's thrust at its harmonics): a
+swing at a frequency at which the reference's own demand or position swings in the same window
+is driven, not flagged (:class:`Monitor`'s ``demand``).
+
+Why above 400 lines: every way a flight ends or is flagged reads the same per-tick history
+(commands, position, reference) kept here once, and the oscillation detector is that history's
+main reader; split, each part would keep its own copy of it.
+
 The iPD's limit cycle (bundled ``setpoint``; ``square`` at a 500 Hz position loop). Its
 estimate F_hat = x''_meas - lambda u_{k-1} makes the command an integrator of the acceleration
 error, u_k = u_{k-1} - (x'' - x''_d + k_p e + k_d e') / lambda, with a time constant of
@@ -67,6 +75,7 @@ HYSTERESIS = 0.3  # a swing counts when it crosses +- this share of the window's
 OSC_CHANNELS = ("thrust command", "roll command", "pitch command",
                 "x error", "y error", "z error")
 OSC_MIN_AMPLITUDE = np.array([0.3, np.deg2rad(2.0), np.deg2rad(2.0), 0.01, 0.01, 0.01])
+DRIVEN_FREQ_TOL = 0.25  # a command swing within 25 % of the demand's frequency is driven
 
 
 @dataclass(frozen=True)
@@ -152,14 +161,21 @@ def peak_frequency(y: np.ndarray, dt: float, guess_hz: float) -> float:
 
 class Monitor:
     """``reference`` (K, 3) m: the reference position at each position tick (world ENU), for the
-    position error and the take-off; ``weight_n`` (n,) N each flight's weight with its payload,
-    ``thrust_max_n`` one rotor's largest thrust (N), for the no-take-off message."""
+    position error and the take-off; ``demand`` (K, 3): the thrust (N), roll and pitch (rad)
+    that the reference itself asks of a vehicle that tracks it exactly
+    (:func:`quadmfc.flight.reference.demand`). A swing of a command or of the position error
+    at a frequency (within ``DRIVEN_FREQ_TOL``) at which the demand or the reference position
+    swings in the same window is driven by the reference (a figure eight's thrust, the lag
+    behind a fast circle), not a limit cycle, and is not flagged: a limit cycle at the
+    reference's own frequency cannot be told from it. ``weight_n`` (n,) N each
+    flight's weight with its payload, ``thrust_max_n`` one rotor's largest thrust (N), for the
+    no-take-off message."""
 
     CHATTER_EVERY = 10
 
     def __init__(self, s: Scenario, n: int, rest_z: float, on_floor: bool,
                  reference: np.ndarray | None = None, weight_n: np.ndarray | None = None,
-                 thrust_max_n: float | None = None):
+                 thrust_max_n: float | None = None, demand: np.ndarray | None = None):
         self.s, self.rest_z = s, rest_z
         self.alive = np.ones(n, dtype=bool)
         self.airborne = np.full(n, not on_floor)
@@ -178,6 +194,9 @@ class Monitor:
         self._weight = weight_n
         self._thrust_max = thrust_max_n
         self._reference = reference
+        # what the reference swings in: its demand and its position, (K, 6)
+        self._demand = (np.hstack([demand, reference]) if demand is not None
+                        and reference is not None else None)
         climb = (np.flatnonzero(reference[:, 2] > rest_z + TAKEOFF_HEIGHT_M)
                  if on_floor and reference is not None else ())
         self._climb_tick = int(climb[0]) if len(climb) else None
@@ -297,6 +316,8 @@ class Monitor:
         n = x.shape[1]
         swing = oscillation(x.reshape(len(order), n * 6), self._osc_dt, self._osc_min)
         found = swing.found.reshape(n, 6)
+        if self._demand is not None:
+            found &= ~self._driven(order, swing.freq_hz.reshape(n, 6))
         now = found.any(axis=1) & self.alive
         flagged = ~np.isnan(self._swing_until)
         lost = ~now & ~flagged  # a run not yet sustained is over (a flagged one stays)
@@ -324,6 +345,18 @@ class Monitor:
             start = float(self._swing_start[i])
             self.events.append(Event(start, int(i), OSCILLATING,
                                      f"oscillating from t = {start:.2f} s: " + self._describe(i)))
+
+    def _driven(self, order: np.ndarray, freq_hz: np.ndarray) -> np.ndarray:
+        """(n, 6): the channels whose swing (at ``freq_hz`` (n, 6)) is at a frequency at which
+        the reference (its demand or position) swings in the same window."""
+        # half the flag's amplitude: a demand just under it still drives a command over it
+        ask = oscillation(self._demand[self._osc_tick[order]], self._osc_dt,
+                          0.5 * OSC_MIN_AMPLITUDE)
+        f = ask.freq_hz[ask.found]
+        if len(f) == 0:
+            return np.zeros(freq_hz.shape, dtype=bool)
+        near = np.abs(freq_hz[..., None] - f) <= DRIVEN_FREQ_TOL * f
+        return near.any(axis=-1)
 
     def _describe(self, i: int) -> str:
         """What flight ``i`` oscillates in, from the last look that found it: the biggest

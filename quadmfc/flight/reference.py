@@ -153,6 +153,20 @@ def tangent_yaw(vel: np.ndarray, fallback: float) -> np.ndarray:
     return yaw[index]
 
 
+def demand(traj: Trajectory, mass_kg: float, g: float) -> np.ndarray:
+    """(K, 3): the collective thrust (N) and the roll and pitch (rad, ZYX) that a vehicle of
+    ``mass_kg`` tracking ``traj`` exactly needs: thrust m |a + g z|, body z along a + g z, at
+    the reference's yaw (body z in the yaw frame is (cos roll sin pitch, -sin roll,
+    cos roll cos pitch))."""
+    f = traj.acc + np.array([0.0, 0.0, g])
+    norm = np.linalg.norm(f, axis=1)
+    z = f / norm[:, None]
+    c, s = np.cos(traj.yaw), np.sin(traj.yaw)
+    along, across = c * z[:, 0] + s * z[:, 1], -s * z[:, 0] + c * z[:, 1]
+    return np.stack([mass_kg * norm, np.arcsin(np.clip(-across, -1.0, 1.0)),
+                     np.arctan2(along, z[:, 2])], axis=1)
+
+
 def sample(spec: ReferenceSpec, start: np.ndarray, t: np.ndarray) -> Trajectory:
     """The reference at times ``t`` (K,) s, starting from ``start`` (3,) m."""
     t = np.asarray(t, dtype=float)
