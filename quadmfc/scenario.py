@@ -50,6 +50,7 @@ from quadmfc.schema import (
 )
 from quadmfc.world.actuators import ActuatorParams, MotorFault
 from quadmfc.world.forces.aero import Aero
+from quadmfc.world.forces.ground import GroundEffect
 from quadmfc.world.forces.wind import Wind
 from quadmfc.world.sensors import spec as sensors_spec
 
@@ -404,6 +405,8 @@ class Scenario:
     aero: Aero = param(Aero(), "aerodynamic drag: rotor drag and rolling moment, body drag")
     wind: Wind = param(Wind(), "the air's motion (steady, gusts, turbulence) and RotorS's wind "
                        "force")
+    ground_effect: GroundEffect = param(GroundEffect(), "Cheeseman-Bennett ground effect "
+                                        "(off by default)")
     limits: Limits = param(Limits(), "limits and failure thresholds")
     attitude: AttitudeParams = param(AttitudeParams(), "attitude inner loop")
     controller: Mapping[str, Variant] = param(
@@ -624,6 +627,9 @@ def check(s: Scenario, source: str) -> None:
                               "[controller.NAME] tables: " + ", ".join(s.controller))
     # the controllers' own checks of the rates: flown(), for the controllers that fly
     sensors_spec.check(s, source)
+    problem = s.wind.turbulence.problem()
+    if problem is not None:
+        raise ConfigError(source, f"wind.turbulence.{problem[0]}", problem[1])
     for i, d in enumerate(s.disturbance):
         if d.duration_s < r.sim_dt:
             raise ConfigError(source, f"disturbance[{i}].duration_s",

@@ -206,8 +206,8 @@ def random_streams(s: scenario.Scenario) -> list[str]:
         out += [f"sensors.{name}.{k}" for k, v in ((f"std_{suffix}", e.std),
                                                   (f"random_walk_{suffix}_per_sqrt_s", e.walk),
                                                   ("dropout_prob", e.dropout)) if v]
-    if any(s.wind.turbulence.sigma_mps):
-        out.append("wind.turbulence.sigma_mps")
+    if s.wind.turbulence.active:
+        out.append(s.wind.turbulence.source_key)
     return out
 
 

@@ -76,9 +76,10 @@ def merge(parts: Sequence[Wrench | Schedule | None], substeps: int) -> Schedule 
 
 
 def _builders() -> tuple[Callable[..., ForceModel | None], ...]:
-    from quadmfc.world.forces import aero, pulses, wind
+    from quadmfc.world.forces import aero, ground, pulses, wind
 
-    return (pulses.from_scenario, aero.from_scenario, wind.force_from_scenario)
+    return (pulses.from_scenario, aero.from_scenario, wind.force_from_scenario,
+            ground.from_scenario)
 
 
 BUILDERS = _builders()

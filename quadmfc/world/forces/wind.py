@@ -33,10 +33,16 @@ noise nor with the batch.
 
 The low-altitude forms relate the scale lengths to the height h: L_w = h and L_u = L_v =
 h / (0.177 + 0.000823 h)^1.2 (h in ft); the defaults are their values at the paper's 1 m
-(below the 10 ft the handbook specifies them for: an extrapolation).
+(below the 10 ft the handbook specifies them for: an extrapolation). MIL-HDBK-1797's
+low-altitude model (:func:`low_altitude`) sets the intensities from the wind at 20 ft, W20
+(``severity``: light 15 kt, moderate 30 kt, severe 45 kt, or ``w20_mps``), and both from the
+height (``altitude_m``, evaluated at 10 ft below it, with a warning): sigma_w = 0.1 W20, so
+the handbook's light turbulence has sigma_w = 0.77 m/s and, at 10 ft, sigma_u = sigma_v =
+1.52 m/s.
 """
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -59,17 +65,102 @@ class Gust:
     peak_mps: Vec3 = param((0.0, 0.0, 0.0), "peak wind velocity, m/s, world ENU")
 
 
+FT_M = 0.3048  # a foot, m
+KNOT_MPS = 1852.0 / 3600.0  # a knot, m/s
+SEVERITY_W20_KT = {"light": 15.0, "moderate": 30.0, "severe": 45.0}  # MIL-HDBK-1797
+FLOOR_FT = 10.0  # the low-altitude model's lowest height
+TOP_FT = 1000.0  # ... and its highest: above, the handbook's medium/high-altitude model
+DEFAULT_SCALE_M = (7.84, 7.84, 1.0)  # the low-altitude forms at 1 m, below the floor: unclamped
+
+
+class TurbulenceFloorWarning(UserWarning):
+    """The handbook's model was asked below its 10 ft floor: it is evaluated at 10 ft."""
+
+
+def low_altitude(w20_mps: float, altitude_m: float) -> tuple[Vec3, Vec3, bool]:
+    """MIL-HDBK-1797's low-altitude Dryden intensities and scale lengths from the wind at 20 ft
+    ``w20_mps`` and the height ``altitude_m`` (h, clamped to 10 ft): sigma_w = 0.1 W20,
+    sigma_u = sigma_v = sigma_w / (0.177 + 0.000823 h)^0.4, L_u = L_v = h / (0.177 + 0.000823
+    h)^1.2 and L_w = h (h in ft; the forms of this module, MIL-F-8785C's notation: the
+    handbook writes the v and w forms with 2 L_v and 2 L_w, its L_v and L_w being half of
+    these, the same spectra). Returns (sigma_u, sigma_v, sigma_w) m/s, (L_u, L_v, L_w) m, and
+    whether h was clamped."""
+    h = max(altitude_m / FT_M, FLOOR_FT)
+    base = 0.177 + 0.000823 * h
+    sigma_w = 0.1 * w20_mps
+    sigma_uv = sigma_w / base**0.4
+    scale_uv = h / base**1.2 * FT_M
+    return ((sigma_uv, sigma_uv, sigma_w), (scale_uv, scale_uv, h * FT_M),
+            altitude_m / FT_M < FLOOR_FT)
+
+
 @dataclass(frozen=True)
 class Turbulence:
+    """Dryden turbulence: the intensities and scale lengths as given (``sigma_mps``,
+    ``scale_m``), or MIL-HDBK-1797's low-altitude model (:func:`low_altitude`) from a named
+    ``severity`` or the wind at 20 ft ``w20_mps``, at ``altitude_m``."""
+
     sigma_mps: Vec3 = param((0.0, 0.0, 0.0), "Dryden intensities sigma_u, sigma_v, sigma_w "
-                            "(along the wind, across it, up), m/s; 0: none", all_non_negative,
-                            "3 numbers >= 0")
-    scale_m: Vec3 = param((7.84, 7.84, 1.0), "Dryden scale lengths L_u, L_v, L_w, m (defaults: "
-                          "the low-altitude forms at h = 1 m)", all_positive,
-                          "3 positive numbers")
+                            "(along the wind, across it, up), m/s; 0: none (or from severity, "
+                            "w20_mps)", all_non_negative, "3 numbers >= 0")
+    scale_m: Vec3 = param(DEFAULT_SCALE_M, "Dryden scale lengths L_u, L_v, L_w, m (defaults: "
+                          "the low-altitude forms at h = 1 m, below the handbook's 10 ft)",
+                          all_positive, "3 positive numbers")
+    severity: str = param("", "MIL-HDBK-1797 low altitude: light (W20 = 15 kt), moderate "
+                          "(30 kt), severe (45 kt); sigmas and scale lengths from W20 and "
+                          "altitude_m", choices=("", "light", "moderate", "severe"))
+    w20_mps: float = param(0.0, "the wind at 20 ft (6.1 m) of the handbook's model, m/s (0: from "
+                           "severity, or none)", non_negative, "a speed >= 0")
+    altitude_m: float = param(1.0, "height h of the handbook's model, m (below 10 ft = 3.048 m "
+                              "it is evaluated at 10 ft, with a warning)",
+                              lambda v: 0 < v <= TOP_FT * FT_M,
+                              f"a height in (0, {TOP_FT * FT_M:g}] m (the low-altitude model)")
     min_airspeed_mps: float = param(1.0, "floor of the mean airspeed V of the Dryden forms, m/s "
                                     "(V = max(|steady wind|, this))", positive,
                                     "a positive speed")
+
+    @property
+    def w20(self) -> float:
+        """The handbook's W20, m/s: ``w20_mps``, else the severity's, else 0 (not used)."""
+        return self.w20_mps or SEVERITY_W20_KT.get(self.severity, 0.0) * KNOT_MPS
+
+    def resolved(self) -> tuple[Vec3, Vec3]:
+        """The intensities (m/s) and scale lengths (m) that fly."""
+        if self.w20 > 0:
+            sigma, scale, _ = low_altitude(self.w20, self.altitude_m)
+            return sigma, scale
+        return self.sigma_mps, self.scale_m
+
+    @property
+    def active(self) -> bool:
+        return any(self.resolved()[0])
+
+    @property
+    def source_key(self) -> str:
+        """The key that sets the intensities, for messages."""
+        if self.w20_mps:
+            return "wind.turbulence.w20_mps"
+        return "wind.turbulence.severity" if self.severity else "wind.turbulence.sigma_mps"
+
+    def problem(self) -> tuple[str, str] | None:
+        """(key, message) for keys that contradict each other, else None; a height below the
+        handbook's floor is warned of (:class:`TurbulenceFloorWarning`)."""
+        if self.severity and self.w20_mps:
+            return "w20_mps", (f"got w20_mps = {self.w20_mps:g} and severity = "
+                               f"{self.severity!r}, expected one of them")
+        if self.w20 > 0:
+            if any(self.sigma_mps):
+                return "sigma_mps", (f"got sigma_mps with {self.source_key.split('.')[-1]}, "
+                                     "expected the sigmas or the handbook's model, not both")
+            if self.scale_m != DEFAULT_SCALE_M:
+                return "scale_m", ("got scale_m with the handbook's model, which sets them "
+                                   "from altitude_m")
+            if self.altitude_m / FT_M < FLOOR_FT:
+                warnings.warn(TurbulenceFloorWarning(
+                    f"wind.turbulence.altitude_m: {self.altitude_m:g} m is below MIL-HDBK-1797's "
+                    f"10 ft ({FLOOR_FT * FT_M:.3f} m) floor of the low-altitude model: it is "
+                    "evaluated at 10 ft"), stacklevel=3)
+        return None
 
 
 @dataclass(frozen=True)
@@ -101,7 +192,7 @@ class Wind:
     @property
     def moves_air(self) -> bool:
         return (any(self.steady_mps) or any(any(g.peak_mps) for g in self.gust)
-                or any(self.turbulence.sigma_mps))
+                or self.turbulence.active)
 
 
 def dryden_psd(omega: np.ndarray, sigma: float, scale_m: float, airspeed_mps: float,
@@ -233,14 +324,15 @@ def field_from_scenario(s, n: int, seeds: Sequence[int]) -> WindField | None:
     gusts = [(g.start_s, g.duration_s, np.tile(np.asarray(g.peak_mps, dtype=float), (n, 1)))
              for g in w.gust]
     tb = w.turbulence
-    if not any(tb.sigma_mps):
+    sigma, scale = tb.resolved()
+    if not any(sigma):
         return WindField(steady, gusts)
     horizontal = [math.hypot(float(x), float(y)) for x, y in steady[:, :2]]
     u_axis = np.array([[x / h, y / h, 0.0] if h > 0 else [1.0, 0.0, 0.0]
                        for (x, y), h in zip(steady[:, :2], horizontal, strict=True)])
     speed = np.array([max(math.sqrt(float(x * x + y * y + z * z)), tb.min_airspeed_mps)
                       for x, y, z in steady])
-    dryden = Dryden(np.tile(tb.sigma_mps, (n, 1)), np.tile(tb.scale_m, (n, 1)), speed,
+    dryden = Dryden(np.tile(sigma, (n, 1)), np.tile(scale, (n, 1)), speed,
                     1.0 / s.aero.rate_hz(s.rates), seeds)
     return WindField(steady, gusts, dryden, u_axis)
 
