@@ -39,6 +39,10 @@ ROWS = [
     ("sensors", "rmse", "3d", "RMSE along the square, odometry noise and 20 ms delay, m", "-"),
     ("motor-fault", "steady_state_error", "3d",
      "steady-state error after rotor 0 loses 30 %, m", "-"),
+    ("circle", "rmse", "3d", "RMSE along the 1 m circle at 2 m/s (0.41 g), m", "-"),
+    ("figure8", "rmse", "3d", "RMSE along the figure eight (up to 1.11 g, tilt limit 50 deg), m",
+     "-"),
+    ("figure8", "max_abs_error", "3d", "largest error along the figure eight, m", "-"),
 ]
 
 
