@@ -4,6 +4,8 @@ cycle (period 4 x tilt limit / rate limit)."""
 
 import math
 import re
+import subprocess
+import sys
 import types
 import warnings
 
@@ -148,3 +150,12 @@ def test_the_ipd_limit_cycle_period_is_4_tilt_over_rate(tilt_deg, rate_dps):
     hz = float(re.search(r"roll command (\d+\.\d+) Hz", status.message).group(1))
     # the roll ramps at the rate limit between the two tilt limits: 4 tilt / rate a period
     assert hz == pytest.approx(rate_dps / (4 * tilt_deg), rel=0.05)
+
+
+def test_the_command_line_refuses_sigmas_with_a_severity_in_one_line(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "quadmfc", "run", "wind", "--set",
+                           'wind.turbulence.severity="light"'], capture_output=True, text=True,
+                          cwd=tmp_path, timeout=60)
+    assert proc.returncode == 2 and list(tmp_path.iterdir()) == []
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "wind.turbulence.sigma_mps" in lines[0]

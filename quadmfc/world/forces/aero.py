@@ -10,6 +10,9 @@ rotor axis (body z) removed, v_perp,i; then
     rolling moment  M_i = -|w_i| c_m v_perp,i    a torque on the body, world frame, as RotorS's
                                                  AddTorque (c_m = 1e-6 N s^2)
 
+(the rolling moment without the rotor's spin direction: RotorS's form, which leaves the sign
+out, so that cw and ccw rotors push alike; kept for fidelity with the paper's simulator)
+
 with w_i = sqrt(T_i / k_f) from the rotor's lagged command T_i (``plant.act``: the speed the
 motor is driven at; a k_f scale or a damaged propeller, ``[actuators]`` and
 ``[[motor_fault]]``, change the thrust that speed gives, not the speed). The forces act

@@ -159,7 +159,7 @@ class Turbulence:
                 warnings.warn(TurbulenceFloorWarning(
                     f"wind.turbulence.altitude_m: {self.altitude_m:g} m is below MIL-HDBK-1797's "
                     f"10 ft ({FLOOR_FT * FT_M:.3f} m) floor of the low-altitude model: it is "
-                    "evaluated at 10 ft"), stacklevel=3)
+                    "evaluated at 10 ft"), stacklevel=1)  # one place: said once
         return None
 
 
