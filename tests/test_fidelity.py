@@ -159,3 +159,12 @@ def test_the_command_line_refuses_sigmas_with_a_severity_in_one_line(tmp_path):
     assert proc.returncode == 2 and list(tmp_path.iterdir()) == []
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "wind.turbulence.sigma_mps" in lines[0]
+
+
+def test_a_flight_in_ground_effect_in_a_batch_is_the_same_flight_alone():
+    s = quadmfc.load("hover", ["duration_s=1", "ground_effect.enabled=true"])
+    masses = [0.0, 0.1, 0.05]
+    batch = quadmfc.fly(s, "pd", n=3, payload_mass_kg=masses)
+    alone = quadmfc.fly(s, "pd", n=1, payload_mass_kg=[0.05])
+    np.testing.assert_array_equal(batch.data["pos"][2], alone.data["pos"][0])
+    assert not np.array_equal(batch.data["pos"][0], batch.data["pos"][1])
