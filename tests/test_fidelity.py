@@ -11,10 +11,10 @@ import warnings
 
 import numpy as np
 import pytest
+from scenario_errors import assert_names_key
 
 import quadmfc
 from quadmfc.flight.vehicle import G, default
-from quadmfc.schema import ConfigError
 from quadmfc.studies.sweep.planning import random_streams
 from quadmfc.world.forces import ground, wind
 
@@ -73,11 +73,7 @@ def test_below_10_ft_the_model_is_evaluated_at_10_ft_and_says_so(tmp_path):
     ("w20_mps = nan", "wind.turbulence.w20_mps"),
 ])
 def test_contradictory_or_impossible_turbulence_is_one_line_naming_the_key(tmp_path, table, key):
-    f = tmp_path / "bad.toml"
-    f.write_text(f"[wind.turbulence]\n{table}\n")
-    with pytest.raises(ConfigError) as err:
-        quadmfc.load(str(f))
-    assert f"{f}: {key}:" in str(err.value) and "\n" not in str(err.value)
+    assert_names_key(tmp_path, f"[wind.turbulence]\n{table}\n", key)
 
 
 def test_the_bundled_wind_states_its_sigmas_and_a_severity_is_a_random_stream():

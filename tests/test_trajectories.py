@@ -9,6 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from scenario_errors import assert_names_key
 
 import quadmfc
 from quadmfc.flight import reference
@@ -223,11 +224,7 @@ def test_csv_errors_name_the_file_and_row(tmp_path, rows, where, says):
     ('kind = "circle"\nspeed_mps = 1.0\nplane = "xx"', "reference.plane"),
 ])
 def test_bad_reference_tables_are_one_line_errors_naming_the_key(tmp_path, table, key):
-    f = tmp_path / "bad.toml"
-    f.write_text(f"[reference]\n{table}\n")
-    with pytest.raises(ConfigError) as err:
-        quadmfc.load(str(f))
-    assert f"{f}: {key}:" in str(err.value) and "\n" not in str(err.value)
+    assert_names_key(tmp_path, f"[reference]\n{table}\n", key)
 
 
 # -- a Python function ----------------------------------------------------------------------------
