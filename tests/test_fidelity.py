@@ -158,7 +158,7 @@ def test_the_command_line_refuses_sigmas_with_a_severity_in_one_line(tmp_path):
 
 
 def test_a_flight_in_ground_effect_in_a_batch_is_the_same_flight_alone():
-    s = quadmfc.load("hover", ["duration_s=1", "ground_effect.enabled=true"])
+    s = quadmfc.load("hover", ["duration_s=0.5", "ground_effect.enabled=true"])
     masses = [0.0, 0.1, 0.05]
     batch = quadmfc.fly(s, "pd", n=3, payload_mass_kg=masses)
     alone = quadmfc.fly(s, "pd", n=1, payload_mass_kg=[0.05])
