@@ -665,7 +665,14 @@ def check_reference(ref: ReferenceSpec, source: str) -> None:
                               "expected a CSV file for kind = \"csv\"")
         from quadmfc.flight import trajectories  # read only for a csv reference
 
-        trajectories.read_csv(ref.file)
+        times = trajectories.read_csv(ref.file)[0]
+        span = float(times[-1] - times[0])
+        if trajectories.knots(span, len(times), ref.smoothing_hz) > trajectories.MAX_KNOTS:
+            top = trajectories.MAX_KNOTS / (4 * span)
+            raise ConfigError(source, "reference.smoothing_hz", f"got {ref.smoothing_hz:g}, "
+                              f"expected at most {top:.3g} Hz for {ref.file}'s {span:g} s (the "
+                              f"fit has at most {trajectories.MAX_KNOTS} knot intervals, 4 per "
+                              "period)")
     if ref.kind == "callable" and not isinstance(ref, CallableReference):
         raise ConfigError(source, "reference.kind", "got \"callable\", which is given from "
                           "Python (quadmfc.with_reference), not in a file")

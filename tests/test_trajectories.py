@@ -209,6 +209,16 @@ def test_csv_errors_name_the_file_and_row(tmp_path, rows, where, says):
         assert sorted(p.name for p in tmp_path.iterdir()) == ["fromcsv.toml", "path.csv"]
 
 
+def test_a_csv_file_too_long_for_its_smoothing_says_the_highest_it_allows(tmp_path):
+    rows = "".join(f"{i * 0.25},0,0,1\n" for i in range(2400))  # 599.75 s: 2399 at 1 Hz
+    f = _scenario(tmp_path, rows, "smoothing_hz = 1.0\n")
+    with pytest.raises(ConfigError, match=r"reference.smoothing_hz: got 1, expected at most "
+                                          r"0.834 Hz") as err:
+        quadmfc.load(str(f))
+    assert "\n" not in str(err.value)
+    assert quadmfc.load(str(f), ["reference.smoothing_hz=0.8"]).reference.smoothing_hz == 0.8
+
+
 @pytest.mark.parametrize("table, key", [
     ('kind = "circle"', "reference.period_s"),  # neither period nor speed
     ('kind = "circle"\nperiod_s = 2.0\nspeed_mps = 1.0', "reference.period_s"),  # both

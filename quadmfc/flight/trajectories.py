@@ -246,6 +246,9 @@ def _bspline5(u: np.ndarray, m: int) -> np.ndarray:
     return np.where((u >= 0) & (u <= 6), out, 0.0)
 
 
+MAX_KNOTS = 2000  # the fit's normal equations are dense: (MAX_KNOTS + 5)^2 numbers
+
+
 class Spline:
     """A quintic spline on uniform knots from ``t0`` every ``h`` s, ``coef`` (m + 5, 3): C^4
     (snap continuous, piecewise linear); held at its end points outside [t0, t0 + m h]."""
@@ -254,33 +257,49 @@ class Spline:
         self.t0, self.h, self.coef = t0, h, coef
         self.t1 = t0 + (len(coef) - 5) * h
 
-    def basis(self, t: np.ndarray, m: int) -> np.ndarray:
-        """(K, m + 5): each basis function's m-th time derivative at t (clipped to the span)."""
+    def basis(self, t: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """The six basis functions not zero at each t (clipped to the span): their indices
+        (K, 6) and m-th time derivatives (K, 6)."""
         u = (np.clip(np.asarray(t, dtype=float), self.t0, self.t1) - self.t0) / self.h
-        return _bspline5(u[:, None] - np.arange(len(self.coef))[None, :] + 5, m) / self.h**m
+        first = np.minimum(np.floor(u).astype(int), len(self.coef) - 6)
+        index = first[:, None] + np.arange(6)
+        return index, _bspline5(u[:, None] - index + 5, m) / self.h**m
 
     def __call__(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, dtype=float)
-        out = np.stack([self.basis(t, m) @ self.coef for m in range(5)])
+        out = np.empty((5, len(t), 3))
+        for m in range(5):
+            index, values = self.basis(t, m)
+            out[m] = np.einsum("kj,kjd->kd", values, self.coef[index])
         out[1:, (t < self.t0) | (t > self.t1)] = 0.0
         return out
 
 
+def knots(span_s: float, rows: int, smoothing_hz: float) -> int:
+    """The fit's number of knot intervals: 4 per period of f_c, no more than the rows'."""
+    return max(1, min(rows - 1, int(math.floor(span_s * 4 * smoothing_hz))))
+
+
 def smoothing_fit(t: np.ndarray, x: np.ndarray, smoothing_hz: float) -> Spline:
-    """The CSV fit (see the module's doc): rows at times ``t`` (R,) s, positions ``x`` (R, 3)."""
+    """The CSV fit (see the module's doc): rows at times ``t`` (R,) s, positions ``x`` (R, 3);
+    the normal equations accumulated from each row's six basis functions."""
     t, x = np.asarray(t, dtype=float), np.asarray(x, dtype=float)
     span = t[-1] - t[0]
     dt = span / (len(t) - 1)
-    m = max(1, min(len(t) - 1, int(math.floor(span * 4 * smoothing_hz))))
+    m = knots(span, len(t), smoothing_hz)
     spline = Spline(t[0], span / m, np.zeros((m + 5, 3)))
+    normal, rhs = np.zeros((m + 5, m + 5)), np.zeros((m + 5, 3))
+    index, values = spline.basis(t, 0)
+    np.add.at(normal, (index[:, :, None], index[:, None, :]), values[:, :, None] * values[:, None])
+    np.add.at(rhs, index, values[:, :, None] * x[:, None, :])
     # the penalty's integral, exact: snap is linear on each knot interval (2 Gauss nodes)
     nodes = (np.arange(m)[:, None] + np.array([0.5 - 0.5 / math.sqrt(3),
                                                0.5 + 0.5 / math.sqrt(3)])).ravel()
-    snap = spline.basis(t[0] + nodes * spline.h, 4) * math.sqrt(spline.h / 2)
-    lam = 1.0 / (dt * (2 * math.pi * smoothing_hz) ** 8)
-    lhs = np.vstack([spline.basis(t, 0), math.sqrt(lam) * snap])
-    rhs = np.vstack([x, np.zeros((len(nodes), 3))])
-    return Spline(t[0], spline.h, np.linalg.lstsq(lhs, rhs, rcond=None)[0])
+    index, values = spline.basis(t[0] + nodes * spline.h, 4)
+    weight = (spline.h / 2) / (dt * (2 * math.pi * smoothing_hz) ** 8)  # Gauss weight x lambda
+    np.add.at(normal, (index[:, :, None], index[:, None, :]),
+              weight * values[:, :, None] * values[:, None])
+    return Spline(t[0], spline.h, np.linalg.solve(normal, rhs))
 
 
 # -- CSV files -----------------------------------------------------------------------------------
