@@ -638,6 +638,9 @@ def check(s: Scenario, source: str) -> None:
     plausible(s, source)
 
 
+MAX_MINSNAP_WAYPOINTS = 100
+
+
 def check_reference(ref: ReferenceSpec, source: str) -> None:
     """The constraints between the ``[reference]`` keys of its kind."""
     if ref.kind in ("waypoints", "minsnap") and not ref.waypoints_m:
@@ -650,6 +653,11 @@ def check_reference(ref: ReferenceSpec, source: str) -> None:
     if ref.kind == "lemniscate" and not ref.period_s > 0:
         raise ConfigError(source, "reference.period_s",
                           "expected a positive lap time for kind = \"lemniscate\"")
+    if ref.kind == "minsnap" and len(ref.waypoints_m) > MAX_MINSNAP_WAYPOINTS:
+        # the solve is dense, its cost the cube of the waypoints: 100 take about a second
+        raise ConfigError(source, "reference.waypoints_m", f"got {len(ref.waypoints_m)} "
+                          f"waypoints, expected at most {MAX_MINSNAP_WAYPOINTS} for kind = "
+                          "\"minsnap\" (a csv reference takes long paths)")
     if ref.kind == "minsnap":
         times = ref.times_s
         if (len(times) > 0) == (ref.mean_speed_mps > 0):

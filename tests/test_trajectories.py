@@ -228,6 +228,8 @@ def test_a_csv_file_too_long_for_its_smoothing_says_the_highest_it_allows(tmp_pa
      "reference.times_s"),
     ('kind = "minsnap"\nwaypoints_m = [[0, 0, 1]]\ntimes_s = [2.0, 3.0]', "reference.times_s"),
     ('kind = "csv"', "reference.file"),
+    ('kind = "minsnap"\nmean_speed_mps = 1.0\nwaypoints_m = ['
+     + ", ".join(["[0, 0, 1]"] * 101) + "]", "reference.waypoints_m"),
     ('kind = "callable"\nfunction = "callable:f"', "reference.kind"),
     ('kind = "circle"\nspeed_mps = 1.0\nramp_s = 0', "reference.ramp_s"),
     ('kind = "circle"\nspeed_mps = nan', "reference.speed_mps"),
