@@ -47,7 +47,7 @@ from quadmfc.flight.memory import Log, batch_bytes, logged_signals
 from quadmfc.flight.mixer import Mixer
 from quadmfc.flight.monitor import Monitor
 from quadmfc.flight.plant import Plant
-from quadmfc.flight.reference import sample
+from quadmfc.flight.reference import demand, sample
 from quadmfc.flight.stacking import per_flight, stack_params
 from quadmfc.flight.vehicle import G, default
 from quadmfc.scenario import SEED_END, Scenario, flown, validate
@@ -214,7 +214,8 @@ class Loop:
         t = np.arange(n_ticks) * r.pos_dt
         traj = sample(s.reference, plant.start, t)
         mon = Monitor(s, n, plant.rest_z, s.start.on_floor, reference=traj.pos,
-                      weight_n=(v.mass_kg + masses) * G, thrust_max_n=v.thrust_max_n)
+                      weight_n=(v.mass_kg + masses) * G, thrust_max_n=v.thrust_max_n,
+                      demand=demand(traj, s.limits.nominal_mass_kg, G))
         mon.events += _scenario_events(flights, masses)
         hook, ctrl, att = "__init__", None, None
         try:
@@ -252,7 +253,8 @@ class Loop:
         d = log.data
         self._ro = tuple(map(_read_only, (d["pos"], d["vel"], d["quat"], d["euler"],
                                           d["omega"], plant.specific_force)))
-        self._ref = tuple(map(_read_only, (traj.pos, traj.vel, traj.acc)))
+        self._ref = tuple(_read_only(a) if a is not None else None
+                          for a in (traj.pos, traj.vel, traj.acc, traj.jerk, traj.snap))
         diagnostics = getattr(ctrl, "DIAGNOSTICS", ())
         self._check = controllers.CommandCheck(n, diagnostics)
         self._given_check = controllers.CommandCheck(n)
@@ -315,10 +317,14 @@ class Loop:
     @property
     def reference(self) -> controllers.Reference:
         """The reference at the current tick: position (3,) m, velocity (3,) m/s,
-        acceleration (3,) m/s^2 (world ENU, read-only) and yaw (rad)."""
-        k = min(self._k, self._n_ticks - 1)
-        pos, vel, acc = self._ref
-        return controllers.Reference(pos[k], vel[k], acc[k], self._traj.yaw)
+        acceleration (3,) m/s^2, jerk and snap (or None) (world ENU, read-only) and yaw (rad)."""
+        return self._reference_at(min(self._k, self._n_ticks - 1))
+
+    def _reference_at(self, k: int) -> controllers.Reference:
+        pos, vel, acc, jerk, snap = self._ref
+        return controllers.Reference(pos[k], vel[k], acc[k], float(self._traj.yaw[k]),
+                                     None if jerk is None else jerk[k],
+                                     None if snap is None else snap[k])
 
     # -- stepping -----------------------------------------------------------------------------
 
@@ -494,11 +500,9 @@ class Loop:
         tk = float(self._time[k])
         if given is None:
             # the position controller; what it breaks ends its flights (controller_error)
-            ref_pos, ref_vel, ref_acc = self._ref
             check = self._check
             try:
-                cmd = self._ctrl.update(meas, controllers.Reference(
-                    ref_pos[k], ref_vel[k], ref_acc[k], self._traj.yaw))
+                cmd = self._ctrl.update(meas, self._reference_at(k))
                 problem = check.shape(cmd)
             except controllers.CONTAINED as err:
                 problem = f"{controllers.error_summary(err)} in update"

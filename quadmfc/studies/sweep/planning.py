@@ -207,8 +207,8 @@ def random_streams(s: scenario.Scenario) -> list[str]:
         out += [f"sensors.{name}.{k}" for k, v in ((f"std_{suffix}", e.std),
                                                   (f"random_walk_{suffix}_per_sqrt_s", e.walk),
                                                   ("dropout_prob", e.dropout)) if v]
-    if any(s.wind.turbulence.sigma_mps):
-        out.append("wind.turbulence.sigma_mps")
+    if s.wind.turbulence.active:
+        out.append(s.wind.turbulence.source_key)
     # an entry's model may draw from the seed (its code is not read): counted, so that seeds
     # are never said to fly the same when they might not
     out += [f"forces[{i}]" for i in range(len(s.forces))]
