@@ -13,7 +13,7 @@ FORMAT = 1
 """The version of the result files' layout (the JSON's ``format``, the Parquet and CSV metadata's
 ``quadmfc.format``): raised when a field changes meaning or goes; CHANGELOG.md says what."""
 
-PACKAGES = ("mujoco", "numpy", "rerun-sdk", "matplotlib", "pyarrow", "typer", "cma")
+PACKAGES = ("mujoco", "numpy", "rerun-sdk", "matplotlib", "pyarrow", "typer", "cma", "numba")
 
 
 def versions() -> dict[str, str]:

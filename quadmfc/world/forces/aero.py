@@ -82,6 +82,7 @@ for (i, j), terms in {
 }.items():
     for sign, a, b in terms:
         _QUAT_TO_R[4 * a + b, 3 * i + j] += sign
+QUAT_TO_R = _QUAT_TO_R  # what the compiled twin (quadmfc.flight.kernels.rotor_wrench) reads
 
 
 def rotor_drag_map(positions_m: np.ndarray, drag: float, rolling: float) -> np.ndarray:

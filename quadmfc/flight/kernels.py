@@ -1,0 +1,196 @@
+"""The compiled per-attitude-tick work: numba kernels, each the twin of a numpy stage.
+
+Each kernel loops over the flights (rows) and repeats its numpy twin's arithmetic in the same
+order (numpy sums a small axis left to right; ``np.minimum``/``np.maximum``/``np.clip`` pass a
+NaN through, as :func:`_lo`, :func:`_hi` and :func:`_clip` do), so a flight flown compiled is the
+same flight as flown with numpy; ``tests/test_numba_kernels.py`` holds every kernel within 1e-15
+of its twin on random inputs (bit for bit on the bundled scenarios). No ``fastmath``: it would
+reorder the additions. Division follows numpy (``error_model='numpy'``: 0/0 is NaN, no raise).
+
+The twins: :func:`attitude_torque` is :meth:`quadmfc.flight.attitude.AttitudeController.update`,
+:func:`mix` is :meth:`quadmfc.flight.mixer.Mixer.mix`, :func:`lag_constants` the motor lag's
+up/down choice of :meth:`quadmfc.flight.plant.Plant.step`, :func:`rotor_wrench`
+:meth:`quadmfc.world.forces.aero.AirDrag.rotor_wrench`, :func:`euler_from_quat`
+:func:`quadmfc.flight.attitude.euler_from_quat`. Parameters are per flight, (n, ...) arrays.
+
+Importing this module imports numba (about 0.3 s); the compiled code is cached on disk
+(``cache=True``), so only the first flight after an install pays the compile
+(:mod:`quadmfc.flight.engine` chooses the path and says so when numba is missing).
+"""
+
+import math
+
+import numba
+import numpy as np
+
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
+
+
+@numba.njit(**_JIT, inline="always")
+def _lo(a, b):
+    """np.maximum(a, b) of two floats: NaN if either is."""
+    if a != a or b != b:
+        return a + b
+    return b if a < b else a
+
+
+@numba.njit(**_JIT, inline="always")
+def _hi(a, b):
+    """np.minimum(a, b) of two floats: NaN if either is."""
+    if a != a or b != b:
+        return a + b
+    return b if b < a else a
+
+
+@numba.njit(**_JIT, inline="always")
+def _clip(x, lo, hi):
+    """np.clip(x, lo, hi): NaN stays NaN."""
+    return _hi(_lo(x, lo), hi)
+
+
+@numba.njit(**_JIT)
+def attitude_torque(target, quat, rates, k_rate, minus_k_angle, max_rate, ki_dt, i_limit,
+                    integral, use_integral, out):
+    """Body torques ``out`` (n, 3) N m of the cascaded attitude PID, from ``target`` (n, 4, 4)
+    (conjugate_product_matrix of the desired quaternion), ``quat`` (n, 4) w x y z and ``rates``
+    (n, 3) rad/s body; gains (n, 3), ``max_rate`` (n,) rad/s; ``integral`` (n, 3) N m is
+    advanced in place when ``use_integral``."""
+    q_err = np.empty(4)
+    for i in range(quat.shape[0]):
+        for r in range(4):
+            acc = target[i, r, 0] * quat[i, 0]
+            for c in range(1, 4):
+                acc += target[i, r, c] * quat[i, c]
+            q_err[r] = acc
+        sign = math.copysign(2.0, q_err[0])
+        m = max_rate[i]
+        for a in range(3):
+            err = q_err[a + 1] * sign
+            rate_d = _hi(_lo(minus_k_angle[i, a] * err, -m), m)
+            torque = k_rate[i, a] * (rate_d - rates[i, a])
+            if use_integral:
+                integral[i, a] = _clip(integral[i, a] - ki_dt[i, a] * err,
+                                       -i_limit[i, a], i_limit[i, a])
+                torque += integral[i, a]
+            out[i, a] = torque
+
+
+@numba.njit(**_JIT)
+def mix(thrust, torque, collective, torques, tmax, out, saturated):
+    """Rotor thrusts ``out`` (n, 4) N from the collective ``thrust`` (n,) N and body ``torque``
+    (n, 3) N m: ``collective`` (n, 4) and ``torques`` (n, 3, 4) are the rows of the inverse
+    wrench map, ``tmax`` (n, 4) N the rotors' limits; ``saturated`` (n,) set for the rows the
+    limits changed (:class:`quadmfc.flight.mixer.Mixer`'s priorities). Returns whether any
+    row saturated."""
+    raw = np.empty(4)
+    att = np.empty(4)
+    body = np.empty(4)
+    anysat = False
+    for i in range(thrust.shape[0]):
+        sat = False
+        for c in range(4):
+            acc = torque[i, 0] * torques[i, 0, c]
+            acc += torque[i, 1] * torques[i, 1, c]
+            acc += torque[i, 2] * torques[i, 2, c]
+            raw[c] = thrust[i] * collective[i, c] + acc
+            if raw[c] < 0.0 or raw[c] > tmax[i, c]:
+                sat = True
+        saturated[i] = sat
+        if not sat:
+            for c in range(4):
+                out[i, c] = raw[c]
+            continue
+        anysat = True
+        # the numpy twin's _saturate, one row: roll/pitch share, collective, then yaw
+        tmin = tmax[i, 0]
+        for c in range(1, 4):
+            tmin = _hi(tmin, tmax[i, c])
+        for c in range(4):
+            att[c] = torque[i, 0] * torques[i, 0, c] + torque[i, 1] * torques[i, 1, c]
+        amax, amin = att[0], att[0]
+        for c in range(1, 4):
+            amax, amin = _lo(amax, att[c]), _hi(amin, att[c])
+        scale = _hi(1.0, tmin / _lo(amax - amin, 1e-12))
+        level = thrust[i] * collective[i, 0]
+        for c in range(4):
+            att[c] = att[c] * scale
+            if c:
+                level += thrust[i] * collective[i, c]
+        level = level / 4.0
+        amin = att[0]
+        for c in range(1, 4):
+            amin = _hi(amin, att[c])
+        lo = -amin
+        factor = _lo(level, 0.0) / lo if lo > level else 1.0
+        for c in range(4):
+            att[c] = att[c] * factor
+        hi = tmax[i, 0] - att[0]
+        for c in range(1, 4):
+            hi = _hi(hi, tmax[i, c] - att[c])
+        shift = _hi(level, hi) - level
+        room = np.inf
+        for c in range(4):
+            body[c] = thrust[i] * collective[i, c] + shift + att[c]
+            yaw = torque[i, 2] * torques[i, 2, c]
+            if yaw > 0:
+                room = _hi(room, (tmax[i, c] - body[c]) / yaw)
+            elif yaw < 0:
+                room = _hi(room, -body[c] / yaw)
+        k = _clip(room, 0.0, 1.0)
+        for c in range(4):
+            out[i, c] = _clip(body[c] + k * (torque[i, 2] * torques[i, 2, c]), 0.0, tmax[i, c])
+    return anysat
+
+
+@numba.njit(**_JIT)
+def lag_constants(thrusts, act, tau_up, tau_down, out):
+    """The motor lag's time constant per rotor ``out`` (n, 4) s: ``tau_up`` where the command
+    ``thrusts`` (n, 4) N is above the lagged thrust ``act``, else ``tau_down`` (all (n, 4))."""
+    for i in range(thrusts.shape[0]):
+        for c in range(4):
+            out[i, c] = tau_up[i, c] if thrusts[i, c] > act[i, c] else tau_down[i, c]
+
+
+@numba.njit(**_JIT)
+def rotor_wrench(act, quat, air, rates, drag_map, quat_to_r, out):
+    """RotorS's rotor drag ``out`` (n, 2, 3): force (N) and torque (N m) at the centre of mass,
+    world frame, from the lagged thrusts ``act`` (n, 4) N, ``quat`` (n, 4) w x y z, the air
+    velocity ``air`` (n, 3) m/s world and the body rates ``rates`` (n, 3) rad/s; ``drag_map``
+    (n, 24, 6) per flight, ``quat_to_r`` (16, 9) (:mod:`quadmfc.world.forces.aero`)."""
+    qq = np.empty(16)
+    rot = np.empty(9)
+    y = np.empty(6)
+    speed = np.empty(4)
+    body = np.empty(6)
+    for i in range(act.shape[0]):
+        for a in range(4):
+            speed[a] = math.sqrt(act[i, a])
+            for b in range(4):
+                qq[4 * a + b] = quat[i, a] * quat[i, b]
+        for k in range(9):
+            acc = qq[0] * quat_to_r[0, k]
+            for m in range(1, 16):
+                acc += qq[m] * quat_to_r[m, k]
+            rot[k] = acc
+        for j in range(3):  # R^T air
+            y[j] = (rot[j] * air[i, 0] + rot[3 + j] * air[i, 1]) + rot[6 + j] * air[i, 2]
+            y[3 + j] = rates[i, j]
+        for m in range(6):
+            acc = speed[0] * y[0] * drag_map[i, 0, m]
+            for r in range(1, 24):
+                acc += speed[r // 6] * y[r % 6] * drag_map[i, r, m]
+            body[m] = acc
+        for a in range(2):
+            for r in range(3):
+                out[i, a, r] = ((rot[3 * r] * body[3 * a] + rot[3 * r + 1] * body[3 * a + 1])
+                                + rot[3 * r + 2] * body[3 * a + 2])
+
+
+@numba.njit(**_JIT)
+def euler_from_quat(quat, out):
+    """ZYX Euler angles ``out`` (n, 3) rad (roll, pitch, yaw) of ``quat`` (n, 4) w x y z."""
+    for i in range(quat.shape[0]):
+        w, x, y, z = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
+        out[i, 0] = math.atan2((w * x + y * z) * 2.0 + 0.0, (x * x + y * y) * -2.0 + 1.0)
+        out[i, 1] = math.asin(_clip((w * y - z * x) * 2.0 + 0.0, -1.0, 1.0))
+        out[i, 2] = math.atan2((w * z + x * y) * 2.0 + 0.0, (y * y + z * z) * -2.0 + 1.0)
