@@ -64,6 +64,7 @@ def _result(log, metrics: dict) -> dict[str, Any]:
         "status_message": st.message,
         "end_time_s": st.t_s,
         "seed": log.seeds[0],
+        "engine": log.engine,
         "resolved_scenario": to_table(log.scenario),
         "versions": versions(),
         "metrics": metrics,

@@ -275,11 +275,13 @@ _FIELDS = ("thrust", "attitude", "acceleration")
 _add = np.add.reduce  # a sum without ndarray.sum's overhead, per tick
 
 
-def attitude_loop(ctrl: Any, params: Any, setup: Setup) -> AttitudeLoop:
-    """The controller's own attitude loop if it has one, else the cascaded attitude PID."""
+def attitude_loop(ctrl: Any, params: Any, setup: Setup, compiled: bool = False) -> AttitudeLoop:
+    """The controller's own attitude loop if it has one, else the cascaded attitude PID
+    (``compiled``: its compiled twin, the same torques)."""
     own = getattr(ctrl, "attitude_loop", None)
     if own is not None:
         return own(params, setup)
-    from quadmfc.flight.attitude import AttitudeController
+    from quadmfc.flight.attitude import AttitudeController, CompiledAttitudeController
 
-    return AttitudeController(params, np.array(setup.inertia_kgm2), setup.n, setup.attitude_dt)
+    cls = CompiledAttitudeController if compiled else AttitudeController
+    return cls(params, np.array(setup.inertia_kgm2), setup.n, setup.attitude_dt)

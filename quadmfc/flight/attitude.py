@@ -163,3 +163,25 @@ class AttitudeController:
             np.clip(integral, -self._i_limit, self._i_limit, out=integral)
             torque += integral
         return torque
+
+
+class CompiledAttitudeController(AttitudeController):
+    """:class:`AttitudeController` with its ``update`` compiled
+    (:func:`quadmfc.flight.kernels.attitude_torque`): the same torques, bit for bit."""
+
+    def __init__(self, params: AttitudeParams, inertia: np.ndarray, n: int, dt: float):
+        super().__init__(params, inertia, n, dt)
+        from quadmfc.flight import kernels
+
+        self._kernel = kernels.attitude_torque
+        # the gains per flight, (n, 3) and (n,), as the kernel reads them
+        self._rows = tuple(np.ascontiguousarray(np.broadcast_to(x, (n, *np.shape(x))),
+                                                dtype=float)
+                           for x in (self.k_rate, self._minus_k_angle, self._max_rate,
+                                     self._ki_dt, self._i_limit))
+
+    def update(self, quat: np.ndarray, rates: np.ndarray) -> np.ndarray:
+        out = np.empty((len(quat), 3))
+        self._kernel(self._target, quat, rates, *self._rows, self._integral,
+                     self._use_integral, out)
+        return out

@@ -81,6 +81,7 @@ class FlightLog:
     data: Mapping[str, np.ndarray]
     status: tuple[Status, ...]
     events: tuple[Event, ...]
+    engine: str = "numpy"  # the path that flew: "numba" or "numpy" (quadmfc.flight.engine)
 
     def __getattr__(self, name: str) -> Any:
         data = self.__dict__.get("data")

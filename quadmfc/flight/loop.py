@@ -41,9 +41,10 @@ import numpy as np
 from quadmfc import controllers
 from quadmfc.controllers.contract import ensure_contract
 from quadmfc.flight.attitude import euler_from_quat
+from quadmfc.flight.engine import choose as choose_engine
 from quadmfc.flight.flightlog import CONTROLLER_ERROR, INTERRUPTED, Event, FlightLog, Status
 from quadmfc.flight.memory import Log, batch_bytes, logged_signals
-from quadmfc.flight.mixer import Mixer
+from quadmfc.flight.mixer import CompiledMixer, Mixer
 from quadmfc.flight.monitor import Monitor
 from quadmfc.flight.plant import Plant
 from quadmfc.flight.population import per_flight, same_structure, stack_params
@@ -169,6 +170,7 @@ class Loop:
         attitude_effects: Sequence[sensors.AttitudeEffect] = (),
         rotors: actuators.PerFlight | None = None,
         contract: bool = True,
+        engine: str | None = None,
     ) -> None:
         """Build every stage for ``flights`` (see :func:`fly_flights`), up to tick 0."""
         if (isinstance(flights, Scenario | str | bytes) or not isinstance(flights, Sequence)
@@ -191,7 +193,10 @@ class Loop:
         # what reset() builds again
         self._again = dict(controller=controller, nthread=nthread, progress=progress,
                            force_models=force_models, sensor_effects=sensor_effects,
-                           attitude_effects=attitude_effects, rotors=rotors, contract=contract)
+                           attitude_effects=attitude_effects, rotors=rotors, contract=contract,
+                           engine=engine)
+        engine = choose_engine(engine)
+        compiled = engine == "numba"
         entry = s.controller[controller]
         seeds = tuple(f.seed for f in flights)
         masses = np.array([f.payload.mass_kg for f in flights])
@@ -201,9 +206,13 @@ class Loop:
         n_ticks = int(round(s.duration_s * r.position_hz))
         log = Log(logged_signals(s, controller), n, n_ticks, s.name, batch_bytes(s, controller, n))
 
-        models = [*forces.from_scenario(s, n, seeds), *force_models]
+        built = forces.from_scenario(s, n, seeds)
+        for model in built if compiled else ():
+            if hasattr(model, "compile"):  # a built-in model's compiled twin
+                model.compile()
+        models = [*built, *force_models]
         plant = Plant(s, masses, bool(np.any(masses != s.payload.mass_kg)), nthread, models,
-                      rotors)
+                      rotors, compiled)
         v = plant.vehicle
         setup = controllers.Setup(
             n=n, dt=r.pos_dt, attitude_dt=r.ctrl_dt,
@@ -224,7 +233,7 @@ class Loop:
             ctrl.reset(plant.qpos[:, 0:3].copy(), plant.qvel[:, 0:3].copy(),
                        plant.act.sum(axis=1))
             hook = "attitude_loop"
-            att = controllers.attitude_loop(ctrl, s.attitude, setup)
+            att = controllers.attitude_loop(ctrl, s.attitude, setup, compiled)
         except controllers.CONTAINED as err:
             _controller_error(mon, range(n), 0.0, f"{controllers.error_summary(err)} in {hook}")
         log.data["t"][:] = t
@@ -235,7 +244,9 @@ class Loop:
         self._s, self._n, self._n_ticks, self._A = s, n, n_ticks, r.attitude_per_position
         self._pos_dt, self._ctrl_dt = r.pos_dt, r.ctrl_dt
         self._log, self._d, self._mon, self._traj, self._time = log, log.data, mon, traj, t
-        self._plant, self._ctrl, self._att, self._mixer = plant, ctrl, att, Mixer(v.geometry)
+        self._plant, self._ctrl, self._att = plant, ctrl, att
+        self._mixer = CompiledMixer(v.geometry, n) if compiled else Mixer(v.geometry)
+        self._engine = engine
         self._thrust_max = v.thrust_max_n
         self._effects: tuple = ()
         self._att_effects: tuple = ()
@@ -577,7 +588,7 @@ class Loop:
             flights=self._flights, controller=self._controller, kind=self._kind,
             vehicle=self._plant.vehicle, signals=self._log.signals,
             data=MappingProxyType(data), status=status,
-            events=tuple(sorted(self._mon.events, key=lambda e: e.t_s)),
+            events=tuple(sorted(self._mon.events, key=lambda e: e.t_s)), engine=self._engine,
         )
 
     # -- the given inputs ---------------------------------------------------------------------

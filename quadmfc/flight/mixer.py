@@ -76,3 +76,27 @@ class Mixer:
             room = np.where(yaw > 0, (tmax - body) / yaw, np.where(yaw < 0, -body / yaw, np.inf))
         k = np.clip(room.min(axis=1, keepdims=True), 0.0, 1.0)
         return np.clip(body + k * yaw, 0.0, tmax)
+
+
+class CompiledMixer(Mixer):
+    """:class:`Mixer` with ``mix`` compiled (:func:`quadmfc.flight.kernels.mix`), for ``n``
+    flights: the same thrusts and saturation flags, bit for bit."""
+
+    def __init__(self, geometry: RotorGeometry, n: int):
+        super().__init__(geometry)
+        from quadmfc.flight import kernels
+
+        self._kernel = kernels.mix
+
+        def rows(x: np.ndarray) -> np.ndarray:
+            return np.ascontiguousarray(np.broadcast_to(x, (n, *x.shape)), dtype=float)
+
+        self._rows = (rows(self._collective), rows(self._torques[0]), rows(self._tmax))
+
+    def mix(self, thrust: np.ndarray, torque: np.ndarray) -> np.ndarray:
+        collective, torques, tmax = self._rows
+        out, sat = np.empty((len(thrust), 4)), np.empty(len(thrust), dtype=bool)
+        self.any_saturated = bool(self._kernel(thrust, torque, collective, torques, tmax, out,
+                                               sat))
+        self.saturated = sat
+        return out

@@ -58,7 +58,7 @@ class Plant:
 
     def __init__(self, s: Scenario, masses: np.ndarray, per_flight_mass: bool,
                  nthread: int | None, forces: Sequence[ForceModel] = (),
-                 rotors: actuators_mod.PerFlight | None = None):
+                 rotors: actuators_mod.PerFlight | None = None, compiled: bool = False):
         r, n = s.rates, len(masses)
         self.model = build_model(r.sim_dt, s.payload.mass_kg, s.payload.offset_m)
         self.vehicle = Vehicle.from_model(self.model)
@@ -80,6 +80,15 @@ class Plant:
             rotors = actuators_mod.from_scenario(s, n, v.tau_up_s, v.tau_down_s)
         self.rotors = rotors
         self._tau_up, self._tau_down = rotors.tau_up_s, rotors.tau_down_s
+        self._lag = None  # the compiled up/down choice (``compiled``), else numpy's
+        if compiled:
+            from quadmfc.flight import kernels
+
+            self._lag = kernels.lag_constants
+            self._tau_up, self._tau_down = (np.ascontiguousarray(np.broadcast_to(
+                x, (n, actuators_mod.N_ROTORS)), dtype=float) for x in (self._tau_up,
+                                                                       self._tau_down))
+            self._tau_now = self._tau[:, :, 0]  # a view: the kernel writes the batch's
         self._gains = (None if rotors.nominal_gain else
                        actuators_mod.Gains(rotors, b.expand("actuator_gainprm")[:, :, 0]))
         self._body = self.model.body(BODY).id
@@ -126,7 +135,10 @@ class Plant:
         (None: all) one attitude tick, with the motor lag's up/down constant chosen per rotor
         and the force models' wrenches."""
         self.ctrl[:] = thrusts
-        self._tau[:, :, 0] = np.where(thrusts > self.act, self._tau_up, self._tau_down)
+        if self._lag is None:
+            self._tau[:, :, 0] = np.where(thrusts > self.act, self._tau_up, self._tau_down)
+        else:
+            self._lag(thrusts, self.act, self._tau_up, self._tau_down, self._tau_now)
         if self._gains is not None:
             self._gains.update(t)
         if not self.forces:

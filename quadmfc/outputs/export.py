@@ -15,7 +15,8 @@ Provenance (:func:`provenance`): a Parquet file's schema metadata holds ``quadmf
 (:data:`quadmfc.versions.FORMAT`), ``quadmfc.scenario`` (the resolved scenario of the first
 flight, as TOML that ``quadmfc run`` accepts; the flights of a log differ from it only in the
 per-flight columns, seed and payload), ``quadmfc.overrides`` (JSON: the ``--set`` strings the
-scenario was loaded with) and ``quadmfc.versions`` (JSON: :func:`quadmfc.versions.versions`).
+scenario was loaded with), ``quadmfc.versions`` (JSON: :func:`quadmfc.versions.versions`) and
+``quadmfc.engine`` (JSON: the path that flew each flight, ``numba`` or ``numpy``, in table order).
 A CSV file has the same keys in a sidecar ``<file>.csv.json`` (a comment line would break
 plain CSV readers), their values as JSON (``"quadmfc.format": 1``), with ``columns``: each
 column's name, unit and meaning, written before the CSV itself and removed if the CSV then
@@ -98,7 +99,9 @@ def provenance(logs: Sequence[FlightLog], overrides: Sequence[str] = ()) -> dict
 
     return {"quadmfc.format": str(FORMAT), "quadmfc.scenario": dump(logs[0].scenario),
             "quadmfc.overrides": json.dumps(list(overrides)),
-            "quadmfc.versions": json.dumps(versions())}
+            "quadmfc.versions": json.dumps(versions()),
+            # the path that flew each flight (quadmfc.flight.engine), in table order
+            "quadmfc.engine": json.dumps([log.engine for log in logs for _ in log.flights])}
 
 
 def to_arrow(logs: Sequence[FlightLog], overrides: Sequence[str] = ()) -> Any:

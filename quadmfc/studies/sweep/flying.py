@@ -38,7 +38,7 @@ def _rows(d: Definition, chunk: Chunk, log) -> list[dict[str, Any]]:
         for k in keys:
             row[k] = point.get(k)
         row.update({"status": st.code, "status_message": st.message, "end_time_s": st.t_s,
-                    "metrics_error": None})
+                    "metrics_error": None, "engine": log.engine})
         try:
             values = metrics.compute(log, i)
         except Exception as err:  # noqa: BLE001 - one flight's metrics must not sink the rest
@@ -77,7 +77,8 @@ def table_schema(d: Definition, rows: list[dict[str, Any]]):
         values = [r[name] for r in rows if r.get(name) is not None]
         if name in ("flight", "group", "point", "seed"):
             tp = pa.int64()
-        elif name in ("controller", "kind", "status", "status_message", "metrics_error") or (
+        elif name in ("controller", "kind", "status", "status_message", "metrics_error",
+                      "engine") or (
                 values and all(isinstance(v, str) for v in values)):
             tp = pa.string()
         elif values and all(isinstance(v, bool) for v in values):

@@ -137,6 +137,23 @@ class AirDrag:
             np.asarray(linear_nspm, dtype=float), (n,))[:, None]
         self._quadratic = None if quadratic_kgpm is None else np.broadcast_to(
             np.asarray(quadratic_kgpm, dtype=float), (n,))[:, None]
+        self._wrench = self.rotor_wrench  # or its compiled twin, after compile()
+
+    def compile(self) -> None:
+        """Evaluate the rotor drag compiled from now on
+        (:func:`quadmfc.flight.kernels.rotor_wrench`: the same wrench, bit for bit)."""
+        if not self._rotor:
+            return
+        from quadmfc.flight import kernels
+
+        kernel, drag_map = kernels.rotor_wrench, np.ascontiguousarray(self._map)
+
+        def wrench(act, quat, air, rates):
+            out = np.empty((len(act), 2, 3))
+            kernel(act, quat, air, rates, drag_map, QUAT_TO_R, out)
+            return out
+
+        self._wrench = wrench
 
     def air_velocity(self, t: float, vel: np.ndarray) -> np.ndarray:
         """Vehicle velocity minus wind (n, 3), m/s, world."""
@@ -167,7 +184,7 @@ class AirDrag:
         air = self.air_velocity(t, qvel[:, 0:3])
         force = torque = None
         if self._rotor:
-            w = self.rotor_wrench(plant.act, plant.qpos[:, 3:7], air, qvel[:, 3:6])
+            w = self._wrench(plant.act, plant.qpos[:, 3:7], air, qvel[:, 3:6])
             force, torque = w[:, 0], w[:, 1]
         if self._linear is not None or self._quadratic is not None:
             body = self.body_force(air)

@@ -1,0 +1,50 @@
+"""Which path flies the per-attitude-tick work: ``numba`` (compiled, :mod:`quadmfc.flight.kernels`)
+or ``numpy`` (the reference twins), chosen per loop.
+
+Order of choice: the loop's ``engine`` option (``fly(..., engine="numpy")``), else the environment
+variable ``QUADMFC_ENGINE`` (``numba`` or ``numpy``), else ``numba`` when it can be imported. A
+``numba`` asked for (or the default) on a platform without numba flies ``numpy`` and says so once
+on stderr (a warning); the path that flew is each flight log's ``engine`` and is written with the
+results (the JSON's ``engine``, the Parquet metadata's ``quadmfc.engine``).
+
+The compiled path flies the same flights (``tests/test_numba_path.py``: the bundled scenarios'
+metrics on both paths). It covers the built-in attitude loop, the mixer, the motor lag's up/down
+choice and RotorS's rotor drag; a controller's own attitude loop (Lee's, users'), user force models
+and sensor effects run in Python on both paths.
+"""
+
+import os
+import warnings
+
+from quadmfc.schema import ConfigError
+
+ENV = "QUADMFC_ENGINE"
+ENGINES = ("numba", "numpy")
+_said: set[str] = set()  # the fallback is said once per process
+
+
+def available() -> bool:
+    """numba imports (and with it the kernels)."""
+    try:
+        from quadmfc.flight import kernels  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def choose(engine: str | None = None) -> str:
+    """The engine a loop flies (``numba`` or ``numpy``) for its ``engine`` option (None: the
+    environment's, else ``numba``); a bad value raises ConfigError naming it."""
+    where = "engine"
+    if engine is None:
+        engine, where = os.environ.get(ENV) or "numba", ENV
+    if not isinstance(engine, str) or engine not in ENGINES:
+        raise ConfigError("fly", where, f"got {engine!r}, expected one of: "
+                          + ", ".join(ENGINES))
+    if engine == "numba" and not available():
+        if "numba" not in _said:
+            _said.add("numba")
+            warnings.warn("quadmfc: numba is not importable, flying the numpy path "
+                          f"(set {ENV}=numpy to choose it)", RuntimeWarning, stacklevel=3)
+        return "numpy"
+    return engine
