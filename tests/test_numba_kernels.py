@@ -1,6 +1,7 @@
 """Each compiled kernel (quadmfc.flight.kernels) against its numpy twin on random inputs: within
 1e-15 (relative to the values' scale), and in fact bit for bit; batches of 1 and of 37 flights,
-NaN rows included for the stages whose NaN handling matters (the mixer's saturation)."""
+NaN rows included for the stages whose NaN handling matters (the mixer's saturation); and the
+fused attitude tick against the numpy stages in turn."""
 
 import numpy as np
 import pytest
@@ -11,8 +12,6 @@ from quadmfc.flight import kernels  # noqa: E402
 from quadmfc.flight.attitude import (  # noqa: E402
     AttitudeController,
     AttitudeParams,
-    euler_from_quat,
-    quat_from_euler,
 )
 from quadmfc.flight.mixer import Mixer  # noqa: E402
 from quadmfc.flight.vehicle import default  # noqa: E402
@@ -43,22 +42,22 @@ def rows(x, n):
 @pytest.mark.parametrize("n", [1, 37])
 @pytest.mark.parametrize("integral", [0.0, 2.0])
 def test_attitude_torque(n, integral):
+    from quadmfc.flight.attitude import CompiledAttitudeController
+
     rng = np.random.default_rng(n)
     v = default()
-    ctrl = AttitudeController(AttitudeParams(roll_pitch_integral_rps=integral),
-                              np.array(v.inertia_kgm2), n, 0.002)
-    integ = np.zeros((n, 3))
+    params = AttitudeParams(roll_pitch_integral_rps=integral)
+    ref = AttitudeController(params, np.array(v.inertia_kgm2), n, 0.002)
+    att = CompiledAttitudeController(params, np.array(v.inertia_kgm2), n, 0.002)
+    integ = att.kernel_args[6]
     for _ in range(20):
         cmd = type("C", (), {"attitude": rng.uniform(-1.5, 1.5, (n, 3))})()
-        ctrl.set_target(cmd)
+        ref.set_target(cmd)
+        att.set_target(cmd)
         quat, rates = quats(rng, n), rng.uniform(-8, 8, (n, 3))
-        out = np.empty((n, 3))
-        kernels.attitude_torque(ctrl._target, quat, rates, rows(ctrl.k_rate, n),
-                                rows(ctrl._minus_k_angle, n), rows(ctrl._max_rate, n),
-                                rows(ctrl._ki_dt, n), rows(ctrl._i_limit, n), integ,
-                                ctrl._use_integral, out)
-        assert close(out, ctrl.update(quat, rates))
-        assert close(integ, ctrl._integral)
+        before = integ.copy()
+        assert close(att.update(quat, rates), ref.update(quat, rates))
+        assert np.any(integ != before) == (integral > 0)  # the integral advanced, if any
 
 
 @pytest.mark.parametrize("n", [1, 37])
@@ -106,11 +105,29 @@ def test_rotor_wrench(n):
     assert close(out, drag.rotor_wrench(act, quat, air, rates))
 
 
-@pytest.mark.parametrize("n", [1, 37])
-def test_euler_from_quat(n):
-    rng = np.random.default_rng(n + 4)
-    quat = np.concatenate([quats(rng, n), quat_from_euler(rng.uniform(-3, 3, (n, 3)))])
-    out = np.empty((2 * n, 3))
-    kernels.euler_from_quat(quat, out)
-    close(out, euler_from_quat(quat))  # arctan2/arcsin: numpy's may differ from libm by an ulp
 
+@pytest.mark.parametrize("n", [1, 37])
+def test_attitude_tick_is_the_two_stages(n):
+    """The fused tick: the numpy attitude loop then mixer, on random states (large torques
+    included, so some rows saturate): its thrusts and flags, and the integral advanced alike."""
+    from quadmfc.flight.attitude import CompiledAttitudeController
+    from quadmfc.flight.mixer import CompiledMixer
+
+    rng = np.random.default_rng(n + 6)
+    v = default()
+    params = AttitudeParams(roll_pitch_integral_rps=1.0)
+    ref = AttitudeController(params, np.array(v.inertia_kgm2), n, 0.002)
+    att = CompiledAttitudeController(params, np.array(v.inertia_kgm2), n, 0.002)
+    mixer, cmixer = Mixer(v.geometry), CompiledMixer(v.geometry, n)
+    for _ in range(10):
+        cmd = type("C", (), {"attitude": rng.uniform(-1.5, 1.5, (n, 3))})()
+        ref.set_target(cmd)
+        att.set_target(cmd)
+        quat, rates = quats(rng, n), rng.uniform(-8, 8, (n, 3))
+        thrust = rng.uniform(0, 30, n)
+        sat, thrusts = np.zeros(n, dtype=bool), np.empty((n, 4))
+        anysat = kernels.attitude_tick(quat, rates, thrust, sat, thrusts, *att.kernel_args,
+                                       *cmixer.kernel_args)
+        assert close(thrusts, mixer.mix(thrust, ref.update(quat, rates)))
+        assert np.array_equal(sat, mixer.saturated) and anysat == mixer.any_saturated
+        assert close(att.update(quat, rates), ref.update(quat, rates))  # the same integral

@@ -174,11 +174,23 @@ class CompiledAttitudeController(AttitudeController):
         from quadmfc.flight import kernels
 
         self._kernel = kernels.attitude_torque
+        self._target = np.ascontiguousarray(self._target)
         # the gains per flight, (n, 3) and (n,), as the kernel reads them
         self._rows = tuple(np.ascontiguousarray(np.broadcast_to(x, (n, *np.shape(x))),
                                                 dtype=float)
                            for x in (self.k_rate, self._minus_k_angle, self._max_rate,
                                      self._ki_dt, self._i_limit))
+
+
+    def set_target(self, cmd) -> None:
+        # in place: :attr:`kernel_args` hands the kernel this very array
+        self._target[:] = conjugate_product_matrix(quat_from_euler(cmd.attitude))
+
+    @property
+    def kernel_args(self) -> tuple:
+        """What :func:`quadmfc.flight.kernels.attitude_torque` reads after quat and rates: the
+        target, the gains, the integral (live arrays, written in place)."""
+        return (self._target, *self._rows, self._integral, self._use_integral)
 
     def update(self, quat: np.ndarray, rates: np.ndarray) -> np.ndarray:
         out = np.empty((len(quat), 3))

@@ -15,6 +15,8 @@ and sensor effects run in Python on both paths.
 
 import os
 import warnings
+from collections.abc import Callable
+from typing import Any
 
 from quadmfc.schema import ConfigError
 
@@ -48,3 +50,24 @@ def choose(engine: str | None = None) -> str:
                           f"(set {ENV}=numpy to choose it)", RuntimeWarning, stacklevel=3)
         return "numpy"
     return engine
+
+
+def attitude_tick(att: Any, mixer: Any) -> Callable[..., bool] | None:
+    """The compiled attitude tick of a loop whose attitude loop and mixer are the compiled
+    built-ins (None otherwise: a controller's own loop runs in Python):
+    ``tick(quat (n, 4), rates (n, 3), thrust (n,), saturated (n,) bool, thrusts (n, 4))``
+    writes the rotor thrusts the plant's step is given, and returns whether any saturated."""
+    from quadmfc.flight.attitude import CompiledAttitudeController
+    from quadmfc.flight.mixer import CompiledMixer
+
+    if not (type(att) is CompiledAttitudeController and type(mixer) is CompiledMixer):
+        return None
+    from quadmfc.flight import kernels
+
+    kernel = kernels.attitude_tick
+    args = (*att.kernel_args, *mixer.kernel_args)
+
+    def tick(quat, rates, thrust, saturated, thrusts) -> bool:
+        return kernel(quat, rates, thrust, saturated, thrusts, *args)
+
+    return tick

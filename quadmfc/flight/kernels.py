@@ -4,14 +4,16 @@ Each kernel loops over the flights (rows) and repeats its numpy twin's arithmeti
 order (numpy sums a small axis left to right; ``np.minimum``/``np.maximum``/``np.clip`` pass a
 NaN through, as :func:`_lo`, :func:`_hi` and :func:`_clip` do), so a flight flown compiled is the
 same flight as flown with numpy; ``tests/test_numba_kernels.py`` holds every kernel within 1e-15
-of its twin on random inputs (bit for bit on the bundled scenarios). No ``fastmath``: it would
+of its twin on random inputs (they are in fact bit for bit). The Euler angles stay numpy's: a
+compiled ``atan2`` differs from numpy's by an ulp now and then. No ``fastmath``: it would
 reorder the additions. Division follows numpy (``error_model='numpy'``: 0/0 is NaN, no raise).
 
 The twins: :func:`attitude_torque` is :meth:`quadmfc.flight.attitude.AttitudeController.update`,
 :func:`mix` is :meth:`quadmfc.flight.mixer.Mixer.mix`, :func:`lag_constants` the motor lag's
 up/down choice of :meth:`quadmfc.flight.plant.Plant.step`, :func:`rotor_wrench`
-:meth:`quadmfc.world.forces.aero.AirDrag.rotor_wrench`, :func:`euler_from_quat`
-:func:`quadmfc.flight.attitude.euler_from_quat`. Parameters are per flight, (n, ...) arrays.
+:meth:`quadmfc.world.forces.aero.AirDrag.rotor_wrench`; :func:`attitude_tick` is the two
+first in one call (what :class:`quadmfc.flight.loop.Loop` runs per attitude tick on the compiled
+path). Parameters are per flight, (n, ...) arrays.
 
 Importing this module imports numba (about 0.3 s); the compiled code is cached on disk
 (``cache=True``), so only the first flight after an install pays the compile
@@ -186,11 +188,19 @@ def rotor_wrench(act, quat, air, rates, drag_map, quat_to_r, out):
                                 + rot[3 * r + 2] * body[3 * a + 2])
 
 
+
 @numba.njit(**_JIT)
-def euler_from_quat(quat, out):
-    """ZYX Euler angles ``out`` (n, 3) rad (roll, pitch, yaw) of ``quat`` (n, 4) w x y z."""
-    for i in range(quat.shape[0]):
-        w, x, y, z = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
-        out[i, 0] = math.atan2((w * x + y * z) * 2.0 + 0.0, (x * x + y * y) * -2.0 + 1.0)
-        out[i, 1] = math.asin(_clip((w * y - z * x) * 2.0 + 0.0, -1.0, 1.0))
-        out[i, 2] = math.atan2((w * z + x * y) * 2.0 + 0.0, (y * y + z * z) * -2.0 + 1.0)
+def attitude_tick(quat, rates, thrust, saturated, thrusts, target, k_rate, minus_k_angle,
+                  max_rate, ki_dt, i_limit, integral, use_integral, collective, torques, tmax):
+    """One attitude tick, compiled: :func:`attitude_torque` then :func:`mix` into ``thrusts``
+    (n, 4) N (what the plant's step is then given); ``saturated`` (n,) is or-ed with the rows
+    the mixer limited. Returns whether any was."""
+    n = quat.shape[0]
+    torque = np.empty((n, 3))
+    attitude_torque(target, quat, rates, k_rate, minus_k_angle, max_rate, ki_dt, i_limit,
+                    integral, use_integral, torque)
+    sat = np.empty(n, dtype=np.bool_)
+    anysat = mix(thrust, torque, collective, torques, tmax, thrusts, sat)
+    for i in range(n):
+        saturated[i] = saturated[i] or sat[i]
+    return anysat

@@ -41,6 +41,7 @@ import numpy as np
 from quadmfc import controllers
 from quadmfc.controllers.contract import ensure_contract
 from quadmfc.flight.attitude import euler_from_quat
+from quadmfc.flight.engine import attitude_tick
 from quadmfc.flight.engine import choose as choose_engine
 from quadmfc.flight.flightlog import CONTROLLER_ERROR, INTERRUPTED, Event, FlightLog, Status
 from quadmfc.flight.memory import Log, batch_bytes, logged_signals
@@ -247,6 +248,7 @@ class Loop:
         self._plant, self._ctrl, self._att = plant, ctrl, att
         self._mixer = CompiledMixer(v.geometry, n) if compiled else Mixer(v.geometry)
         self._engine = engine
+        self._fused = attitude_tick(att, self._mixer) if compiled else None
         self._thrust_max = v.thrust_max_n
         self._effects: tuple = ()
         self._att_effects: tuple = ()
@@ -454,11 +456,17 @@ class Loop:
             self._all_failed(tk, f"{controllers.error_summary(err)} in attitude_loop")
             return
         quat, rates = self._meas.quat, self._meas.omega
+        fused, thrust, n = self._fused, np.asarray(cmd.thrust, dtype=float), self._n
         for j in range(self._A):
             if j or not att_effects:  # tick 0's measured sample was taken when sensing
                 quat, rates = body_quat, body_rates
                 for effect in att_effects:
                     quat, rates = effect.apply(k_att + j, quat, rates)
+            if fused is not None:  # the compiled built-ins in one call, then the physics
+                thrusts = np.empty((n, 4))
+                fused(quat, rates, thrust, sat_now, thrusts)
+                plant.step(tk + j * ctrl_dt, thrusts, ids)
+                continue
             try:
                 torque = att.update(quat, rates)
             except controllers.CONTAINED as err:

@@ -93,6 +93,12 @@ class CompiledMixer(Mixer):
 
         self._rows = (rows(self._collective), rows(self._torques[0]), rows(self._tmax))
 
+    @property
+    def kernel_args(self) -> tuple:
+        """What :func:`quadmfc.flight.kernels.mix` reads after thrust and torque: the inverse
+        wrench map's rows and the rotors' limits, per flight."""
+        return self._rows
+
     def mix(self, thrust: np.ndarray, torque: np.ndarray) -> np.ndarray:
         collective, torques, tmax = self._rows
         out, sat = np.empty((len(thrust), 4)), np.empty(len(thrust), dtype=bool)

@@ -75,6 +75,7 @@ class Plant:
         # the accelerometer's reading, like qacc that of the last physics step
         self.specific_force = b.sensor("accelerometer").data
         self._tau = b.expand("actuator_dynprm")
+        self._tau_now = self._tau[:, :, 0]  # a view: the lag constants the next tick flies
         v = self.vehicle
         if rotors is None:
             rotors = actuators_mod.from_scenario(s, n, v.tau_up_s, v.tau_down_s)
@@ -88,7 +89,6 @@ class Plant:
             self._tau_up, self._tau_down = (np.ascontiguousarray(np.broadcast_to(
                 x, (n, actuators_mod.N_ROTORS)), dtype=float) for x in (self._tau_up,
                                                                        self._tau_down))
-            self._tau_now = self._tau[:, :, 0]  # a view: the kernel writes the batch's
         self._gains = (None if rotors.nominal_gain else
                        actuators_mod.Gains(rotors, b.expand("actuator_gainprm")[:, :, 0]))
         self._body = self.model.body(BODY).id
@@ -136,7 +136,7 @@ class Plant:
         and the force models' wrenches."""
         self.ctrl[:] = thrusts
         if self._lag is None:
-            self._tau[:, :, 0] = np.where(thrusts > self.act, self._tau_up, self._tau_down)
+            self._tau_now[:] = np.where(thrusts > self.act, self._tau_up, self._tau_down)
         else:
             self._lag(thrusts, self.act, self._tau_up, self._tau_down, self._tau_now)
         if self._gains is not None:
