@@ -23,28 +23,40 @@ drag costs.
    number of threads, on 2 s ``hover`` flights.
 Both also say how much of the closed loop's own wall time was spent inside ``Batch.step``
 (physics of exactly the states flown, take-off contacts included): the rest is quadmfc's
-Python. Each timing is the best of ``--repeat`` runs.
+Python.
+
+Issue 16's figures: the first two are flown on both paths (``numba``, the compiled attitude tick,
+and ``numpy``, quadmfc.flight.engine), each against bare MuJoCo in the same rounds, as the median
+CPU time of ``--repeat`` interleaved rounds (the machine may be shared: the load average is
+printed at the start and the end); the square's time is broken down per stage
+(benchmarks/stages.py); the JIT compile's one-off cost is measured in fresh interpreters with an
+empty numba cache; the last lines compare each ratio with the issue's target.
 """
 
 import argparse
 import contextlib
 import io
 import os
+import statistics
 import sys
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import mujoco  # noqa: E402
+import stages  # noqa: E402
 from mujoco import batch as mjbatch  # noqa: E402
 
 from quadmfc import scenario  # noqa: E402
-from quadmfc.flight import sim
+from quadmfc.flight import sim  # noqa: E402
+from quadmfc.flight.engine import ENGINES  # noqa: E402
 from quadmfc.flight.vehicle import build_model  # noqa: E402
 from scripts import readme  # noqa: E402
 
 NO_DRAG = "aero.rotor_drag=false"
+TARGETS: list[tuple[str, float, float]] = []  # (what, value, at most; negative: at least)
 
 
 class StepTimer:
@@ -105,20 +117,70 @@ def single(quick: bool, repeat: int) -> None:
         mujoco.mj_resetDataKeyframe(model, d, key)
         mujoco.mj_step(model, d, nstep=steps)
 
-    fly = best(lambda: sim.fly(s, "ipd"), repeat)
     dry = scenario.load("square", [*(["duration_s=10"] if quick else []), NO_DRAG])
-    no_drag = best(lambda: sim.fly(dry, "ipd"), repeat)
-    py, c = best(bare_python, repeat), best(bare_c, repeat)
-    print(f"square, iPD, 1 flight, {s.duration_s:g} s = {steps} physics steps, no recording")
-    print(f"  flight loop          {fly * 1e3:8.1f} ms   {s.duration_s / fly:6.1f}x real time")
-    print(f"  without rotor drag   {no_drag * 1e3:8.1f} ms   drag costs {fly / no_drag - 1:+.0%}")
-    print(f"  bare mj_step, Python {py * 1e3:8.1f} ms   ({py / steps * 1e6:.2f} us/step)"
-          f"   ratio {fly / py:5.2f}")
-    print(f"  bare mj_step, C      {c * 1e3:8.1f} ms   ({c / steps * 1e6:.2f} us/step)"
-          f"   ratio {fly / c:5.2f}")
-    total, stepping = inside_step(lambda: sim.fly(s, "ipd"))
-    print(f"  of one flight's {total * 1e3:.1f} ms, {stepping * 1e3:.1f} ms inside Batch.step:"
-          f" loop / stepping = {total / stepping:.2f}")
+    py, c = medians([bare_python, bare_c], repeat)
+    print(f"square, iPD, 1 flight, {s.duration_s:g} s = {steps} physics steps, no recording; "
+          f"CPU times, medians of {repeat} rounds")
+    print(f"  bare mj_step, Python {py * 1e3:8.1f} ms   ({py / steps * 1e6:.2f} us/step)")
+    print(f"  bare mj_step, C      {c * 1e3:8.1f} ms   ({c / steps * 1e6:.2f} us/step)")
+    for engine in ENGINES:
+        fly, bare = medians([lambda e=engine: sim.fly(s, "ipd", engine=e), bare_c], repeat)
+        no_drag, bare_dry = medians([lambda e=engine: sim.fly(dry, "ipd", engine=e), bare_c],
+                                    repeat)
+        print(f"  {engine:5s} flight loop    {fly * 1e3:8.1f} ms   {s.duration_s / fly:6.1f}x "
+              f"real time (CPU)   ratio to bare C {fly / bare:5.2f}")
+        print(f"  {engine:5s} without drag   {no_drag * 1e3:8.1f} ms   ratio "
+              f"{no_drag / bare_dry:5.2f}   drag costs "
+              f"{fly / bare - no_drag / bare_dry:+.2f} x bare")
+        TARGETS.append((f"square, iPD, {engine}: flight / bare mj_step", fly / bare, 3.0))
+        if engine == "numba":
+            TARGETS.append(("square, iPD, numba: drag's share of the flight",
+                            fly / bare / (no_drag / bare_dry) - 1, 0.05))
+    for engine in ENGINES:
+        runs = [stages.breakdown(s, "ipd", engine) for _ in range(repeat)]
+        share = {k: statistics.median(parts[k] / total for total, parts in runs)
+                 for k in runs[0][1]}
+        print(f"  where a {engine} flight's time goes (wall clock, median shares of {repeat}): "
+              + ", ".join(f"{k} {v:.0%}" for k, v in share.items()))
+        if engine == "numba":
+            TARGETS.append(("square, iPD, numba: monitor + log copies, share of the flight",
+                            share[stages.MONITOR] + share[stages.SENSE], 0.10))
+
+
+def medians(fns, repeat: int) -> list[float]:
+    """The median CPU time of each of ``fns`` (this process's, all its threads), run in turn
+    ``repeat`` rounds: on a shared machine the others' load then stretches the wall clock but
+    hardly what a flight costs, and a load that comes and goes falls on all of them."""
+    times = [[] for _ in fns]
+    for _ in range(repeat):
+        for fn, out in zip(fns, times, strict=True):
+            t0 = time.process_time()
+            fn()
+            out.append(time.process_time() - t0)
+    return [statistics.median(t) for t in times]
+
+
+def compile_cost() -> None:
+    """The first flight in a fresh process with an empty numba cache (the compile), with the
+    cache filled, and on the numpy path: each a fresh interpreter flying hover 0.1 s."""
+    import subprocess
+    import tempfile
+
+    code = ("import time; t0 = time.perf_counter(); from quadmfc import scenario; "
+            "from quadmfc.flight import sim; sim.fly(scenario.load('square', "
+            "['duration_s=0.1']), 'ipd'); print(time.perf_counter() - t0)")
+    cache = tempfile.mkdtemp()
+
+    def first(engine: str) -> float:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache, "QUADMFC_ENGINE": engine}
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                             text=True, check=True)
+        return float(out.stdout.split()[-1])
+
+    cold, warm, numpy_path = first("numba"), first("numba"), first("numpy")
+    print(f"first flight in a fresh process: numba cold cache {cold:.2f} s, cached "
+          f"{warm:.2f} s, numpy {numpy_path:.2f} s: the JIT compile costs "
+          f"{cold - warm:.2f} s once, loading its cache {warm - numpy_path:+.2f} s a process")
 
 
 def batch(quick: bool, repeat: int, n: int) -> None:
@@ -135,20 +197,28 @@ def batch(quick: bool, repeat: int, n: int) -> None:
         for _ in range(steps // nstep):
             b.step(nstep=nstep)
 
-    fly = best(lambda: sim.fly(s, "ipd", n=n), repeat)
     dry = scenario.load("hover", [*(["duration_s=2"] if quick else []), NO_DRAG])
-    no_drag = best(lambda: sim.fly(dry, "ipd", n=n), repeat)
-    one = best(lambda: bare(steps), repeat)
-    sub = best(lambda: bare(s.rates.substeps), repeat)
     drone_s = n * s.duration_s
-    print(f"hover, iPD, {n} flights in one Batch on {threads} threads, {s.duration_s:g} s each")
-    print(f"  closed loop          {fly:8.2f} s   {drone_s / fly:9.0f} drone-s/s"
-          f"   {n * steps / fly / 1e6:5.2f} M drone-steps/s")
-    print(f"  without rotor drag   {no_drag:8.2f} s   drag costs {fly / no_drag - 1:+.0%}")
-    print(f"  bare Batch, 1 call   {one:8.2f} s   {drone_s / one:9.0f} drone-s/s"
-          f"   ratio {fly / one:5.2f}")
+    print(f"hover, iPD, {n} flights in one Batch on {threads} threads, {s.duration_s:g} s each;"
+          f" CPU times, medians of {repeat} rounds")
+    one, sub = medians([lambda: bare(steps), lambda: bare(s.rates.substeps)], repeat)
+    print(f"  bare Batch, 1 call   {one:8.2f} s   {drone_s / one:9.0f} drone-s/s")
     print(f"  bare Batch, {s.rates.substeps} steps/call {sub:6.2f} s   "
-          f"{drone_s / sub:9.0f} drone-s/s   ratio {fly / sub:5.2f}")
+          f"{drone_s / sub:9.0f} drone-s/s")
+    for engine in ENGINES:
+        fly, bare_one = medians([lambda e=engine: sim.fly(s, "ipd", n=n, engine=e),
+                                 lambda: bare(steps)], repeat)
+        no_drag, bare_dry = medians([lambda e=engine: sim.fly(dry, "ipd", n=n, engine=e),
+                                     lambda: bare(steps)], repeat)
+        print(f"  {engine:5s} closed loop  {fly:8.2f} s   {drone_s / fly:9.0f} drone-s/s"
+              f"   ratio to bare 1 call {fly / bare_one:5.2f}")
+        print(f"  {engine:5s} without drag {no_drag:8.2f} s   ratio {no_drag / bare_dry:5.2f}"
+              f"   drag costs {fly / bare_one - no_drag / bare_dry:+.2f} x bare")
+        TARGETS.append((f"hover x {n}, iPD, {engine}: batch / bare Batch.step",
+                        fly / bare_one, 1.15))
+        if engine == "numba":
+            TARGETS.append((f"hover x {n}, numba: drag's share",
+                            fly / bare_one / (no_drag / bare_dry) - 1, 0.05))
     total, stepping = inside_step(lambda: sim.fly(s, "ipd", n=n))
     print(f"  of the closed loop's {total:.2f} s, {stepping:.2f} s inside Batch.step:"
           f" loop / stepping = {total / stepping:.2f}")
@@ -194,6 +264,7 @@ def sweep_figures(flights: int) -> None:
           f"   {n * s.duration_s / total:6.0f} drone-s/s   peak RSS {rss:.2f} GB")
     print(f"  bare Batch.step      {t_bare:8.1f} s   (same batch size and steps, from hover)"
           f"   throughput ratio {t_bare / total:5.2f}")
+    TARGETS.append(("sweep: throughput / bare Batch.step's (at least)", t_bare / total, -0.9))
     print(f"  of the sweep's {total:.1f} s, {stepping:.1f} s inside Batch.step: "
           f"physics / sweep = {stepping / total:.2f}")
 
@@ -221,10 +292,15 @@ def main() -> None:
                         "100 with --quick)")
     p.add_argument("--scaling", action="store_true", help="the batch-size scaling table")
     p.add_argument("--docs", action="store_true", help="write the figures into docs/speed.md")
+    p.add_argument("--no-compile", action="store_true",
+                   help="skip the JIT compile cost (three fresh interpreters)")
     a = p.parse_args()
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
-        print(f"quadmfc benchmark, mujoco {mujoco.__version__}, {os.cpu_count()} CPUs")
+        print(f"quadmfc benchmark, mujoco {mujoco.__version__}, {os.cpu_count()} CPUs, load "
+              "average " + " ".join(f"{x:.1f}" for x in os.getloadavg()) + " at the start")
+        if not a.no_compile:
+            compile_cost()
         single(a.quick, a.repeat)
         batch(a.quick, a.repeat if a.quick else 1, a.flights)
         flights = a.sweep_flights if a.sweep_flights is not None else (
@@ -233,6 +309,12 @@ def main() -> None:
             sweep_figures(flights)
         if a.scaling:
             scaling()
+        print("targets (issue 16), each a ratio in this run; load average " + " ".join(
+            f"{x:.1f}" for x in os.getloadavg()) + " at the end")
+        for what, value, limit in TARGETS:
+            ok = value >= -limit if limit < 0 else value <= limit
+            print(f"  {what:62s} {value:6.2f}  {'at least' if limit < 0 else 'at most'} "
+                  f"{abs(limit):g}: {'met' if ok else 'NOT met'}")
     print(out.getvalue(), end="")
     if a.docs:
         readme.replace("speed", "```\n$ python benchmarks/speed.py\n" + out.getvalue() + "```",
