@@ -317,7 +317,8 @@ def main() -> None:
                   f"{abs(limit):g}: {'met' if ok else 'NOT met'}")
     print(out.getvalue(), end="")
     if a.docs:
-        readme.replace("speed", "```\n$ python benchmarks/speed.py\n" + out.getvalue() + "```",
+        command = " ".join(["python benchmarks/speed.py", *sys.argv[1:]])
+        readme.replace("speed", f"```\n$ {command}\n" + out.getvalue() + "```",
                        readme.README.parent / "docs" / "speed.md")
 
 

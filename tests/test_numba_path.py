@@ -134,3 +134,17 @@ def test_the_json_and_parquet_say_which_path_flew(tmp_path, monkeypatch):
             for e in engine.ENGINES]
     meta = pq.read_schema(export.export(logs, tmp_path / "x.parquet")).metadata
     assert json.loads(meta[b"quadmfc.engine"]) == ["numba", "numba", "numpy", "numpy"]
+
+
+def test_two_batches_in_threads_keep_their_own_flights():
+    """The kernels keep no process-wide state: two batches flown at once in threads (the
+    kernels release the GIL, so they do interleave) give the flights each gives alone."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    jobs = [(scenario.load("square", SHORT), "ipd", [1, 2]), (scenario.load("wind", SHORT),
+                                                             "pd", [3, 4, 5])]
+    with ThreadPoolExecutor(2) as pool:
+        logs = list(pool.map(lambda j: sim.fly(j[0], j[1], n=len(j[2]), seeds=j[2],
+                                               engine="numba"), jobs))
+    for (s, controller, seeds), log in zip(jobs, logs, strict=True):
+        same_flights(log, sim.fly(s, controller, n=len(seeds), seeds=seeds, engine="numpy"))
