@@ -131,3 +131,21 @@ def test_attitude_tick_is_the_two_stages(n):
         assert close(thrusts, mixer.mix(thrust, ref.update(quat, rates)))
         assert np.array_equal(sat, mixer.saturated) and anysat == mixer.any_saturated
         assert close(att.update(quat, rates), ref.update(quat, rates))  # the same integral
+
+
+@pytest.mark.parametrize("n", [1, 37])
+def test_lee_torque(n):
+    from quadmfc.controllers.lee import CompiledLeeAttitude, LeeAttitude
+
+    rng = np.random.default_rng(n + 7)
+    k_r, k_w = rng.uniform(0, 2, (n, 3)), rng.uniform(0, 0.3, (n, 3))
+    inertia = np.array(default().inertia_kgm2)
+    ref = LeeAttitude(k_r, k_w, inertia, n)
+    att = ref.compiled()
+    assert type(att) is CompiledLeeAttitude
+    for _ in range(10):
+        cmd = type("C", (), {"attitude": rng.uniform(-1.5, 1.5, (n, 3))})()
+        ref.set_target(cmd)
+        att.set_target(cmd)
+        quat, rates = quats(rng, n), rng.uniform(-8, 8, (n, 3))
+        assert close(att.update(quat, rates), ref.update(quat, rates))

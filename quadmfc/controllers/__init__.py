@@ -277,10 +277,14 @@ _add = np.add.reduce  # a sum without ndarray.sum's overhead, per tick
 
 def attitude_loop(ctrl: Any, params: Any, setup: Setup, compiled: bool = False) -> AttitudeLoop:
     """The controller's own attitude loop if it has one, else the cascaded attitude PID
-    (``compiled``: its compiled twin, the same torques)."""
+    (``compiled``: the built-ins' compiled twins, the same torques)."""
     own = getattr(ctrl, "attitude_loop", None)
     if own is not None:
-        return own(params, setup)
+        loop = own(params, setup)
+        if compiled and type(loop).__module__.startswith("quadmfc.") and hasattr(
+                loop, "compiled"):  # a built-in's own loop (Lee's) has a compiled twin
+            loop = loop.compiled()
+        return loop
     from quadmfc.flight.attitude import AttitudeController, CompiledAttitudeController
 
     cls = CompiledAttitudeController if compiled else AttitudeController

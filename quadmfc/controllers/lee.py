@@ -80,9 +80,31 @@ class LeeAttitude:
         q_e = error_quaternion(self._target, quat)
         return 2.0 * q_e[:, :1] * q_e[:, 1:]
 
+    def compiled(self) -> "CompiledLeeAttitude":
+        """Its compiled twin (the loop's ``numba`` path), from the same gains."""
+        return CompiledLeeAttitude(-self._minus_k_r, self._k_w, self._inertia, len(self._target))
+
     def update(self, quat: np.ndarray, rates: np.ndarray) -> np.ndarray:
         gyro = np.cross(rates, self._inertia * rates)
         return self._minus_k_r * self.attitude_error(quat) - self._k_w * rates + gyro
+
+
+class CompiledLeeAttitude(LeeAttitude):
+    """:class:`LeeAttitude` with ``update`` compiled (:func:`quadmfc.flight.kernels.lee_torque`):
+    the same torques, bit for bit."""
+
+    def __init__(self, k_r: np.ndarray, k_w: np.ndarray, inertia: np.ndarray, n: int):
+        super().__init__(k_r, k_w, inertia, n)
+        from quadmfc.flight import kernels
+
+        self._kernel = kernels.lee_torque
+        self._rows = tuple(np.ascontiguousarray(np.broadcast_to(x, (n, 3)), dtype=float)
+                           for x in (self._minus_k_r, self._k_w, self._inertia))
+
+    def update(self, quat: np.ndarray, rates: np.ndarray) -> np.ndarray:
+        out = np.empty((len(quat), 3))
+        self._kernel(self._target, quat, rates, *self._rows, out)
+        return out
 
 
 class Lee:

@@ -9,7 +9,8 @@ compiled ``atan2`` differs from numpy's by an ulp now and then. No ``fastmath``:
 reorder the additions. Division follows numpy (``error_model='numpy'``: 0/0 is NaN, no raise).
 
 The twins: :func:`attitude_torque` is :meth:`quadmfc.flight.attitude.AttitudeController.update`,
-:func:`mix` is :meth:`quadmfc.flight.mixer.Mixer.mix`, :func:`lag_constants` the motor lag's
+:func:`lee_torque` :meth:`quadmfc.controllers.lee.LeeAttitude.update`, :func:`mix` is
+:meth:`quadmfc.flight.mixer.Mixer.mix`, :func:`lag_constants` the motor lag's
 up/down choice of :meth:`quadmfc.flight.plant.Plant.step`, :func:`rotor_wrench`
 :meth:`quadmfc.world.forces.aero.AirDrag.rotor_wrench`; :func:`attitude_tick` is the two
 first in one call (what :class:`quadmfc.flight.loop.Loop` runs per attitude tick on the compiled
@@ -75,6 +76,29 @@ def attitude_torque(target, quat, rates, k_rate, minus_k_angle, max_rate, ki_dt,
                                        -i_limit[i, a], i_limit[i, a])
                 torque += integral[i, a]
             out[i, a] = torque
+
+
+@numba.njit(**_JIT)
+def lee_torque(target, quat, rates, minus_k_r, k_w, inertia, out):
+    """Lee et al.'s SO(3) attitude law: body torques ``out`` (n, 3) N m =
+    -k_R e_R - k_w omega + omega x J omega, e_R = 2 w_e v_e of q_e = conj(q_d) q (``target``
+    (n, 4, 4) as for :func:`attitude_torque`), ``quat`` (n, 4) w x y z, ``rates`` (n, 3) rad/s
+    body; gains and the inertia's diagonal (n, 3)."""
+    q_err = np.empty(4)
+    jw = np.empty(3)
+    for i in range(quat.shape[0]):
+        for r in range(4):
+            acc = target[i, r, 0] * quat[i, 0]
+            for c in range(1, 4):
+                acc += target[i, r, c] * quat[i, c]
+            q_err[r] = acc
+        w2 = 2.0 * q_err[0]
+        for a in range(3):
+            jw[a] = inertia[i, a] * rates[i, a]
+        for a in range(3):
+            b, c = (a + 1) % 3, (a + 2) % 3
+            gyro = rates[i, b] * jw[c] - rates[i, c] * jw[b]
+            out[i, a] = (minus_k_r[i, a] * (w2 * q_err[a + 1]) - k_w[i, a] * rates[i, a]) + gyro
 
 
 @numba.njit(**_JIT)
