@@ -29,7 +29,7 @@ def fly(
     noise; ``payload_mass_kg`` (default: the scenario's) gives each flight its own payload, a
     per-flight model field of the batch. ``options`` are :func:`fly_flights`'s (``nthread``,
     ``progress``, ``force_models``, ``sensor_effects``, ``attitude_effects``, ``rotors``,
-    ``contract``). The flights are those of :class:`Loop` stepped to their end.
+    ``contract``, ``engine``). The flights are those of :class:`Loop` stepped to their end.
     """
     return run_to_end(Loop(scenario, controller, n, seeds, payload_mass_kg, **options))
 
@@ -44,6 +44,7 @@ def fly_flights(
     attitude_effects: Sequence[sensors.AttitudeEffect] = (),
     rotors: actuators.PerFlight | None = None,
     contract: bool = True,
+    engine: str | None = None,
 ) -> FlightLog:
     """Fly one batch: flight i flies ``flights[i]``, which may differ from the others only in
     per-flight keys (:mod:`quadmfc.flight.population`: seed, payload mass, nominal mass, tilt limit,
@@ -54,6 +55,9 @@ def fly_flights(
     attitude-rate ones. ``rotors`` (default: the scenario's ``[actuators]`` and
     ``[[motor_fault]]`` for every flight) gives each flight its own rotors
     (:class:`quadmfc.world.actuators.PerFlight`). ``progress(fraction)`` is called now and then.
+    ``engine`` chooses the path that flies the attitude ticks, ``"numba"`` (compiled) or
+    ``"numpy"``, the same flights (default: ``QUADMFC_ENGINE``, else numba:
+    :mod:`quadmfc.flight.engine`).
     Ctrl-C ends the flights where they are and raises :class:`FlightInterrupted`, whose ``log``
     holds them (status ``interrupted``). Bad arguments raise one :class:`ConfigError` naming
     them, before anything is built: every flight is validated (the first in full, the others in
@@ -72,5 +76,5 @@ def fly_flights(
     return run_to_end(Loop.from_flights(
         flights, controller, nthread=nthread, progress=progress, force_models=force_models,
         sensor_effects=sensor_effects, attitude_effects=attitude_effects, rotors=rotors,
-        contract=contract))
+        contract=contract, engine=engine))
 
