@@ -70,6 +70,8 @@ def test_bundled_flight_is_compiled_by_default(monkeypatch):
     assert sim.fly(scenario.load("hover", SHORT), "pd").engine == "numba"
     monkeypatch.setenv(engine.ENV, "numpy")
     assert sim.fly(scenario.load("hover", SHORT), "pd").engine == "numpy"
+    assert sim.fly_flights([scenario.load("hover", SHORT)], "pd",
+                           engine="numba").engine == "numba"  # the option beats the variable
 
 
 @pytest.mark.parametrize("bad", ["", "jax", "NUMBA", 3, None.__class__])

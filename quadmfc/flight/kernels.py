@@ -51,6 +51,16 @@ def _clip(x, lo, hi):
     return _hi(_lo(x, lo), hi)
 
 
+@numba.njit(**_JIT, inline="always")
+def _error_quaternion(target, quat, i, out):
+    """``out`` (4,) = conj(q_d) (x) q of row ``i``: quadmfc.flight.attitude.error_quaternion."""
+    for r in range(4):
+        acc = target[i, r, 0] * quat[i, 0]
+        for c in range(1, 4):
+            acc += target[i, r, c] * quat[i, c]
+        out[r] = acc
+
+
 @numba.njit(**_JIT)
 def attitude_torque(target, quat, rates, k_rate, minus_k_angle, max_rate, ki_dt, i_limit,
                     integral, use_integral, out):
@@ -60,11 +70,7 @@ def attitude_torque(target, quat, rates, k_rate, minus_k_angle, max_rate, ki_dt,
     advanced in place when ``use_integral``."""
     q_err = np.empty(4)
     for i in range(quat.shape[0]):
-        for r in range(4):
-            acc = target[i, r, 0] * quat[i, 0]
-            for c in range(1, 4):
-                acc += target[i, r, c] * quat[i, c]
-            q_err[r] = acc
+        _error_quaternion(target, quat, i, q_err)
         sign = math.copysign(2.0, q_err[0])
         m = max_rate[i]
         for a in range(3):
@@ -87,11 +93,7 @@ def lee_torque(target, quat, rates, minus_k_r, k_w, inertia, out):
     q_err = np.empty(4)
     jw = np.empty(3)
     for i in range(quat.shape[0]):
-        for r in range(4):
-            acc = target[i, r, 0] * quat[i, 0]
-            for c in range(1, 4):
-                acc += target[i, r, c] * quat[i, c]
-            q_err[r] = acc
+        _error_quaternion(target, quat, i, q_err)
         w2 = 2.0 * q_err[0]
         for a in range(3):
             jw[a] = inertia[i, a] * rates[i, a]
