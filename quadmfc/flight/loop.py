@@ -42,9 +42,11 @@ from quadmfc import controllers
 from quadmfc.controllers.contract import ensure_contract
 from quadmfc.flight import population
 from quadmfc.flight.attitude import euler_from_quat
+from quadmfc.flight.engine import attitude_tick
+from quadmfc.flight.engine import choose as choose_engine
 from quadmfc.flight.flightlog import CONTROLLER_ERROR, INTERRUPTED, Event, FlightLog, Status
 from quadmfc.flight.memory import Log, batch_bytes, logged_signals
-from quadmfc.flight.mixer import Mixer
+from quadmfc.flight.mixer import CompiledMixer, Mixer
 from quadmfc.flight.monitor import Monitor
 from quadmfc.flight.plant import Plant
 from quadmfc.flight.reference import demand, sample
@@ -163,6 +165,7 @@ class Loop:
         rotors: actuators.PerFlight | None = None,
         contract: bool = True,
         replace_forces: bool = True,
+        engine: str | None = None,
     ) -> None:
         """Build every stage for ``flights`` (see :func:`fly_flights`), up to tick 0."""
         if (isinstance(flights, Scenario | str | bytes) or not isinstance(flights, Sequence)
@@ -186,7 +189,9 @@ class Loop:
         self._again = dict(controller=controller, nthread=nthread, progress=progress,
                            force_models=force_models, sensor_effects=sensor_effects,
                            attitude_effects=attitude_effects, rotors=rotors, contract=contract,
-                           replace_forces=replace_forces)
+                           replace_forces=replace_forces, engine=engine)
+        engine = choose_engine(engine)
+        compiled = engine == "numba"
         entry = s.controller[controller]
         masses = np.array([f.payload.mass_kg for f in flights])
         cls = controllers.resolve(entry.kind)
@@ -200,9 +205,13 @@ class Loop:
                   batch_bytes(s, controller, n, given))
 
         world = WorldSetup(n, tuple(f.seed for f in flights), r, s.duration_s, n_ticks, default())
-        models = forces.combined(forces.build(flights, world), force_models, replace_forces)
+        built = forces.build(flights, world)
+        for model in built if compiled else ():
+            if hasattr(model, "compile"):  # a built-in model's compiled twin
+                model.compile()
+        models = forces.combined(built, force_models, replace_forces)
         plant = Plant(s, masses, bool(np.any(masses != s.payload.mass_kg)), nthread, models,
-                      rotors, flights)
+                      rotors, flights, compiled)
         v = plant.vehicle
         setup = controllers.Setup(
             n=n, dt=r.pos_dt, attitude_dt=r.ctrl_dt,
@@ -224,7 +233,7 @@ class Loop:
             ctrl.reset(plant.qpos[:, 0:3].copy(), plant.qvel[:, 0:3].copy(),
                        plant.act.sum(axis=1))
             hook = "attitude_loop"
-            att = controllers.attitude_loop(ctrl, s.attitude, setup)
+            att = controllers.attitude_loop(ctrl, s.attitude, setup, compiled)
         except controllers.CONTAINED as err:
             _controller_error(mon, range(n), 0.0, f"{controllers.error_summary(err)} in {hook}")
         log.data["t"][:] = t
@@ -235,7 +244,10 @@ class Loop:
         self._s, self._n, self._n_ticks, self._A = s, n, n_ticks, r.attitude_per_position
         self._pos_dt, self._ctrl_dt = r.pos_dt, r.ctrl_dt
         self._log, self._d, self._mon, self._traj, self._time = log, log.data, mon, traj, t
-        self._plant, self._ctrl, self._att, self._mixer = plant, ctrl, att, Mixer(v.geometry)
+        self._plant, self._ctrl, self._att = plant, ctrl, att
+        self._mixer = CompiledMixer(v.geometry, n) if compiled else Mixer(v.geometry)
+        self._engine = engine
+        self._fused = attitude_tick(att, self._mixer) if compiled else None
         self._thrust_max = v.thrust_max_n
         self._effects: tuple = ()
         self._att_effects: tuple = ()
@@ -454,11 +466,17 @@ class Loop:
             self._all_failed(tk, f"{controllers.error_summary(err)} in attitude_loop")
             return
         quat, rates = self._meas.quat, self._meas.omega
+        fused, thrust, n = self._fused, np.asarray(cmd.thrust, dtype=float), self._n
         for j in range(self._A):
             if j or not att_effects:  # tick 0's measured sample was taken when sensing
                 quat, rates = body_quat, body_rates
                 for effect in att_effects:
                     quat, rates = effect.apply(k_att + j, quat, rates)
+            if fused is not None:  # the compiled built-ins in one call, then the physics
+                thrusts = np.empty((n, 4))
+                fused(quat, rates, thrust, sat_now, thrusts)
+                plant.step(tk + j * ctrl_dt, thrusts, ids)
+                continue
             try:
                 torque = att.update(quat, rates)
             except controllers.CONTAINED as err:
@@ -586,7 +604,7 @@ class Loop:
             flights=self._flights, controller=self._controller, kind=self._kind,
             vehicle=self._plant.vehicle, signals=self._log.signals,
             data=MappingProxyType(data), status=status,
-            events=tuple(sorted(self._mon.events, key=lambda e: e.t_s)),
+            events=tuple(sorted(self._mon.events, key=lambda e: e.t_s)), engine=self._engine,
         )
 
     # -- the given inputs ---------------------------------------------------------------------

@@ -59,7 +59,7 @@ class Plant:
     def __init__(self, s: Scenario, masses: np.ndarray, per_flight_mass: bool,
                  nthread: int | None, forces: Sequence[ForceModel] = (),
                  rotors: actuators_mod.PerFlight | None = None,
-                 flights: Sequence[Scenario] | None = None):
+                 flights: Sequence[Scenario] | None = None, compiled: bool = False):
         """``s`` the batch's shared scenario (rates, model, start), ``masses`` (n,) payload kg
         (``per_flight_mass``: they differ from ``s``'s), ``rotors`` the flights' rotors (default:
         from ``flights``, one scenario per flight, each with its own ``[actuators]`` and
@@ -80,11 +80,20 @@ class Plant:
         # the accelerometer's reading, like qacc that of the last physics step
         self.specific_force = b.sensor("accelerometer").data
         self._tau = b.expand("actuator_dynprm")
+        self._tau_now = self._tau[:, :, 0]  # a view: the lag constants the next tick flies
         v = self.vehicle
         if rotors is None:
             rotors = actuators_mod.from_scenario(flights or [s] * n, v.tau_up_s, v.tau_down_s)
         self.rotors = rotors
         self._tau_up, self._tau_down = rotors.tau_up_s, rotors.tau_down_s
+        self._lag = None  # the compiled up/down choice (``compiled``), else numpy's
+        if compiled:
+            from quadmfc.flight import kernels
+
+            self._lag = kernels.lag_constants
+            self._tau_up, self._tau_down = (np.ascontiguousarray(np.broadcast_to(
+                x, (n, actuators_mod.N_ROTORS)), dtype=float) for x in (self._tau_up,
+                                                                       self._tau_down))
         self._gains = (None if rotors.nominal_gain else
                        actuators_mod.Gains(rotors, b.expand("actuator_gainprm")[:, :, 0]))
         self._body = self.model.body(BODY).id
@@ -131,7 +140,10 @@ class Plant:
         (None: all) one attitude tick, with the motor lag's up/down constant chosen per rotor
         and the force models' wrenches."""
         self.ctrl[:] = thrusts
-        self._tau[:, :, 0] = np.where(thrusts > self.act, self._tau_up, self._tau_down)
+        if self._lag is None:
+            self._tau_now[:] = np.where(thrusts > self.act, self._tau_up, self._tau_down)
+        else:
+            self._lag(thrusts, self.act, self._tau_up, self._tau_down, self._tau_now)
         if self._gains is not None:
             self._gains.update(t)
         if not self.forces:

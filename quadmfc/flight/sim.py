@@ -35,8 +35,8 @@ def fly(
     ``payload_mass_kg`` are shorthands for ``vary={"seed": ..., "payload.mass_kg": ...}``
     (default: the scenario's for every flight; one of the two forms per key). ``options`` are
     :func:`fly_flights`'s (``nthread``, ``progress``, ``force_models``, ``replace_forces``,
-    ``sensor_effects``, ``attitude_effects``, ``rotors``, ``contract``). The flights are those
-    of :class:`Loop` stepped to their end.
+    ``sensor_effects``, ``attitude_effects``, ``rotors``, ``contract``, ``engine``). The flights
+    are those of :class:`Loop` stepped to their end.
     """
     return run_to_end(Loop(scenario, controller, n, seeds, payload_mass_kg, vary, **options))
 
@@ -52,6 +52,7 @@ def fly_flights(
     rotors: actuators.PerFlight | None = None,
     contract: bool = True,
     replace_forces: bool = True,
+    engine: str | None = None,
 ) -> FlightLog:
     """Fly one batch: flight i flies ``flights[i]``, which may differ from the others only in
     per-flight keys (:data:`quadmfc.flight.population.PER_FLIGHT`: seed, payload and nominal
@@ -66,7 +67,9 @@ def fly_flights(
     ``attitude_effects`` to its attitude-rate ones. ``rotors``
     (:class:`quadmfc.world.actuators.PerFlight`; default: each flight's own ``[actuators]``
     and ``[[motor_fault]]``) replaces the flights' rotors. ``progress(fraction)`` is called
-    now and then. Ctrl-C ends the flights where they are and raises
+    now and then. ``engine`` chooses the path that flies the attitude ticks, ``"numba"``
+    (compiled) or ``"numpy"``, the same flights (default: ``QUADMFC_ENGINE``, else numba:
+    :mod:`quadmfc.flight.engine`). Ctrl-C ends the flights where they are and raises
     :class:`FlightInterrupted`, whose ``log`` holds them (status ``interrupted``). Bad
     arguments raise one :class:`ConfigError` naming them, before anything is built: every
     flight is validated (the first in full, the others in the parts they do not share with it,
@@ -85,5 +88,5 @@ def fly_flights(
     return run_to_end(Loop.from_flights(
         flights, controller, nthread=nthread, progress=progress, force_models=force_models,
         sensor_effects=sensor_effects, attitude_effects=attitude_effects, rotors=rotors,
-        contract=contract, replace_forces=replace_forces))
+        contract=contract, replace_forces=replace_forces, engine=engine))
 
