@@ -25,3 +25,8 @@ def model_path() -> Path:
 def scenarios_dir() -> Path:
     """The folder of bundled scenario TOML files."""
     return _data_dir("scenarios")
+
+
+def policy_path(name: str) -> Path:
+    """A shipped policy file, ``policies/NAME.npz`` (the package's own data)."""
+    return _PACKAGE / "data" / "policies" / f"{name}.npz"

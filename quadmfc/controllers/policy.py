@@ -1,0 +1,211 @@
+"""A learned policy as a position controller: a numpy MLP read from an ``.npz``.
+
+The observation (layout :data:`LAYOUT_VERSION`) and the action's scaling are those of the
+environments (:mod:`quadmfc.envs.tasks` documents them, and builds both with
+:func:`observation` and :func:`attitude_command`), so a policy trained there flies here as it
+was trained: every position period, the measurement and reference become an observation,
+normalised ``clip((o - mean) / sqrt(var + eps), -clip, clip)``, the MLP's output (the action's
+mean, clipped to [-1, 1]) becomes the command.
+
+The file (``numpy.savez``, read with ``allow_pickle=False``: numbers and strings only):
+``format`` ("quadmfc-policy"), ``layout_version``, ``mode`` ("attitude": the only one that
+flies as a controller), ``lookahead`` (0: a controller sees the reference of its tick only),
+``n_layers``, ``W0, b0, ...`` (``W`` shaped (inputs, outputs)), ``activations`` (one per layer:
+``tanh``, ``relu`` or ``identity``), ``obs_mean``, ``obs_var``, ``obs_clip``, ``obs_eps``, and
+``provenance`` (JSON: the training command, seed, steps and versions).
+
+Each layer is evaluated input by input (a sum of rows in a fixed order, not a matrix product
+whose rounding depends on the batch): a flight in a batch is the same flight alone, bit for bit.
+"""
+
+import functools
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from quadmfc.contracts import Command, Measurement, Reference, Setup
+from quadmfc.flight.vehicle import G
+from quadmfc.schema import ConfigError, param, positive
+
+LAYOUT_VERSION = 1
+BASE_SIZE = 19  # the observation's entries before the look-ahead points and the last action
+ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0), "identity": lambda x: x}
+SHIPPED = "ppo"  # the policy file that ships in the package: quadmfc/data/policies/ppo.npz
+
+
+def observation(pos: np.ndarray, vel: np.ndarray, quat: np.ndarray, omega: np.ndarray,
+                ref: Reference, ahead: list[np.ndarray], last: np.ndarray) -> np.ndarray:
+    """(n, 19 + 3 L + 4): the measured ``pos``, ``vel`` (n, 3) world, ``quat`` (n, 4) w x y z,
+    ``omega`` (n, 3) body, the reference ``ref`` of the tick, the look-ahead reference points
+    ``ahead`` (each (3,) m, world) and the ``last`` action (n, 4); see the module's doc."""
+    n = pos.shape[0]
+    o = np.empty((n, BASE_SIZE + 3 * len(ahead) + 4))
+    o[:, 0:3] = pos - ref.pos
+    o[:, 3:6] = vel - ref.vel
+    o[:, 6:10] = quat
+    o[:, 10:13] = omega
+    o[:, 13:16] = ref.vel
+    o[:, 16:19] = ref.acc
+    for q, point in enumerate(ahead):
+        o[:, BASE_SIZE + 3 * q:BASE_SIZE + 3 * q + 3] = point - pos
+    o[:, -4:] = last
+    return o
+
+
+def attitude_command(a: np.ndarray, mass: np.ndarray | float, tilt: np.ndarray | float,
+                     yaw: float) -> Command:
+    """The command of actions ``a`` (n, 4) in [-1, 1]: thrust ``m g (1 + a0)`` N with the
+    nominal ``mass`` (kg), roll and pitch ``a1, a2`` times ``tilt`` (rad), yaw ``yaw + a3 pi``
+    (rad); its acceleration (m/s^2, world) is the thrust over the nominal mass along the
+    commanded body z, minus g."""
+    mass = np.broadcast_to(np.asarray(mass, dtype=float), a.shape[:1])
+    tilt = np.broadcast_to(np.asarray(tilt, dtype=float), a.shape[:1])
+    thrust = mass * G * (1.0 + a[:, 0])
+    att = np.empty((a.shape[0], 3))
+    att[:, 0] = a[:, 1] * tilt
+    att[:, 1] = a[:, 2] * tilt
+    att[:, 2] = yaw + a[:, 3] * np.pi
+    return Command(thrust, att, acceleration(thrust, att, mass))
+
+
+def acceleration(thrust: np.ndarray, att: np.ndarray, mass: np.ndarray) -> np.ndarray:
+    """(n, 3) m/s^2, world: ``thrust`` (n,) N over ``mass`` (n,) kg along the body z axis of
+    the ZYX angles ``att`` (n, 3) rad, minus g."""
+    r, p, y = att[:, 0], att[:, 1], att[:, 2]
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    z = np.stack([cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr], axis=1)
+    out = z * (thrust / mass)[:, None]
+    out[:, 2] -= G
+    return out
+
+
+@dataclass(frozen=True)
+class MLP:
+    """The policy read from a file: layers, activations, observation normalisation."""
+
+    weights: tuple[np.ndarray, ...]
+    biases: tuple[np.ndarray, ...]
+    activations: tuple[str, ...]
+    obs_mean: np.ndarray
+    obs_var: np.ndarray
+    obs_clip: float
+    obs_eps: float
+    mode: str
+    lookahead: int
+    provenance: str
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Actions (n, 4) in [-1, 1] of observations (n, d), row by row alike."""
+        x = np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + self.obs_eps),
+                    -self.obs_clip, self.obs_clip)
+        for w, b, f in zip(self.weights, self.biases, self.activations, strict=True):
+            y = np.broadcast_to(b, (x.shape[0], b.size)).copy()
+            for j in range(w.shape[0]):  # a fixed order of sums, whatever the batch
+                y += x[:, j:j + 1] * w[j]
+            x = ACTIVATIONS[f](y)
+        return np.clip(x, -1.0, 1.0)
+
+
+def path_of(file: str) -> Path:
+    """The file a ``file`` parameter names: ``ppo`` the shipped policy, else a path."""
+    if file == SHIPPED:
+        from quadmfc.resources import policy_path
+
+        return policy_path(SHIPPED)
+    return Path(file)
+
+
+@functools.lru_cache(maxsize=8)
+def load(file: str) -> MLP:
+    """The policy of ``file`` (see :func:`path_of`); ConfigError naming what is wrong."""
+    path = path_of(file)
+    where = f"policy {path}"
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    except (OSError, ValueError, EOFError) as err:
+        raise ConfigError(where, "file", f"cannot read it: {err}") from None
+    try:
+        if str(data["format"]) != "quadmfc-policy":
+            raise ConfigError(where, "format", f"got {str(data['format'])!r}, expected "
+                              "'quadmfc-policy'")
+        version = int(data["layout_version"])
+        if version != LAYOUT_VERSION:
+            raise ConfigError(where, "layout_version", f"got {version}, expected "
+                              f"{LAYOUT_VERSION} (this quadmfc's observation layout)")
+        n_layers = int(data["n_layers"])
+        weights = tuple(np.asarray(data[f"W{i}"], dtype=float) for i in range(n_layers))
+        biases = tuple(np.asarray(data[f"b{i}"], dtype=float) for i in range(n_layers))
+        mlp = MLP(weights, biases, tuple(str(a) for a in data["activations"]),
+                  np.asarray(data["obs_mean"], dtype=float),
+                  np.asarray(data["obs_var"], dtype=float), float(data["obs_clip"]),
+                  float(data["obs_eps"]), str(data["mode"]), int(data["lookahead"]),
+                  str(data["provenance"]))
+    except KeyError as err:
+        raise ConfigError(where, str(err.args[0]), "missing from the file") from None
+    d = BASE_SIZE + 3 * mlp.lookahead + 4
+    shapes_ok = (len(mlp.activations) == n_layers >= 1 and weights[0].shape[0] == d
+                 and weights[-1].shape[1] == 4 and mlp.obs_mean.shape == (d,)
+                 and mlp.obs_var.shape == (d,)
+                 and all(w.ndim == 2 and b.shape == (w.shape[1],)
+                         for w, b in zip(weights, biases, strict=True))
+                 and all(a.shape[1] == b.shape[0] for a, b in zip(weights[:-1], weights[1:],
+                                                              strict=True)))
+    if not shapes_ok:
+        raise ConfigError(where, "W0", "the layers' shapes do not chain from the "
+                          f"observation ({d}) to the action (4)")
+    if any(a not in ACTIVATIONS for a in mlp.activations):
+        raise ConfigError(where, "activations", f"got {list(mlp.activations)}, expected "
+                          + ", ".join(ACTIVATIONS))
+    arrays = (*weights, *biases, mlp.obs_mean, mlp.obs_var)
+    if not all(np.isfinite(a).all() for a in arrays) or (mlp.obs_var < 0).any():
+        raise ConfigError(where, "W0", "the file holds numbers that are not finite (or a "
+                          "negative variance)")
+    if mlp.mode != "attitude" or mlp.lookahead:
+        raise ConfigError(where, "mode", f"got mode {mlp.mode!r} with {mlp.lookahead} "
+                          "look-ahead points: a controller flies mode 'attitude' without "
+                          "look-ahead (it sees its tick's reference only)")
+    return mlp
+
+
+def provenance(file: str) -> dict:
+    """The training provenance recorded in the policy ``file`` (JSON)."""
+    return json.loads(load(file).provenance)
+
+
+def _policy_file(v: str) -> bool:
+    return isinstance(v, str) and bool(v)
+
+
+@dataclass(frozen=True)
+class PolicyParams:
+    file: str = param(SHIPPED, "the policy: a .npz path, or 'ppo' (the shipped one)",
+                      _policy_file, "a .npz path or 'ppo'", per_flight=False)
+    action_scale: float = param(1.0, "scales the policy's actions before their mapping to "
+                                "thrust and tilt (1: as trained), -", positive, "a positive "
+                                "number")
+
+
+class Policy:
+    """A learned policy (numpy MLP, .npz; the shipped one is PPO's)."""
+
+    Params = PolicyParams
+
+    def __init__(self, params: PolicyParams, setup: Setup):
+        self.mlp = load(params.file)
+        self.scale = np.asarray(params.action_scale, dtype=float)
+        self.setup = setup
+        self.last = np.zeros((setup.n, 4))
+
+    def reset(self, pos: np.ndarray, vel: np.ndarray, thrust: np.ndarray) -> None:
+        self.last = np.zeros((self.setup.n, 4))
+
+    def update(self, meas: Measurement, ref: Reference) -> Command:
+        obs = observation(meas.pos, meas.vel, meas.quat, meas.omega, ref, [], self.last)
+        scale = self.scale[:, None] if self.scale.ndim == 1 else self.scale
+        a = np.clip(self.mlp.act(obs) * scale, -1.0, 1.0)
+        self.last = a
+        s = self.setup
+        return attitude_command(a, s.nominal_mass_kg, s.tilt_max_rad, ref.yaw)
