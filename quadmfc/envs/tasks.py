@@ -120,7 +120,11 @@ class Task:
                    axes)
         base = scenario.load(scenario_name, overrides)
         for axis in axes:  # each key exists and takes its distribution's values
-            flight(task, base, {axis.key: _draw(axis, np.random.default_rng(0))})
+            try:
+                f = flight(task, base, {axis.key: _draw(axis, np.random.default_rng(0))})
+                scenario.validate(f, "randomize", base)
+            except ConfigError as err:
+                raise ConfigError(where, f"randomize {axis.key}", str(err)) from None
         return task
 
 
@@ -151,7 +155,8 @@ def _draw(axis: Axis, rng: np.random.Generator) -> Any:
 
 def flight(task: Task, base: scenario.Scenario, draws: dict[str, Any]) -> scenario.Scenario:
     """The scenario of one flight: ``base`` with the drawn values (per-flight keys replaced,
-    the others parsed as overrides, validated). The seam where ``Loop(vary=...)`` would go."""
+    the others parsed as overrides; the Loop validates it). The seam where ``Loop(vary=...)``
+    would go."""
     out, sets = base, []
     for key, value in draws.items():
         if key in REPLACED:
@@ -167,7 +172,6 @@ def flight(task: Task, base: scenario.Scenario, draws: dict[str, Any]) -> scenar
         structural = scenario.load(task.scenario, [*task.overrides, *sets])
         out = dataclasses.replace(structural, seed=out.seed, payload=out.payload,
                                   limits=out.limits)
-    scenario.validate(out, "randomize", base)
     return out
 
 
@@ -188,6 +192,7 @@ class Episodes:
         self.obs = np.zeros((n, self.size))
         self.last = np.zeros((n, 4))
         self.cohort: list[_Cohort | None] = [None] * n
+        self.draws: list[dict[str, Any]] = [{}] * n  # each row's episode: its seed and draws
         self.cohorts: list[_Cohort] = []
 
     def seed(self, rows: Sequence[int], seeds: Sequence[int | None]) -> None:
@@ -206,6 +211,7 @@ class Episodes:
             for axis in self.task.randomize:
                 draws[axis.key] = _draw(axis, rng)
             f = flight(self.task, self.base, draws)
+            self.draws[i] = draws
             flights.append(f)
             structural = tuple((k, repr(v)) for k, v in draws.items() if k not in REPLACED)
             groups.setdefault(structural, []).append((i, f))

@@ -37,8 +37,11 @@ def _info(status) -> dict:
 
 class TrackEnv(gymnasium.Env):
     """One tracking task (see :mod:`quadmfc.envs.tasks`): an episode is the scenario flown from
-    its start; truncated at its end, terminated where the monitor ends the flight. ``info``
-    at the end holds the flight's ``status`` (:mod:`quadmfc.flight.flightlog`'s names)."""
+    its start; truncated at its end, terminated where the monitor ends the flight. ``reset``'s
+    info holds the episode's flight ``seed`` and randomised values (by key); ``step``'s at the
+    end the flight's ``status`` (:mod:`quadmfc.flight.flightlog`'s names) and ``message``
+    (known once the Loop is over: a flight of a vector environment ended before its batch
+    has ``""``)."""
 
     metadata = {"render_modes": []}
 
@@ -57,7 +60,7 @@ class TrackEnv(gymnasium.Env):
             self._eps.rngs[0] = self.np_random
         self._eps.reset([0])
         self._over = False
-        return self._eps.obs[0].copy(), {}
+        return self._eps.obs[0].copy(), dict(self._eps.draws[0])
 
     def step(self, action):
         if self._over:
@@ -112,7 +115,7 @@ class TrackVectorEnv(VectorEnv):
         self._eps.reset(range(n))
         self._ended[:] = False
         self._started = True
-        return self._eps.obs.copy(), {}
+        return self._eps.obs.copy(), self._draws(range(n))
 
     def step(self, actions):
         if not self._started:
@@ -120,16 +123,30 @@ class TrackVectorEnv(VectorEnv):
         a = _actions(actions, (self.num_envs, 4))
         again = np.flatnonzero(self._ended)
         reward, term, trunc, status = self._eps.step(a)
+        info: dict = {}
         if again.size:  # next-step autoreset: these rows start again, their action ignored
             self._eps.reset(again)
             reward[again], term[again], trunc[again] = 0.0, False, False
+            info = self._draws(again)
         self._ended = term | trunc
-        info: dict = {}
         ended = np.flatnonzero(self._ended)
         if ended.size:
             names = np.full(self.num_envs, "", dtype=object)
             for i in ended:
                 if status[i] is not None:
                     names[i] = status[i].code
-            info = {"status": names, "_status": self._ended.copy()}
+            info.update(status=names, _status=self._ended.copy())
         return self._eps.obs.copy(), reward, term, trunc, info
+
+    def _draws(self, rows) -> dict:
+        """The info of rows that started an episode: each key's values (seed and draws)."""
+        n, rows = self.num_envs, list(rows)
+        mask = np.zeros(n, dtype=bool)
+        mask[rows] = True
+        out: dict = {}
+        for key in self._eps.draws[rows[0]]:
+            values = np.full(n, None, dtype=object)
+            for i in rows:
+                values[i] = self._eps.draws[i][key]
+            out[key], out[f"_{key}"] = values, mask
+        return out
