@@ -163,7 +163,9 @@ def test_library_ctrl_c_reaches_the_caller_with_the_partial_log(monkeypatch):
     assert 0.5 < log.status[0].t_s < 1.0
 
 
-@pytest.mark.parametrize("script", sorted((ROOT / "examples").glob("*.py")),
+# train_policy.py trains for minutes with the rl extra: tests/test_policy_training.py runs it short
+@pytest.mark.parametrize("script", sorted(p for p in (ROOT / "examples").glob("*.py")
+                                          if p.name != "train_policy.py"),
                          ids=lambda p: p.name)
 def test_examples_run(script, tmp_path):
     proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,

@@ -57,15 +57,17 @@ def observation(pos: np.ndarray, vel: np.ndarray, quat: np.ndarray, omega: np.nd
 def attitude_command(a: np.ndarray, mass: np.ndarray | float, tilt: np.ndarray | float,
                      yaw: float) -> Command:
     """The command of actions ``a`` (n, 4) in [-1, 1]: thrust ``m g (1 + a0)`` N with the
-    nominal ``mass`` (kg), roll and pitch ``a1, a2`` times ``tilt`` (rad), yaw ``yaw + a3 pi``
-    (rad); its acceleration (m/s^2, world) is the thrust over the nominal mass along the
-    commanded body z, minus g."""
+    nominal ``mass`` (kg), roll and pitch ``a1, a2`` times ``tilt`` (rad), ``(a1, a2)`` first
+    limited to the unit disc (its direction kept: the tilt's norm stays within the limit), yaw
+    ``yaw + a3 pi`` (rad); its acceleration (m/s^2, world) is the thrust over the nominal mass
+    along the commanded body z, minus g."""
     mass = np.broadcast_to(np.asarray(mass, dtype=float), a.shape[:1])
     tilt = np.broadcast_to(np.asarray(tilt, dtype=float), a.shape[:1])
     thrust = mass * G * (1.0 + a[:, 0])
+    disc = tilt / np.maximum(1.0, np.hypot(a[:, 1], a[:, 2]))
     att = np.empty((a.shape[0], 3))
-    att[:, 0] = a[:, 1] * tilt
-    att[:, 1] = a[:, 2] * tilt
+    att[:, 0] = a[:, 1] * disc
+    att[:, 1] = a[:, 2] * disc
     att[:, 2] = yaw + a[:, 3] * np.pi
     return Command(thrust, att, acceleration(thrust, att, mass))
 
@@ -176,16 +178,35 @@ def provenance(file: str) -> dict:
 
 
 def _policy_file(v: str) -> bool:
-    return isinstance(v, str) and bool(v)
+    """A readable policy file (or the shipped one's name)."""
+    if not isinstance(v, str) or not v:
+        return False
+    try:
+        load(v)
+    except ConfigError:
+        return False
+    return True
 
 
 @dataclass(frozen=True)
 class PolicyParams:
     file: str = param(SHIPPED, "the policy: a .npz path, or 'ppo' (the shipped one)",
-                      _policy_file, "a .npz path or 'ppo'", per_flight=False)
+                      _policy_file, "a readable quadmfc-policy .npz (layout "
+                      f"{LAYOUT_VERSION}, mode attitude, no look-ahead) or 'ppo'",
+                      per_flight=False)
     action_scale: float = param(1.0, "scales the policy's actions before their mapping to "
                                 "thrust and tilt (1: as trained), -", positive, "a positive "
                                 "number")
+    trim: bool = param(True, "subtract the policy's action at rest on its reference (then it "
+                       "asks exactly the hover thrust and no tilt there); false: as trained")
+
+
+def _at_rest(yaw: float) -> np.ndarray:
+    """(1, d) the observation at rest on the reference at ``yaw`` (rad), level, the last
+    action 0."""
+    o = np.zeros((1, BASE_SIZE + 4))
+    o[0, 6], o[0, 9] = np.cos(yaw / 2), np.sin(yaw / 2)
+    return o
 
 
 class Policy:
@@ -195,8 +216,10 @@ class Policy:
 
     def __init__(self, params: PolicyParams, setup: Setup):
         self.mlp = load(params.file)
-        self.scale = np.asarray(params.action_scale, dtype=float)
-        self.setup = setup
+        scale = np.asarray(params.action_scale, dtype=float)
+        self.scale = scale[:, None] if scale.ndim == 1 else scale
+        self.trim, self.setup = bool(params.trim), setup
+        self.offset: tuple[float, np.ndarray] | None = None  # (yaw, the action at rest there)
         self.last = np.zeros((setup.n, 4))
 
     def reset(self, pos: np.ndarray, vel: np.ndarray, thrust: np.ndarray) -> None:
@@ -204,8 +227,12 @@ class Policy:
 
     def update(self, meas: Measurement, ref: Reference) -> Command:
         obs = observation(meas.pos, meas.vel, meas.quat, meas.omega, ref, [], self.last)
-        scale = self.scale[:, None] if self.scale.ndim == 1 else self.scale
-        a = np.clip(self.mlp.act(obs) * scale, -1.0, 1.0)
+        a = self.mlp.act(obs)
+        if self.trim:
+            if self.offset is None or self.offset[0] != ref.yaw:
+                self.offset = (ref.yaw, self.mlp.act(_at_rest(ref.yaw)))
+            a = a - self.offset[1]
+        a = np.clip(a * self.scale, -1.0, 1.0)
         self.last = a
         s = self.setup
         return attitude_command(a, s.nominal_mass_kg, s.tilt_max_rad, ref.yaw)

@@ -24,7 +24,8 @@ Actions, four numbers in [-1, 1] (clipped):
 
 - ``mode="attitude"`` (one step = one position period, ``1/position_hz``): collective thrust
   ``W (1 + a0)`` N with ``W`` the nominal weight ``limits.nominal_mass_kg * g``; roll and pitch
-  ``a1, a2`` times ``limits.tilt_max_deg``; yaw the reference's plus ``a3 * pi`` rad. The
+  ``a1, a2`` times ``limits.tilt_max_deg``, ``(a1, a2)`` limited to the unit disc (the tilt's
+  norm within the limit); yaw the reference's plus ``a3 * pi`` rad. The
   scenario's attitude loop and mixer turn them into rotor thrusts.
 - ``mode="rotors"`` (one step = one attitude period, ``1/attitude_hz``): rotor ``i``'s thrust
   ``(a_i + 1) / 2`` times the rotor's maximum thrust. The observation is the measurement of the
