@@ -27,6 +27,7 @@ nav:
       - The world: world.md
       - Sensors and actuators: sensors-actuators.md
       - Controllers: controllers.md
+      - Learning: learning.md
       - Sweeps: sweeps.md
       - Tuning: tuning.md
       - The report: report.md

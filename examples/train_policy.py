@@ -9,10 +9,13 @@ it as a numpy ``.npz`` that the controller kind ``policy`` flies (numpy only).
 The tasks (:data:`TASKS`): the bundled ``hover`` and ``square`` scenarios, and their windy
 cousins ``gust`` and ``wind``, each flight with a payload of 0 to 0.2 kg and, for hover and
 square, a steady wind drawn from a few directions (``quadmfc sweep --random``'s syntax, drawn at
-every reset). Every ``--every`` rollouts and at the end (the time budget ``--minutes``, or
-Ctrl-C) the policy so far is exported to ``--out`` with its provenance (this command, the seed,
-the steps, the versions), so a run cut short still leaves a policy. Progress: one line per
-rollout (steps, steps per second, the mean return and how the finished episodes ended).
+every reset). The policy is first warm-started by imitating the PD's actions (``--imitate``
+steps of demonstrations; its value function fitted to their returns), then trained by PPO.
+The policy with the best mean return of the training episodes ended in a rollout is exported to
+``--out`` as it is found, and the last one at the end (the time budget ``--minutes``, Ctrl-C or
+SIGTERM) to ``OUT-last.npz``, each with its provenance (this command, the seed, the steps, the
+versions, which one it is), so a run cut short still leaves a policy. Progress: one line per
+rollout (steps, steps per second, how the finished episodes ended and their mean return).
 
 The environments are stepped through :class:`quadmfc.envs.tasks.Episodes` directly (one batch
 per task), with stable-baselines3's own autoreset (the final observation kept in ``infos``).
@@ -28,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+ROOT = Path(__file__).resolve().parents[1]
 TASKS = (
     ("hover", ["payload.mass_kg=uniform:0:0.2",
                "wind.steady_mps=choice:[0,0,0],[2,0,0],[0,-2,0],[-1.5,1.5,0]"]),
@@ -63,6 +67,10 @@ def make_vec_env(per_task: int, seed: int):
         def reset(self):
             for eps in self.groups:
                 eps.reset(range(per_task))
+            # what the progress reports counts from here (not the imitation's episodes)
+            self.returns[:] = 0.0
+            self.finished.clear()
+            self.ended.clear()
             return self._obs()
 
         def _obs(self):
@@ -127,26 +135,36 @@ def pd_actions(obs: np.ndarray) -> np.ndarray:
     return np.clip(a, -1.0, 1.0)
 
 
-def imitate(model, env, steps: int, seed: int) -> None:
+def imitate(model, env, steps: int, seed: int, gamma: float) -> None:
     """Warm start: fly the PD's actions (with a little noise, for the states around them) for
-    ``steps`` steps (whole episodes: give enough), then fit the policy's mean to them (mean
-    squared error)."""
+    ``steps`` steps (whole episodes: give enough), then fit the policy's mean to them and the
+    value to their discounted (normalised) returns, both by mean squared error: a critic that
+    starts random would push the policy off what it imitated in PPO's first updates."""
     import torch
 
     rng = np.random.default_rng(seed)
     env.reset()
-    obs_n, acts = [], []
+    obs_n, acts, rewards, dones = [], [], [], []
     for _ in range(max(1, steps // env.num_envs)):
         raw = env.get_original_obs()
         a = pd_actions(raw)
         obs_n.append(env.normalize_obs(raw).astype(np.float32))
         acts.append(a.astype(np.float32))
-        env.step(np.clip(a + rng.normal(0.0, 0.05, a.shape), -1, 1).astype(np.float32))
+        _, r, done, _ = env.step(np.clip(a + rng.normal(0.0, 0.05, a.shape), -1, 1)
+                                 .astype(np.float32))
+        rewards.append(r)
+        dones.append(done)
+    returns = np.zeros_like(np.array(rewards))
+    ahead = np.zeros(env.num_envs)
+    for t in range(len(rewards) - 1, -1, -1):  # no bootstrap after the last step: 0
+        ahead = rewards[t] + gamma * ahead * (1.0 - dones[t])
+        returns[t] = ahead
     x, y = np.concatenate(obs_n), np.concatenate(acts)
     # the last action's entries at random: the PD's action is close to its last one, and a policy
     # that learnt to repeat it would not have learnt the law (the copycat problem)
     x[:, -4:] = rng.normal(0.0, 1.0, (len(x), 4))
     x, y = torch.as_tensor(x), torch.as_tensor(y)
+    v = torch.as_tensor(returns.reshape(-1).astype(np.float32))
     policy = model.policy
     opt = torch.optim.Adam(policy.parameters(), lr=1e-3)
     gen = torch.Generator().manual_seed(seed)
@@ -156,12 +174,13 @@ def imitate(model, env, steps: int, seed: int) -> None:
             batch = order[i:i + 256]
             mean = policy.get_distribution(x[batch]).distribution.mean
             loss = ((mean - y[batch]) ** 2).mean()
+            value = ((policy.predict_values(x[batch]).flatten() - v[batch]) ** 2).mean()
             opt.zero_grad()
-            loss.backward()
+            (loss + value).backward()
             opt.step()
         if epoch % 10 == 9:
-            print(f"imitation of the PD: epoch {epoch + 1}, mean squared error {loss.item():.2e}",
-                  flush=True)
+            print(f"imitation of the PD: epoch {epoch + 1}, mean squared error {loss.item():.2e}"
+                  f" (value {value.item():.2e})", flush=True)
 
 
 def export(model, norm, out: Path, provenance: dict) -> None:
@@ -191,14 +210,11 @@ def main() -> None:
     p.add_argument("--per-task", type=int, default=4, help="environments per task")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=Path("ppo.npz"))
-    p.add_argument("--every", type=int, default=5, help="export every this many rollouts")
     p.add_argument("--imitate", type=int, default=100_000,
                    help="steps of the PD's demonstrations for the warm start (0: none)")
     args = p.parse_args()
-    if not (args.minutes > 0 and args.steps > 0 and args.per_task > 0 and args.every > 0
-            and args.imitate >= 0):
-        sys.exit("train_policy: --minutes, --steps, --per-task and --every must be > 0, "
-                 "--imitate >= 0")
+    if not (args.minutes > 0 and args.steps > 0 and args.per_task > 0 and args.imitate >= 0):
+        sys.exit("train_policy: --minutes, --steps and --per-task must be > 0, --imitate >= 0")
 
     import stable_baselines3
     import torch
@@ -212,12 +228,15 @@ def main() -> None:
     torch.set_num_threads(1)
     env = VecNormalize(make_vec_env(args.per_task, args.seed), gamma=0.99, clip_obs=10.0)
     model = PPO("MlpPolicy", env, seed=args.seed, n_steps=256, batch_size=1024, n_epochs=5,
-                learning_rate=1e-4, gamma=0.99, gae_lambda=0.95, clip_range=0.2,
+                learning_rate=3e-5, gamma=0.99, gae_lambda=0.95, clip_range=0.2,
                 ent_coef=0.0, max_grad_norm=0.5, verbose=0,
                 policy_kwargs=dict(net_arch=dict(pi=[64, 64], vf=[64, 64]),
                                    activation_fn=torch.nn.Tanh, log_std_init=-2.5))
     start = time.time()
-    base = {"command": " ".join(["python", *sys.argv]), "seed": args.seed,
+    script = Path(sys.argv[0]).resolve()
+    if script.is_relative_to(ROOT):  # as run from the checkout's root
+        script = script.relative_to(ROOT)
+    base = {"command": " ".join(["python", str(script), *sys.argv[1:]]), "seed": args.seed,
             "tasks": [[name, dr] for name, dr in TASKS],
             "algorithm": "PPO (stable-baselines3)" + (
                 f", warm-started by imitating the PD's actions over {args.imitate} steps"
@@ -226,9 +245,12 @@ def main() -> None:
                          "stable_baselines3": stable_baselines3.__version__,
                          "torch": torch.__version__}}
 
-    def save() -> None:
-        export(model, env, args.out, {**base, "steps": int(model.num_timesteps),
-                                      "minutes": round((time.time() - start) / 60, 2)})
+    best = {"return": -np.inf}
+
+    def save(path: Path, selected: str) -> None:
+        export(model, env, path, {**base, "steps": int(model.num_timesteps),
+                                  "minutes": round((time.time() - start) / 60, 2),
+                                  "selected": selected})
 
     class Progress(BaseCallback):
         def __init__(self):
@@ -248,18 +270,26 @@ def main() -> None:
                   f"{self.num_timesteps / (time.time() - start):6.0f} steps/s  "
                   f"ended: {ends or '-'}" + (f"  mean return {np.mean(ret):.3g}" if ret else ""),
                   flush=True)
-            if self.rollouts % args.every == 0:
-                save()
+            # the policy kept: the best mean return of the training episodes (the training's
+            # own signal, not the flights it is verified on), exported as it is found
+            if ret and np.mean(ret) > best["return"]:
+                best["return"] = float(np.mean(ret))
+                save(args.out, f"the best mean training return, {best['return']:.4g}, of "
+                     f"{len(ret)} episodes ended in rollout {self.rollouts}")
 
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     try:
         if args.imitate:
-            imitate(model, env, args.imitate, args.seed)
+            imitate(model, env, args.imitate, args.seed, 0.99)
         model.learn(args.steps, callback=Progress())
     except KeyboardInterrupt:
         print("interrupted: exporting the policy so far", flush=True)
-    save()
-    print(f"exported {args.out} after {model.num_timesteps} steps", flush=True)
+    last = args.out.with_name(args.out.stem + "-last.npz")
+    save(last, "the last")
+    if best["return"] == -np.inf:  # no episode ended: the last is all there is
+        save(args.out, "the last (no training episode ended)")
+    print(f"exported {args.out} (best: {best['return']:.4g}) and {last} (the last) after "
+          f"{model.num_timesteps} steps", flush=True)
 
 
 if __name__ == "__main__":

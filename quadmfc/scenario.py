@@ -184,7 +184,8 @@ def _default_controllers() -> Mapping[str, Variant]:
     installed entry points not loaded (:class:`Unvalidated`, validated if they fly)."""
     out = {}
     for kind in controllers_mod.available():
-        out[kind] = (Variant(kind, _controller_params(kind)()) if kind in controllers_mod.BUILTIN
+        name = controllers_mod.INSTANCE.get(kind, kind)
+        out[name] = (Variant(kind, _controller_params(kind)()) if kind in controllers_mod.BUILTIN
                      else Variant(kind, unvalidated(kind, {}, "an installed plug-in",
                                                     f"controller.{kind}")))
     return MappingProxyType(out)
@@ -326,7 +327,7 @@ class Scenario:
                       lambda v: 0 <= v < SEED_END,
                       "an integer in [0, 2^63)")
     controllers: tuple[str, ...] = param(
-        tuple(controllers_mod.BUILTIN), "what `quadmfc compare` flies by default (names of "
+        controllers_mod.COMPARED, "what `quadmfc compare` flies by default (names of "
         "[controller.NAME] tables)", lambda v: len(v) > 0 and len(set(v)) == len(v),
         "a non-empty list of distinct controller names",
     )

@@ -34,7 +34,9 @@ def controllers_cmd() -> None:
     width = max(len(k) for k in kinds)
     for kind, path in kinds.items():
         if kind in ctrl.BUILTIN:
-            echo(f"{kind.ljust(width)}  {ctrl.summary(ctrl.resolve(kind))}")
+            also = (f" (built-in instance: {ctrl.INSTANCE[kind]})" if kind in ctrl.INSTANCE
+                    else "")
+            echo(f"{kind.ljust(width)}  {ctrl.summary(ctrl.resolve(kind))}{also}")
         else:
             echo(f"{kind.ljust(width)}  not loaded: an installed plug-in  [{path}]")
 

@@ -67,11 +67,20 @@ def _builtin() -> Mapping[str, str]:
         "pid": "quadmfc.controllers.pid:PID",
         "lee": "quadmfc.controllers.lee:Lee",
         "indi": "quadmfc.controllers.indi:INDI",
+        "policy": "quadmfc.controllers.policy:Policy",
     })
 
 
 BUILTIN: Mapping[str, str] = _builtin()
 """Built-in kind -> its import path."""
+
+INSTANCE: Mapping[str, str] = MappingProxyType({"policy": "ppo"})
+"""The name of a built-in kind's default ``[controller.NAME]`` when it is not the kind's: the
+kind ``policy`` with its default parameters flies the shipped policy, named ``ppo``."""
+
+COMPARED: tuple[str, ...] = ("pd", "ipd", "pid", "lee", "indi")
+"""The controllers ``quadmfc compare`` and the report fly by default (a scenario's
+``controllers``)."""
 
 
 class UnknownKind(LookupError):

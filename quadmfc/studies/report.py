@@ -383,7 +383,7 @@ def _robustness(page: Page, plan: Plan, progress: Callable[[str], None], title: 
     sets = (*sets, f"duration_s={plan.sweep_duration_s}")
     grid = sweep.parse_grid(f"{key}=[{', '.join(repr(v) for v in _points(key, lo, hi, plan))}]")
     d = sweep.Definition(scenario=name, scenario_text=text, sets=sets,
-                         controllers=tuple(controllers.BUILTIN), axes=(grid,),
+                         controllers=controllers.COMPARED, axes=(grid,),
                          seeds=plan.seeds, metrics=("rmse.3d",))
     out = page.folder / _sweep_data(key)
     with _writing(out):
