@@ -23,7 +23,8 @@ def test_a_short_training_exports_a_policy_that_flies(tmp_path):
 
     out = tmp_path / "p.npz"
     proc = subprocess.run([sys.executable, str(ROOT / "examples" / "train_policy.py"),
-                           "--steps", "64", "--per-task", "1", "--seed", "3", "--out", str(out)],
+                           "--steps", "64", "--imitate", "256", "--per-task", "1", "--seed", "3",
+                           "--out", str(out)],
                           capture_output=True, text=True, cwd=tmp_path, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "steps/s" in proc.stdout and f"exported {out}" in proc.stdout
