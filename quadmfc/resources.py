@@ -17,9 +17,15 @@ def _data_dir(name: str) -> Path:
     raise FileNotFoundError(f"quadmfc's {name}/ folder is missing from {_PACKAGE}")
 
 
-def model_path() -> Path:
-    """The hummingbird MJCF, ``models/quadrotor.xml``."""
-    return _data_dir("models") / "quadrotor.xml"
+# The airframes, by the scenario's ``vehicle`` key: each an MJCF in ``models/``.
+MODELS = {"hummingbird": "quadrotor.xml", "crazyflie": "crazyflie.xml"}
+DEFAULT_VEHICLE = "hummingbird"
+
+
+def model_path(vehicle: str = DEFAULT_VEHICLE) -> Path:
+    """The MJCF of ``vehicle`` (a key of :data:`MODELS`): the hummingbird's is
+    ``models/quadrotor.xml``."""
+    return _data_dir("models") / MODELS[vehicle]
 
 
 def scenarios_dir() -> Path:

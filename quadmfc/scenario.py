@@ -34,7 +34,7 @@ from typing import Any
 
 from quadmfc import controllers as controllers_mod
 from quadmfc.flight.attitude import AttitudeParams
-from quadmfc.resources import scenarios_dir
+from quadmfc.resources import DEFAULT_VEHICLE, MODELS, scenarios_dir
 from quadmfc.schema import (
     ENTRY_NAME,
     ConfigError,
@@ -325,6 +325,9 @@ class Scenario:
     seed: int = param(0, "seed of every random stream (noise, sensors, turbulence)",
                       lambda v: 0 <= v < SEED_END,
                       "an integer in [0, 2^63)")
+    vehicle: str = param(DEFAULT_VEHICLE, "the airframe (`quadmfc vehicles`); its mass-based "
+                         "defaults (limits.nominal_mass_kg...) are the hummingbird's unless set",
+                         choices=tuple(MODELS))
     controllers: tuple[str, ...] = param(
         tuple(controllers_mod.BUILTIN), "what `quadmfc compare` flies by default (names of "
         "[controller.NAME] tables)", lambda v: len(v) > 0 and len(set(v)) == len(v),
@@ -586,7 +589,7 @@ def plausible(s: Scenario, source: str) -> None:
     (a :class:`LiftWarning`)."""
     from quadmfc.flight import vehicle  # the model, compiled once, only when a scenario is checked
 
-    v = vehicle.default()
+    v = vehicle.default(s.vehicle)
     m, weight = v.mass_kg, v.mass_kg * vehicle.G
     if s.payload.mass_kg > PAYLOAD_MAX * m:
         raise ConfigError(source, "payload.mass_kg", f"got {s.payload.mass_kg:g}, expected at "

@@ -96,8 +96,8 @@ def test_toml_syntax_error_gives_file_and_line(tmp_path):
 
 
 def test_unknown_scenario_lists_the_bundled_ones():
-    with pytest.raises(ConfigError, match="unknown scenario; bundled: gust, hover, motor-fault, "
-                                          "payload"):
+    with pytest.raises(ConfigError, match="unknown scenario; bundled: crazyflie-hover, .*gust, "
+                                          "hover, motor-fault, payload"):
         scenario.load("hoover")
 
 

@@ -60,7 +60,7 @@ class Plant:
                  nthread: int | None, forces: Sequence[ForceModel] = (),
                  rotors: actuators_mod.PerFlight | None = None):
         r, n = s.rates, len(masses)
-        self.model = build_model(r.sim_dt, s.payload.mass_kg, s.payload.offset_m)
+        self.model = build_model(r.sim_dt, s.payload.mass_kg, s.payload.offset_m, s.vehicle)
         self.vehicle = Vehicle.from_model(self.model)
         self.substeps, self.sim_dt = r.substeps, r.sim_dt
         threads = nthread if nthread is not None else min(n, threads_available())

@@ -1,11 +1,13 @@
-"""The hummingbird: the MuJoCo model, and every vehicle constant read back from it.
+"""The airframes: the MuJoCo models, and every vehicle constant read back from them.
 
-The MJCF (``models/quadrotor.xml``) holds each number once (paper Table I, completed from
-RotorS's hummingbird as in the notes); :class:`Vehicle` reads them from the compiled model, so
+Each MJCF holds each number once: the hummingbird's ``models/quadrotor.xml`` (paper Table I,
+completed from RotorS's hummingbird as in the notes), the Crazyflie's ``models/crazyflie.xml``
+(each number cited in its comments); :class:`Vehicle` reads them from the compiled model, so
 the controllers, the mixer, the metrics and the recording cannot disagree with the physics.
 
 Frames: world ENU (z up); body x forward, y left, z up. Rotor order and spin as RotorS (notes):
-0 at +x cw, 1 at +y ccw, 2 at -x cw, 3 at -y ccw.
+the hummingbird ('+') 0 at +x cw, 1 at +y ccw, 2 at -x cw, 3 at -y ccw; the Crazyflie ('x')
+0 front right cw, 1 front left ccw, 2 back left cw, 3 back right ccw.
 """
 
 from dataclasses import dataclass
@@ -13,7 +15,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from quadmfc.resources import model_path
+from quadmfc.resources import DEFAULT_VEHICLE, model_path
 
 G = 9.81  # m/s^2, the model's |gravity| (checked against the model in tests/test_vehicle.py)
 BODY = "quad"
@@ -37,16 +39,18 @@ def build_model(
     sim_dt: float = 0.001,
     payload_mass_kg: float = 0.0,
     payload_offset_m: tuple[float, float, float] = (0.0, 0.0, -0.03),
+    vehicle: str = DEFAULT_VEHICLE,
 ) -> mujoco.MjModel:
     """Compile the MJCF with the physics timestep and a payload rigidly attached to the body.
 
     The payload body is always present (mass 0 when there is none) so that a batch can give each
     flight its own payload mass with ``Batch.expand('body_mass')`` and ``set_const``. Its inertia
     is that of a point mass, which MuJoCo adds at the offset (parallel-axis term included).
+    ``vehicle`` names the airframe (:data:`quadmfc.resources.MODELS`).
     """
     if not _LOG_SET:  # every model is built here: the API, sweeps, tuning and Ray workers too
         mujoco_log()
-    spec = mujoco.MjSpec.from_file(str(model_path()))
+    spec = mujoco.MjSpec.from_file(str(model_path(vehicle)))
     spec.option.timestep = sim_dt
     body = spec.body(BODY).add_body(name=PAYLOAD, pos=list(payload_offset_m))
     body.explicitinertial = True
@@ -162,12 +166,12 @@ class Vehicle:
         return np.sqrt(np.maximum(thrust, 0.0) / self.k_f)
 
 
-_DEFAULT: Vehicle | None = None
+_DEFAULTS: dict[str, Vehicle] = {}
 
 
-def default() -> Vehicle:
-    """The bundled vehicle's constants (compiled once)."""
-    global _DEFAULT
-    if _DEFAULT is None:
-        _DEFAULT = Vehicle.from_model(build_model())
-    return _DEFAULT
+def default(vehicle: str = DEFAULT_VEHICLE) -> Vehicle:
+    """A bundled vehicle's constants (each compiled once): the hummingbird unless ``vehicle``
+    names another airframe of :data:`quadmfc.resources.MODELS`."""
+    if vehicle not in _DEFAULTS:
+        _DEFAULTS[vehicle] = Vehicle.from_model(build_model(vehicle=vehicle))
+    return _DEFAULTS[vehicle]

@@ -196,7 +196,7 @@ def from_scenario(s, n: int, seeds: Sequence[int] | None = None) -> AirDrag | No
     quadratic = 0.5 * a.air_density_kgpm3 * a.body_drag_cd * a.body_area_m2
     if not (a.rotor_drag or a.body_drag_linear_nspm or quadratic or wind is not None):
         return None
-    v = default()
+    v = default(s.vehicle)
     return AirDrag(
         n, v.geometry.positions_m, v.k_f,
         rotor_drag_ns2pm=np.full(n, a.rotor_drag_ns2pm) if a.rotor_drag else None,
