@@ -17,8 +17,9 @@ The modules: :mod:`~quadmfc.cli.app` (the typer app, its callback, :func:`main`)
 policy), :mod:`~quadmfc.cli.inputs` (the scenario and the files a command reads),
 :mod:`~quadmfc.cli.options` (the shared options), :mod:`~quadmfc.cli.tables` (the one number
 format and table layout), and one module per command family: :mod:`~quadmfc.cli.fly` (run,
-compare), :mod:`~quadmfc.cli.info` (show, scenarios, controllers), :mod:`~quadmfc.cli.sweep`
-(with :mod:`~quadmfc.cli.sweeprun`), :mod:`~quadmfc.cli.tune`, :mod:`~quadmfc.cli.report`.
+compare), :mod:`~quadmfc.cli.info` (show, scenarios, controllers, vehicles),
+:mod:`~quadmfc.cli.sweep` (with :mod:`~quadmfc.cli.sweeprun`), :mod:`~quadmfc.cli.tune`,
+:mod:`~quadmfc.cli.report`.
 
 Start-up stays lean: rerun, matplotlib, pyarrow and mujoco are imported only by the commands
 that use them (this package imports the command modules, which register themselves on

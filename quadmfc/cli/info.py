@@ -1,5 +1,5 @@
-"""``quadmfc show``, ``quadmfc scenarios`` and ``quadmfc controllers``: what there is to fly,
-and a scenario fully resolved."""
+"""``quadmfc show``, ``quadmfc scenarios``, ``quadmfc controllers`` and ``quadmfc vehicles``:
+what there is to fly, and a scenario fully resolved."""
 
 from typing import Annotated
 
@@ -37,6 +37,24 @@ def controllers_cmd() -> None:
             echo(f"{kind.ljust(width)}  {ctrl.summary(ctrl.resolve(kind))}")
         else:
             echo(f"{kind.ljust(width)}  not loaded: an installed plug-in  [{path}]")
+
+
+@app.command()
+def vehicles() -> None:
+    """List the airframes (the scenario key ``vehicle``) with their key figures, read from
+    their models: layout, mass, arm, inertia, largest thrust per rotor, the share of it that
+    hovering needs, and the motor lag's time constants up and down."""
+    from quadmfc.flight import vehicle as vehicle_mod
+    from quadmfc.resources import MODELS
+
+    width = max(len(n) for n in MODELS)
+    for name in MODELS:
+        v = vehicle_mod.default(name)
+        inertia = ", ".join(f"{j:.3g}" for j in v.inertia_kgm2)
+        echo(f"{name.ljust(width)}  '{v.layout}', {v.mass_kg * 1000:.4g} g, arm "
+             f"{v.arm_m * 1000:.4g} mm, inertia ({inertia}) kg m^2, thrust max "
+             f"{v.thrust_max_n:.4g} N per rotor, hover at {v.hover_fraction:.0%} of it, "
+             f"motor lag {v.tau_up_s * 1000:.3g} / {v.tau_down_s * 1000:.3g} ms up / down")
 
 
 @app.command()

@@ -161,6 +161,18 @@ class Vehicle:
             ),
         )
 
+    @property
+    def layout(self) -> str:
+        """``+`` when rotor 0 sits on the body x axis (the hummingbird), ``x`` when it sits
+        between the x and y axes (the Crazyflie)."""
+        x, y = np.abs(self.geometry.positions_m[0, :2])
+        return "+" if y < 1e-6 * x else "x"
+
+    @property
+    def hover_fraction(self) -> float:
+        """The share of the rotors' largest thrust that hovering needs, m g / (4 thrust_max)."""
+        return self.mass_kg * G / (4 * self.thrust_max_n)
+
     def rotor_speed(self, thrust: np.ndarray) -> np.ndarray:
         """Rotor speeds, rad/s, from thrusts (N): thrust = k_f w^2."""
         return np.sqrt(np.maximum(thrust, 0.0) / self.k_f)
