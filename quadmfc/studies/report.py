@@ -69,6 +69,7 @@ ROWS = (("rmse", "3d", "RMSE, m"), ("max_abs_error", "3d", "largest error after 
         ("disturbance_peak_m", "3d", "peak deviation under the disturbance, m"),
         ("control_effort", "3d", "control effort, m^2/s^3"))
 TUNING_SET = ("square", "payload")
+TUNED_AIRFRAME = "hummingbird"  # the tuning set's vehicle: its tuned gains fly only there
 
 
 @dataclasses.dataclass(frozen=True)
@@ -375,6 +376,8 @@ def _scenario_section(page: Page, name: str, plan: Plan, tuned: dict[str, Any]) 
         with _writing(page.folder / source), replacing(page.folder / source) as tmp:
             tmp.write_text(f"# {name} as `quadmfc report --quick` flies it: {changed}\n"
                            + scenario.dump(base), encoding="utf-8")
+    if base.vehicle != TUNED_AIRFRAME:  # gains tuned on one airframe say nothing of another
+        tuned = {}
     s = _with_tuned(base, tuned)
     names = [*s.controllers, *tuned]
     seeds = [s.seed + i for i in range(plan.scenario_seeds)]
@@ -708,16 +711,22 @@ def _verdict(page: Page, results: dict[str, Any], plan: Plan) -> None:
     if not flown:
         page.text("No bundled scenario was flown: there is nothing to say of the claim.")
         return
-    page.text(f"**{verdict.conclusion(flown)}**")
-    page.text(verdict.comparison(flown, "pd", "ipd", "At the paper's gains") + " "
-              + verdict.comparison(flown, "pd_tuned", "ipd_tuned",
-                                   "After tuning both on the same cost and budget")
-              + " Each ratio below is paired by seed (the same noise and world for both), "
-                "its mean with a 95 % bootstrap interval over the seeds:")
+    airframes = verdict.per_airframe(flown, {n: scenario.load(n).vehicle for n in flown},
+                                     (TUNED_AIRFRAME,))
+    for frame, res in airframes.items():
+        label = f"{frame}: " if len(airframes) > 1 else ""
+        page.text(f"**{label}{verdict.conclusion(res)}**")
+        page.text(label + verdict.comparison(res, "pd", "ipd", "At the paper's gains") + " "
+                  + verdict.comparison(res, "pd_tuned", "ipd_tuned",
+                                       "After tuning both on the same cost and budget"))
+    page.text("Each ratio below is paired by seed (the same noise and world for both), its "
+              "mean with a 95 % bootstrap interval over the seeds:")
     page.table(verdict.ratio_table(flown, [("pd", "ipd"), ("pd_tuned", "ipd_tuned")]))
     for sentence in (
             verdict.robustness(hardest_, "pd", "ipd"), verdict.best_per_scenario(flown),
-            "One airframe (RotorS's hummingbird); each scenario flown with "
+            verdict.carry_over(airframes),
+            f"Airframes: {', '.join(airframes)} (the gains tuned on {TUNED_AIRFRAME}'s "
+            f"{' and '.join(TUNING_SET)} fly only its scenarios); each scenario flown with "
             f"{plan.scenario_seeds} seeds per controller, one batch each."):
         if sentence:
             page.text(sentence)

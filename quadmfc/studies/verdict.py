@@ -156,6 +156,43 @@ def conclusion(stated: Results, a: str = "pd", b: str = "ipd") -> str:
     return f"Verdict: the claim {whole}. It {at}; {after}."
 
 
+def per_airframe(results: Results, airframe: Mapping[str, str],
+                 order: Sequence[str] = ()) -> dict[str, Results]:
+    """The results split by airframe (``airframe``: scenario -> its ``vehicle``), airframes in
+    ``order`` (the paper's first), any other after them as first met: the claim is judged on
+    each airframe alone, never pooled across them."""
+    out: dict[str, dict] = {frame: {} for frame in order}
+    for name, per in results.items():
+        out.setdefault(airframe[name], {})[name] = per
+    return {frame: res for frame, res in out.items() if res}
+
+
+def carry_over(by_airframe: Mapping[str, Results], a: str = "pd", b: str = "ipd") -> str:
+    """A sentence: on how many scenarios of each airframe ``b`` beats ``a`` at the stated gains
+    (beyond the paired interval), and whether the first airframe's advantage carries over to
+    the others; empty with fewer than two airframes."""
+    if len(by_airframe) < 2:
+        return ""
+    tally = {}
+    for frame, res in by_airframe.items():
+        v = [_better(r) for r in ratios(res, a, b).values()]
+        tally[frame] = (sum(x is True for x in v), sum(x is False for x in v), len(v))
+    parts = [f"{frame} {w} of {n}" + (f" (behind on {lose})" if lose else "")
+             for frame, (w, lose, n) in tally.items()]
+    first, *others = tally
+    share = {f: w / n if n else 0.0 for f, (w, _, n) in tally.items()}
+    if share[first] == 0:
+        how = f"there is no advantage on {first} to carry over"
+    elif all(share[f] >= share[first] for f in others):
+        how = "the advantage carries over"
+    elif all(share[f] == 0 for f in others):
+        how = "the advantage does not carry over"
+    else:
+        how = "the advantage carries over in part"
+    return (f"Airframes: at the stated gains {b} has the lower RMSE than {a} on "
+            + ", ".join(parts) + f" scenarios: {how}.")
+
+
 def table(results: Results) -> list[list[str]]:
     """Controllers x scenarios: the mean 3-D RMSE (m) over the seeds that flew to the end,
     its range over seeds, a flag for a flight flagged oscillating, the status of those that
