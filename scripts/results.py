@@ -39,7 +39,20 @@ ROWS = [
     ("sensors", "rmse", "3d", "RMSE along the square, odometry noise and 20 ms delay, m", "-"),
     ("motor-fault", "steady_state_error", "3d",
      "steady-state error after rotor 0 loses 30 %, m", "-"),
+    # the second airframe: each row the hummingbird's row above, scaled (scenarios/crazyflie-*)
+    ("crazyflie-hover", "disturbance_peak_m", "3d",
+     "Crazyflie: peak deviation after the 0.0377 N s impulse, m", "-"),
+    ("crazyflie-hover", "recovery_time_s", "3d", "Crazyflie: back within 2 cm after it, s", "-"),
+    ("crazyflie-payload", "steady_state_error", "z",
+     "Crazyflie: z steady-state error with +7.5 g, m", "-"),
+    ("crazyflie-payload", "rmse", "3d", "Crazyflie: RMSE, m", "-"),
+    ("crazyflie-square", "rmse", "3d", "Crazyflie: RMSE along the 2 m square, m", "-"),
+    ("crazyflie-square", "max_abs_error", "3d", "Crazyflie: largest error along the square, m",
+     "-"),
+    ("crazyflie-motor-fault", "steady_state_error", "3d",
+     "Crazyflie: steady-state error after rotor 0 loses 30 %, m", "-"),
 ]
+SECOND = "crazyflie-"  # the second airframe's scenarios: the hummingbird's name after it
 
 
 FLAGGED_MARK = "†"
@@ -87,6 +100,43 @@ def lines(name: str, flown: dict[str, tuple[dict, Status]], names: list[str]) ->
     return out
 
 
+def _ipd_ahead(flown: dict[str, tuple[dict, Status]], metric: str, axis: str) -> bool | None:
+    """The iPD's |value| below the PD's; None when either flight was flagged or ended early
+    (a number from an oscillating or unfinished flight is not a win)."""
+    (m_pd, st_pd), (m_ipd, st_ipd) = flown["pd"], flown["ipd"]
+    a, b = m_pd[metric][axis], m_ipd[metric][axis]
+    if a is None or b is None or not (st_pd.ok and st_ipd.ok):
+        return None
+    return abs(b) < abs(a)
+
+
+def carry_over(cache: dict[str, dict[str, tuple[dict, Status]]]) -> str:
+    """Whether the iPD's advantage over the PD carries over to the second airframe, measure by
+    measure: of the hummingbird's rows where the iPD does better, those where it does better
+    on the Crazyflie's same row too, those where it does not, those that cannot say."""
+    kept, lost, unsure = [], [], []
+    for name, metric, axis, _, _ in ROWS:
+        base = name.removeprefix(SECOND)
+        row = next((r for r in ROWS if r[:3] == (base, metric, axis)), None)
+        if base == name or base not in cache or row is None:
+            continue
+        if not _ipd_ahead(cache[base], metric, axis):
+            continue  # no advantage on the hummingbird (or no clean number) to carry over
+        label = f"`{base}` {row[3].rsplit(',', 1)[0]}"
+        ahead = _ipd_ahead(cache[name], metric, axis)
+        (kept if ahead else unsure if ahead is None else lost).append(label)
+    n = len(kept) + len(lost) + len(unsure)
+    text = (f"Does the iPD's advantage carry over to the Crazyflie? Of the {n} measures "
+            f"above where the iPD beats the PD on the hummingbird, it beats it on the "
+            f"Crazyflie too on {len(kept)}" + (f" ({', '.join(kept)})" if kept else ""))
+    if lost:
+        text += f", not on {len(lost)} ({', '.join(lost)})"
+    if unsure:
+        text += (f"; {len(unsure)} cannot say, a Crazyflie flight being flagged or ended "
+                 f"({', '.join(unsure)})")
+    return text + "."
+
+
 def table() -> str:
     names = columns()
     cache = {name: fly(name) for name in dict.fromkeys(r[0] for r in ROWS)}
@@ -96,6 +146,7 @@ def table() -> str:
         out += lines(name, flown, names)
     if any(st.flagged for flown in cache.values() for _, st in flown.values()):
         out += ["", FLAGGED_NOTE]
+    out += ["", carry_over(cache)]
     return "\n".join(out)
 
 

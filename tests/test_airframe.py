@@ -9,6 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 from sweep_helpers import one_line
+from test_vehicle import hover_data
 from typer.testing import CliRunner
 
 from quadmfc import scenario
@@ -63,14 +64,6 @@ def test_constants_are_the_stated_ones(airframe):
 
 def test_the_crazyflie_hovers_at_40_to_60_percent():
     assert 0.4 <= v.default("crazyflie").hover_fraction <= 0.6
-
-
-def hover_data(model, thrusts):
-    d = mujoco.MjData(model)
-    mujoco.mj_resetDataKeyframe(model, d, model.key("hover").id)
-    d.act[:] = thrusts
-    d.ctrl[:] = thrusts
-    return d
 
 
 def test_hover_thrust_holds_still(airframe):
