@@ -245,7 +245,7 @@ def from_scenario(flights: Sequence) -> AirDrag | None:
                             * x.body_area_m2)
     if not (a.rotor_drag or linear is not None or quadratic is not None or wind is not None):
         return None
-    v = default()
+    v = default(s.vehicle)
     return AirDrag(
         n, v.geometry.positions_m, v.k_f,
         rotor_drag_ns2pm=(np.array([f.aero.rotor_drag_ns2pm for f in flights])
