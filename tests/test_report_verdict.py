@@ -27,11 +27,13 @@ def test_an_exact_ratio_is_said_to_be_exact_and_a_measured_one_has_its_interval(
     rows = {r[0]: r[1] for r in verdict.ratio_table(NUMBERS, [("pd", "ipd")])[1:]}
     assert rows["hover"] == "2 (the same for all 2 seeds: nothing random)"
     assert rows["wind"].startswith("3.1 [95 % CI ")  # the mean of 3, 3.3, 3 and 3.1
-    # square: the crashed seed is left out, said so; the two left disagree: no verdict
-    assert rows["square"].endswith("1 seed(s) left out (a flight ended early)")
+    # square: the oscillating and the crashed seeds are left out, said so: the one left
+    # decides, without an interval
+    assert rows["square"] == ("0.5 (one seed: no interval), 2 seed(s) left out (a flight "
+                              "flagged oscillating or ended early)")
     text = verdict.comparison(NUMBERS, "pd", "ipd", "At the paper's gains")
     assert "on 2 of 3 scenarios (hover, wind)" in text
-    assert "cannot be told apart on 1 (square)" in text
+    assert "a higher one on 1 (square)" in text
 
 
 def test_wins_count_only_beyond_the_interval():
@@ -39,7 +41,7 @@ def test_wins_count_only_beyond_the_interval():
     lo, hi = rs["wind"]["stats"]["ci_low"], rs["wind"]["stats"]["ci_high"]
     assert 1 < lo <= 3.1 <= hi
     assert rs["hover"]["exact"] and not rs["wind"]["exact"]
-    assert rs["square"]["stats"]["n"] == 2
+    assert rs["square"]["stats"]["n"] == 1  # the oscillating seed wins nothing
 
 
 @pytest.mark.parametrize(("pd_ipd", "expected"), [
@@ -72,3 +74,12 @@ def test_the_table_marks_flagged_and_ended_flights():
 def test_the_best_is_never_one_that_did_not_fly_to_the_end():
     numbers = flown(hover=dict(pd=([None], ["crashed"]), ipd=([0.3], ["ok"])))
     assert "hover ipd (0.3 m)" in verdict.best_per_scenario(numbers)
+
+
+def test_a_flight_flagged_oscillating_wins_nothing():
+    # the iPD's lower RMSE comes from flights flagged oscillating: no scenario is won
+    numbers = flown(payload=dict(pd=([0.9, 0.9], OK2), ipd=([0.1, 0.1], ["oscillating"] * 2)))
+    text = verdict.comparison(numbers, "pd", "ipd", "At the paper's gains")
+    assert "on 0 of 1 scenarios" in text and "cannot be told apart on 1 (payload)" in text
+    assert verdict.conclusion(numbers).startswith(
+        "Verdict: the claim cannot be decided from these flights.")

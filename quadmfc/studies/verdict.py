@@ -34,14 +34,16 @@ def _fmt(v: float | None) -> str:
 
 def ratios(results: Results, a: str, b: str) -> dict[str, dict[str, Any]]:
     """Per scenario where both ``a`` and ``b`` flew: the ratio RMSE(a) / RMSE(b) per seed where
-    both flew to the end (``values``), its :func:`stats`, and ``exact`` when every seed gave
+    both flew to the end ``ok`` (``values``; a flight flagged oscillating keeps its numbers in
+    the tables but wins nothing here), its :func:`stats`, and ``exact`` when every seed gave
     the same ratio (a scenario without randomness); ``missing`` counts the seeds left out."""
     out = {}
     for name, per in results.items():
         if a not in per or b not in per:
             continue
-        pairs = [(x, y) for x, y in zip(per[a]["rmse"], per[b]["rmse"], strict=True)
-                 if x is not None and y is not None and y > 0]
+        pairs = [(x, y) for x, y, sa, sb in zip(per[a]["rmse"], per[b]["rmse"], per[a]["status"],
+                                                 per[b]["status"], strict=True)
+                 if x is not None and y is not None and y > 0 and sa == sb == "ok"]
         v = np.array([x / y for x, y in pairs])
         out[name] = {"values": v, "stats": stats(v), "exact": v.size > 1 and np.ptp(v) == 0,
                      "missing": len(per[a]["rmse"]) - v.size}
@@ -51,7 +53,7 @@ def ratios(results: Results, a: str, b: str) -> dict[str, dict[str, Any]]:
 def _ratio_text(r: dict[str, Any]) -> str:
     st = r["stats"]
     if st["n"] == 0:
-        return "no seed where both flew to the end"
+        return "no seed where both flew to the end without a flag"
     if r["exact"]:
         text = f"{_fmt(st['mean'])} (the same for all {st['n']} seeds: nothing random)"
     elif st["ci_low"] is None:
@@ -59,7 +61,7 @@ def _ratio_text(r: dict[str, Any]) -> str:
     else:
         text = f"{_fmt(st['mean'])} [95 % CI {_fmt(st['ci_low'])}, {_fmt(st['ci_high'])}]"
     if r["missing"]:
-        text += f", {r['missing']} seed(s) left out (a flight ended early)"
+        text += f", {r['missing']} seed(s) left out (a flight flagged oscillating or ended early)"
     return text
 
 
@@ -151,8 +153,11 @@ def conclusion(stated: Results, a: str = "pd", b: str = "ipd") -> str:
                  f"of {nt}" + (f" and falls behind on {lt}" if lt else ""))
     else:
         after = "the tuned variants were not flown"
+    # "does not hold" needs a scenario where the iPD is worse beyond the interval: where none
+    # can be told apart (every flight flagged, say) the flights cannot decide
     whole = ("holds" if w == n and (nt == 0 or wt == nt)
-             else "holds in part" if w else "does not hold")
+             else "holds in part" if w else "does not hold" if lose or lt
+             else "cannot be decided from these flights")
     return f"Verdict: the claim {whole}. It {at}; {after}."
 
 

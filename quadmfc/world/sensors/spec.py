@@ -137,13 +137,18 @@ def delay_steps(delay_s: float, period_s: float) -> int | None:
 
 def check(s: Any, source: str) -> None:
     """The constraints between ``[sensors]``, ``[noise]`` and ``[rates]``: delays representable
-    at the rate of the loop that reads the signal; one white noise per signal."""
+    at the rate of the loop that reads the signal and no longer than the flight; one white noise
+    per signal."""
     r = s.rates
     for name, suffix, _, _ in SIGNALS:
         e = effects(s.sensors, name)
         fast = name in ATTITUDE_RATE
         period, rate, hz = ((r.attitude_dt, "attitude_hz", r.attitude_hz) if fast
                             else (r.position_dt, "position_hz", r.position_hz))
+        if e.delay_s > s.duration_s:  # nothing would arrive (and 1e308 s is no whole period)
+            raise ConfigError(source, f"sensors.{name}.delay_s",
+                              f"got {e.delay_s:g}, expected at most the flight's duration, "
+                              f"{s.duration_s:g} s")
         if delay_steps(e.delay_s, period) is None:
             raise ConfigError(source, f"sensors.{name}.delay_s",
                               f"got {e.delay_s:g}, expected a multiple of {period:g} s at "
