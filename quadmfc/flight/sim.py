@@ -3,13 +3,12 @@
 stepped to its end (see that module for the stages and their order).
 """
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from quadmfc.flight.flightlog import FlightLog
 from quadmfc.flight.loop import FlightInterrupted, Loop, run_to_end
 from quadmfc.scenario import Scenario
-from quadmfc.world import actuators, forces, sensors
 
 __all__ = ["FlightInterrupted", "Loop", "fly", "fly_flights"]  # the Loop's, for callers of fly
 
@@ -41,24 +40,15 @@ def fly(
     return run_to_end(Loop(scenario, controller, n, seeds, payload_mass_kg, vary, **options))
 
 
-def fly_flights(
-    flights: Sequence[Scenario],
-    controller: str = "ipd",
-    nthread: int | None = None,
-    progress: Callable[[float], None] | None = None,
-    force_models: Sequence[forces.ForceModel] = (),
-    sensor_effects: Sequence[sensors.SensorEffect] = (),
-    attitude_effects: Sequence[sensors.AttitudeEffect] = (),
-    rotors: actuators.PerFlight | None = None,
-    contract: bool = True,
-    replace_forces: bool = True,
-    engine: str | None = None,
-) -> FlightLog:
+def fly_flights(flights: Sequence[Scenario], controller: str = "ipd", **options: Any) -> FlightLog:
     """Fly one batch: flight i flies ``flights[i]``, which may differ from the others only in
     per-flight keys (:data:`quadmfc.flight.population.PER_FLIGHT`: seed, payload and nominal
     mass, tilt limit, wind, drag coefficients, sensor effects, rotors and faults, the
     controller's numeric parameters; else a ConfigError), with their controller named
-    ``controller``.
+    ``controller``. ``options`` (the keywords of :meth:`Loop.from_flights`): ``nthread``
+    (MuJoCo's worker threads, default its own), ``progress``, ``force_models``,
+    ``replace_forces`` (default true), ``sensor_effects``, ``attitude_effects``, ``rotors``,
+    ``contract`` (default true), ``engine`` (default None), as below.
 
     ``force_models`` (see :mod:`quadmfc.world.forces`) replace the scenario's own of the same
     kind (its ``kind`` attribute, else its class: a given drag model takes the place of the
@@ -85,8 +75,5 @@ def fly_flights(
     ends those flights. The measurement and reference it gets are read-only. The flights are those
     of :meth:`Loop.from_flights` stepped to their end.
     """
-    return run_to_end(Loop.from_flights(
-        flights, controller, nthread=nthread, progress=progress, force_models=force_models,
-        sensor_effects=sensor_effects, attitude_effects=attitude_effects, rotors=rotors,
-        contract=contract, replace_forces=replace_forces, engine=engine))
+    return run_to_end(Loop.from_flights(flights, controller, **options))
 
