@@ -14,7 +14,7 @@ import pytest
 pytest.importorskip("numba")
 
 from quadmfc import scenario  # noqa: E402
-from quadmfc.controllers import BUILTIN  # noqa: E402
+from quadmfc.controllers import COMPARED  # noqa: E402
 from quadmfc.flight import engine, sim  # noqa: E402
 from quadmfc.flight.loop import Loop  # noqa: E402
 from quadmfc.outputs import metrics  # noqa: E402
@@ -38,8 +38,8 @@ def both(s, controller, **options):
 
 
 @pytest.mark.parametrize(("name", "controller"),
-                         [(n, "ipd") for n in BUNDLED] + [("square", c) for c in BUILTIN
-                                                          if c != "ipd"])
+                         [(n, "ipd") for n in BUNDLED]
+                         + [("square", c) for c in (*COMPARED, "ppo") if c != "ipd"])
 def test_compiled_path_flies_the_numpy_flights(name, controller):
     compiled, reference = both(scenario.load(name, SHORT), controller)
     same_flights(compiled, reference)

@@ -204,7 +204,8 @@ class Loop:
         log = Log(logged_signals(s, controller, given), n, n_ticks, s.name,
                   batch_bytes(s, controller, n, given))
 
-        world = WorldSetup(n, tuple(f.seed for f in flights), r, s.duration_s, n_ticks, default())
+        world = WorldSetup(n, tuple(f.seed for f in flights), r, s.duration_s, n_ticks,
+                           default(s.vehicle))
         built = forces.build(flights, world)
         for model in built if compiled else ():
             if hasattr(model, "compile"):  # a built-in model's compiled twin

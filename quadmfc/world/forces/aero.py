@@ -225,11 +225,13 @@ class AirDrag:
         return {} if self.wind is None else self.wind.sample(t)
 
 
-def from_scenario(flights: Sequence) -> AirDrag | None:
+def from_scenario(flights: Sequence, vehicle=None) -> AirDrag | None:
     """The drag and wind field of ``flights`` (one scenario each: each flight's own
     coefficients and wind; ``rotor_drag`` and ``update_hz`` are the first's, shared by a
     batch); None when no drag is on and the air is still. A drag that some flights have and
-    others not is built for all, with zero coefficients for the others."""
+    others not is built for all, with zero coefficients for the others. ``vehicle`` (a
+    :class:`~quadmfc.flight.vehicle.Vehicle`; default: the flights' ``vehicle``) gives the
+    rotors' positions and k_f."""
     from quadmfc.flight.vehicle import default
 
     s, n = flights[0], len(flights)
@@ -245,7 +247,7 @@ def from_scenario(flights: Sequence) -> AirDrag | None:
                             * x.body_area_m2)
     if not (a.rotor_drag or linear is not None or quadratic is not None or wind is not None):
         return None
-    v = default(s.vehicle)
+    v = vehicle if vehicle is not None else default(s.vehicle)
     return AirDrag(
         n, v.geometry.positions_m, v.k_f,
         rotor_drag_ns2pm=(np.array([f.aero.rotor_drag_ns2pm for f in flights])
@@ -286,7 +288,7 @@ class Drag:
             aero=Aero(**{f.name: getattr(p, f.name) for f in dataclasses.fields(Aero)}),
             wind=Wind(**{k: getattr(p, k) for k in _AIR}), rates=setup.rates, seed=seed)
             for p, seed in zip(unstack(params, setup.n), setup.seeds, strict=True)]
-        self._drag = from_scenario(flights)
+        self._drag = from_scenario(flights, setup.vehicle)
 
     def update(self, t: float, plant) -> Wrench | None:
         return None if self._drag is None else self._drag.update(t, plant)

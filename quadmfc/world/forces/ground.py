@@ -74,5 +74,5 @@ def from_scenario(flights) -> GroundLift | None:
         return None
     from quadmfc.flight.vehicle import default
 
-    v = default()
+    v = default(flights[0].vehicle)
     return GroundLift(v.geometry.positions_m, v.visual.rotor_radius_m, g.min_height_ratio)
