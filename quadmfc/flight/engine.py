@@ -22,6 +22,11 @@ from quadmfc.schema import ConfigError
 
 ENV = "QUADMFC_ENGINE"
 ENGINES = ("numba", "numpy")
+# asked for only: the attitude period inside MuJoCo's step (quadmfc.flight.callback), off by
+# default; a loop it cannot fly flies "numba" and its log says so
+CALLBACK = "numba-callback"
+CHOICES = (*ENGINES, CALLBACK)
+CALLBACK_USERDATA = 4  # each flight's userdata on that path: key, slot, row, step counter
 _said: set[str] = set()  # the fallback is said once per process
 
 
@@ -35,15 +40,16 @@ def available() -> bool:
 
 
 def choose(engine: str | None = None) -> str:
-    """The engine a loop flies (``numba`` or ``numpy``) for its ``engine`` option (None: the
-    environment's, else ``numba``); a bad value raises ConfigError naming it."""
+    """The engine a loop flies (``numba``, ``numpy`` or ``numba-callback``) for its ``engine``
+    option (None: the environment's, else ``numba``); a bad value raises ConfigError naming
+    it."""
     where = "engine"
     if engine is None:
         engine, where = os.environ.get(ENV) or "numba", ENV
-    if not isinstance(engine, str) or engine not in ENGINES:
+    if not isinstance(engine, str) or engine not in CHOICES:
         raise ConfigError("fly", where, f"got {engine!r}, expected one of: "
-                          + ", ".join(ENGINES))
-    if engine == "numba" and not available():
+                          + ", ".join(CHOICES))
+    if engine != "numpy" and not available():
         if "numba" not in _said:
             _said.add("numba")
             warnings.warn("quadmfc: numba is not importable, flying the numpy path "

@@ -42,7 +42,7 @@ from quadmfc import controllers
 from quadmfc.controllers.contract import ensure_contract
 from quadmfc.flight import population
 from quadmfc.flight.attitude import euler_from_quat
-from quadmfc.flight.engine import attitude_tick
+from quadmfc.flight.engine import CALLBACK, CALLBACK_USERDATA, attitude_tick
 from quadmfc.flight.engine import choose as choose_engine
 from quadmfc.flight.flightlog import CONTROLLER_ERROR, INTERRUPTED, Event, FlightLog, Status
 from quadmfc.flight.memory import Log, batch_bytes, logged_signals
@@ -191,7 +191,7 @@ class Loop:
                            attitude_effects=attitude_effects, rotors=rotors, contract=contract,
                            replace_forces=replace_forces, engine=engine)
         engine = choose_engine(engine)
-        compiled = engine == "numba"
+        compiled = engine != "numpy"
         entry = s.controller[controller]
         masses = np.array([f.payload.mass_kg for f in flights])
         cls = controllers.resolve(entry.kind)
@@ -211,7 +211,8 @@ class Loop:
                 model.compile()
         models = forces.combined(built, force_models, replace_forces)
         plant = Plant(s, masses, bool(np.any(masses != s.payload.mass_kg)), nthread, models,
-                      rotors, flights, compiled)
+                      rotors, flights, compiled,
+                      CALLBACK_USERDATA if engine == CALLBACK else 0)
         v = plant.vehicle
         setup = controllers.Setup(
             n=n, dt=r.pos_dt, attitude_dt=r.ctrl_dt,
@@ -255,6 +256,13 @@ class Loop:
             position, attitude = sensors.build(flights, world)
             self._effects = (*position, *sensor_effects)
             self._att_effects = (*attitude, *attitude_effects)
+        self._period = None  # the attitude period inside MuJoCo's step (quadmfc.flight.callback)
+        if engine == CALLBACK:
+            from quadmfc.flight import callback
+
+            self._period = callback.attach(plant, att, self._mixer, self._fused,
+                                           self._att_effects, self._A * r.substeps, r.ctrl_dt)
+            self._engine = engine if self._period is not None else "numba"
         self._progress, self._every = progress, max(1, n_ticks // 100)
         qpos, qvel = plant.qpos, plant.qvel
         self._qpos, self._qvel = qpos, qvel
@@ -350,6 +358,9 @@ class Loop:
             raise ConfigError("Loop.step", "thrusts", "got both a command and thrusts, "
                               "expected one of them")
         if thrusts is not None:
+            if self._period is not None:
+                raise ConfigError("Loop.step", "thrusts", f"the {CALLBACK} engine flies whole "
+                                  "position periods only: fly thrusts with engine='numba'")
             thrusts = self._given_thrusts(thrusts)
         elif self._j:
             raise ConfigError("Loop.step", "command", f"got a position step {self._j} of "
@@ -467,6 +478,10 @@ class Loop:
             return
         quat, rates = self._meas.quat, self._meas.omega
         fused, thrust, n = self._fused, np.asarray(cmd.thrust, dtype=float), self._n
+        if self._period is not None:  # the whole period inside one Batch.step
+            self._period.fly(tk, thrust, ids, sat_now)
+            self._end_period(tk)
+            return
         for j in range(self._A):
             if j or not att_effects:  # tick 0's measured sample was taken when sensing
                 quat, rates = body_quat, body_rates

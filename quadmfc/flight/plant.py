@@ -59,13 +59,15 @@ class Plant:
     def __init__(self, s: Scenario, masses: np.ndarray, per_flight_mass: bool,
                  nthread: int | None, forces: Sequence[ForceModel] = (),
                  rotors: actuators_mod.PerFlight | None = None,
-                 flights: Sequence[Scenario] | None = None, compiled: bool = False):
+                 flights: Sequence[Scenario] | None = None, compiled: bool = False,
+                 nuserdata: int = 0):
         """``s`` the batch's shared scenario (rates, model, start), ``masses`` (n,) payload kg
         (``per_flight_mass``: they differ from ``s``'s), ``rotors`` the flights' rotors (default:
         from ``flights``, one scenario per flight, each with its own ``[actuators]`` and
-        ``[[motor_fault]]``; default ``s`` for every flight)."""
+        ``[[motor_fault]]``; default ``s`` for every flight), ``nuserdata`` the size of each
+        flight's ``userdata`` (the control callback's tag, :mod:`quadmfc.flight.callback`)."""
         r, n = s.rates, len(masses)
-        self.model = build_model(r.sim_dt, s.payload.mass_kg, s.payload.offset_m)
+        self.model = build_model(r.sim_dt, s.payload.mass_kg, s.payload.offset_m, nuserdata)
         self.vehicle = Vehicle.from_model(self.model)
         self.substeps, self.sim_dt = r.substeps, r.sim_dt
         threads = nthread if nthread is not None else min(n, threads_available())
@@ -125,6 +127,23 @@ class Plant:
                 b.step(nstep=min(SETTLE_CHUNK, steps - done))
             self.qvel[:] = 0.0
         b.forward()
+
+    @property
+    def lag_constants(self) -> tuple[np.ndarray, np.ndarray]:
+        """The motor lag's up and down time constants (s), each (n, 4) per flight and rotor
+        when ``compiled`` (else as the rotors give them)."""
+        return self._tau_up, self._tau_down
+
+    @property
+    def force_sum(self) -> np.ndarray:
+        """(n, 3) N s: the external force summed since the last :meth:`take_mean_force`
+        (live: the control callback adds to it)."""
+        return self._force_sum
+
+    @property
+    def body_id(self) -> int:
+        """The vehicle body's id (its row of ``xfrc_applied``)."""
+        return self._body
 
     def rotor_thrust(self) -> np.ndarray:
         """(n, 4) N: the thrust each rotor gives now, its gain times its lagged command."""

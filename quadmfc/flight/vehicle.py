@@ -37,17 +37,21 @@ def build_model(
     sim_dt: float = 0.001,
     payload_mass_kg: float = 0.0,
     payload_offset_m: tuple[float, float, float] = (0.0, 0.0, -0.03),
+    nuserdata: int = 0,
 ) -> mujoco.MjModel:
     """Compile the MJCF with the physics timestep and a payload rigidly attached to the body.
 
     The payload body is always present (mass 0 when there is none) so that a batch can give each
     flight its own payload mass with ``Batch.expand('body_mass')`` and ``set_const``. Its inertia
     is that of a point mass, which MuJoCo adds at the offset (parallel-axis term included).
+    ``nuserdata``: the MjData's ``userdata`` size (the compiled control callback's per-flight tag,
+    :mod:`quadmfc.flight.callback`; the physics never reads it).
     """
     if not _LOG_SET:  # every model is built here: the API, sweeps, tuning and Ray workers too
         mujoco_log()
     spec = mujoco.MjSpec.from_file(str(model_path()))
     spec.option.timestep = sim_dt
+    spec.nuserdata = nuserdata
     body = spec.body(BODY).add_body(name=PAYLOAD, pos=list(payload_offset_m))
     body.explicitinertial = True
     body.mass = payload_mass_kg

@@ -37,6 +37,7 @@ import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from types import SimpleNamespace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -120,6 +121,16 @@ def rotor_drag_map(positions_m: np.ndarray, drag: float, rolling: float) -> np.n
     return out
 
 
+class DragView(NamedTuple):
+    """Rotor drag for a compiled caller: ``drag_map`` (n, 24, 6) as
+    :func:`quadmfc.flight.kernels.rotor_wrench` takes it, evaluated every ``hold`` attitude ticks
+    of ``tick_s`` seconds (the tick index rounded, as :meth:`AirDrag.update`)."""
+
+    drag_map: np.ndarray
+    hold: int
+    tick_s: float
+
+
 class AirDrag:
     """Rotor drag (``rotor_drag_ns2pm``, ``rolling_moment_ns2``: (n,) coefficients or None
     for none) and body drag (``linear_nspm``, ``quadratic_kgpm``: (n,), the latter 1/2 rho C_d A,
@@ -175,6 +186,15 @@ class AirDrag:
             return out
 
         self._wrench = wrench
+
+    def callback_view(self) -> "DragView | None":
+        """What the compiled control callback (:mod:`quadmfc.flight.callback`) needs to apply
+        this drag inside MuJoCo's step, or None when it cannot: only rotor drag in still air
+        (no wind, no body drag) is evaluated there."""
+        if not self._rotor or self.wind is not None or self._linear is not None \
+                or self._quadratic is not None:
+            return None
+        return DragView(np.ascontiguousarray(self._map), self._hold, self._tick_s)
 
     def air_velocity(self, t: float, vel: np.ndarray) -> np.ndarray:
         """Vehicle velocity minus wind (n, 3), m/s, world."""

@@ -1,0 +1,327 @@
+"""The attitude period inside MuJoCo's step: the compiled attitude tick as ``mjcb_control``.
+
+``QUADMFC_ENGINE=numba-callback`` (or ``engine="numba-callback"``) asks for it; a loop flies it
+when every per-attitude-tick stage is a compiled built-in: the built-in attitude loop and mixer
+(:func:`quadmfc.flight.engine.attitude_tick`), the motor lag's up/down choice, nominal rotors (no
+``[[motor_fault]]``, no gain other than 1), no attitude-rate sensor effect and, as the only force
+model, the scenario's RotorS rotor drag in still air without body drag. Otherwise it flies the
+``numba`` path (:mod:`quadmfc.flight.kernels` called from Python per tick) and its log says
+``engine = "numba"``; a callback flight says ``engine = "numba-callback"``.
+
+How one position period flies: Python writes the command thrust and the period's start time into
+this batch's slot, sets each flight's step counter to 0 and calls ``Batch.step(ids, nstep)`` once,
+``nstep`` = physics steps per position period. MuJoCo calls the callback at each physics step
+(before the actuation stage, on the Batch's worker threads, without the GIL); at every
+``substeps``-th step it runs, for that flight's row only, the very kernels of the ``numba`` path:
+:func:`~quadmfc.flight.kernels.attitude_tick` (its thrusts written into ``ctrl``, its saturation
+or-ed into the slot's buffer), the lag's constants written into the flight's expanded
+``actuator_dynprm``, and (every ``hold`` ticks) :func:`~quadmfc.flight.kernels.rotor_wrench`
+into ``xfrc_applied``, its force added to the plant's N s sum as :meth:`Plant.step` adds it. So
+the same numbers are computed from the same state in the same order: the flights are those of
+the ``numba`` path (hence of ``numpy``) bit for bit (``tests/test_numba_callback.py``).
+
+Dispatch by ``mjData``: the hook is process-wide, so each flight carries its tag in its own
+``userdata`` (part of the state a Batch saves per flight, so it follows the flight through
+shared ``MjData``s): ``[key, slot, row, counter]``. The callback acts only on a model with
+``nuserdata == 4`` whose ``userdata[0]`` is the key of a live slot and whose counter is within
+the period; every other model (one quadmfc did not build, a ``fly`` on the other paths, a
+Gymnasium env's) is left untouched. The ``mjData``/``mjModel`` field offsets it reads are found
+once per process on a probe model and verified on a second one of other sizes; if they cannot be
+verified, or another ``mjcb_control`` is installed, the ``numba`` path flies and a warning says
+so once.
+
+The callback is compiled once per process (about a second; it bakes in the offsets and the
+slot table's address, so it is not cached on disk); the kernels it calls are numba's cached ones.
+"""
+
+import ctypes
+import threading
+import warnings
+import weakref
+
+import mujoco
+import numba
+import numpy as np
+from numba import types
+from numba.extending import intrinsic
+
+from quadmfc.flight import kernels
+from quadmfc.flight.engine import CALLBACK as NAME
+from quadmfc.flight.engine import CALLBACK_USERDATA
+
+NUSERDATA = CALLBACK_USERDATA  # key, slot, row, step counter in the period (-1: idle)
+MAX_SLOTS = 256  # loops flying on this path at once in one process
+
+# the slot table: per slot, the addresses of its arrays and its sizes (int64), and its floats
+(I_TARGET, I_KRATE, I_MKANGLE, I_MAXRATE, I_KIDT, I_ILIMIT, I_INTEGRAL, I_COLL, I_TORQ, I_TMAX,
+ I_TAUUP, I_TAUDN, I_THRUST, I_SAT, I_MAP, I_FSUM, I_HELD, I_N, I_SUB, I_TOTAL, I_USEINT,
+ I_DRAG, I_HOLD, I_BODY) = range(24)
+F_KEY, F_TK, F_CTRLDT, F_TICKS, F_DTTICK = range(5)
+_INTS = np.zeros((MAX_SLOTS, 24), dtype=np.int64)
+_FLOATS = np.zeros((MAX_SLOTS, 5))
+_free = list(range(MAX_SLOTS))[::-1]
+_lock = threading.Lock()
+_state: dict = {}  # "cfunc", "hook", or "failed": why the path cannot fly in this process
+_said: set[str] = set()
+_rng = np.random.default_rng()
+
+
+def _say_once(why: str) -> None:
+    if why not in _said:
+        _said.add(why)
+        warnings.warn(f"quadmfc: {NAME} not available ({why}): flying the numba path",
+                      RuntimeWarning, stacklevel=4)
+
+
+
+_DATA_FIELDS = ("qpos", "qvel", "act", "ctrl", "xfrc_applied", "userdata")
+CHUNK = 4096  # words scanned at a time: the scan stops at the first chunk holding every field
+
+
+def _scan(address: int, want: dict[str, int], limit: int) -> dict[str, int] | None:
+    """Word offsets at which the struct at ``address`` holds each pointer of ``want``, reading
+    no further than the chunk that holds the last one; None if not found within ``limit``."""
+    found: dict[str, int] = {}
+    for start in range(0, limit, CHUNK):
+        words = np.frombuffer((ctypes.c_uint64 * CHUNK).from_address(address + 8 * start),
+                              dtype=np.uint64)
+        for name, value in want.items():
+            hit = np.flatnonzero(words == np.uint64(value))
+            if name not in found and hit.size:
+                found[name] = start + int(hit[0])
+        if len(found) == len(want):
+            return found
+    return None
+
+
+def _offsets() -> dict[str, int]:
+    """The offsets of the fields the callback reads, found on one probe model and verified on
+    another of other sizes (raises RuntimeError when they do not agree)."""
+    from quadmfc.flight.vehicle import build_model
+
+    models = [build_model(0.001, 0.0, (0.0, 0.0, -0.03), nuserdata=u) for u in (NUSERDATA, 7)]
+    datas = [mujoco.MjData(m) for m in models]
+    found = []
+    for m, d in zip(models, datas, strict=True):
+        fields = _scan(d._address, {k: getattr(d, k).ctypes.data for k in _DATA_FIELDS}, 1 << 17)
+        dyn = _scan(m._address, {"dynprm": m.actuator_dynprm.ctypes.data}, 1 << 13)
+        if fields is None or dyn is None:
+            raise RuntimeError("mjData/mjModel fields not found")
+        # nuserdata: the one int32 of the model's size header that reads 4, then 7
+        ints = np.frombuffer((ctypes.c_int32 * (2 * dyn["dynprm"])).from_address(m._address),
+                             dtype=np.int32)
+        found.append((fields | dyn, ints == m.nuserdata))
+    (a, a_ints), (b, b_ints) = found
+    nuser = np.flatnonzero(a_ints & b_ints)
+    if a != b or nuser.size != 1:
+        raise RuntimeError("mjData/mjModel offsets differ between two models")
+    return a | {"nuserdata": int(nuser[0])}
+
+
+def _pointer(dtype):
+    @intrinsic
+    def to_pointer(typingctx, address):
+        sig = types.CPointer(dtype)(types.intp)
+
+        def codegen(context, builder, signature, args):
+            return builder.inttoptr(args[0], context.get_value_type(types.CPointer(dtype)))
+
+        return sig, codegen
+
+    return to_pointer
+
+
+_f64, _i64, _i32, _u8 = (_pointer(t) for t in (types.float64, types.int64, types.int32,
+                                                 types.uint8))
+
+
+def _compile(off: dict[str, int]):
+    """The control callback for these offsets and this process's slot table."""
+    o_qpos, o_qvel, o_act, o_ctrl = off["qpos"], off["qvel"], off["act"], off["ctrl"]
+    o_xfrc, o_user, o_dyn, o_nuser = off["xfrc_applied"], off["userdata"], off["dynprm"], \
+        off["nuserdata"]
+    top = max(o_qpos, o_qvel, o_act, o_ctrl, o_xfrc, o_user) + 1
+    ints_at, floats_at = _INTS.ctypes.data, _FLOATS.ctypes.data
+    nslot, ndyn = MAX_SLOTS, mujoco.mjNDYN
+    from quadmfc.world.forces.aero import QUAT_TO_R
+    quat_to_r = np.ascontiguousarray(QUAT_TO_R)
+    attitude_tick, rotor_wrench = kernels.attitude_tick, kernels.rotor_wrench
+
+    @numba.cfunc(types.void(types.intp, types.intp), nopython=True, error_model="numpy")
+    def control(m, d):
+        if numba.carray(_i32(m), (o_nuser + 1,))[o_nuser] != NUSERDATA:
+            return
+        words = numba.carray(_i64(d), (top,))
+        user = numba.carray(_f64(words[o_user]), (NUSERDATA,))
+        if not (user[1] >= 0.0 and user[1] < nslot and user[3] >= 0.0):
+            return
+        slot = int(user[1])
+        floats = numba.carray(_f64(floats_at), (nslot, 5))
+        if user[0] == 0.0 or floats[slot, F_KEY] != user[0]:  # a free slot's key is 0
+            return
+        t = numba.carray(_i64(ints_at), (nslot, 24))[slot]
+        count, n, sub = int(user[3]), t[I_N], t[I_SUB]
+        user[3] = count + 1.0 if count + 1 < t[I_TOTAL] else -1.0
+        if count % sub:
+            return
+        row, j = int(user[2]), count // sub
+        qpos = numba.carray(_f64(words[o_qpos]), (1, 7))
+        qvel = numba.carray(_f64(words[o_qvel]), (1, 6))
+        act = numba.carray(_f64(words[o_act]), (1, 4))
+        ctrl = numba.carray(_f64(words[o_ctrl]), (1, 4))
+        quat, rates = qpos[:, 3:7], qvel[:, 3:6]
+        r = slice(row, row + 1)
+        attitude_tick(
+            quat, rates, numba.carray(_f64(t[I_THRUST]), (n,))[r],
+            numba.carray(_u8(t[I_SAT]), (n,))[r], ctrl,
+            numba.carray(_f64(t[I_TARGET]), (n, 4, 4))[r],
+            numba.carray(_f64(t[I_KRATE]), (n, 3))[r],
+            numba.carray(_f64(t[I_MKANGLE]), (n, 3))[r],
+            numba.carray(_f64(t[I_MAXRATE]), (n,))[r],
+            numba.carray(_f64(t[I_KIDT]), (n, 3))[r],
+            numba.carray(_f64(t[I_ILIMIT]), (n, 3))[r],
+            numba.carray(_f64(t[I_INTEGRAL]), (n, 3))[r], t[I_USEINT] != 0,
+            numba.carray(_f64(t[I_COLL]), (n, 4))[r],
+            numba.carray(_f64(t[I_TORQ]), (n, 3, 4))[r],
+            numba.carray(_f64(t[I_TMAX]), (n, 4))[r])
+        # the motor lag's constant per rotor, chosen at the tick's start as Plant.step does
+        dyn = numba.carray(_f64(numba.carray(_i64(m), (o_dyn + 1,))[o_dyn]), (4 * ndyn,))
+        up = numba.carray(_f64(t[I_TAUUP]), (n, 4))
+        down = numba.carray(_f64(t[I_TAUDN]), (n, 4))
+        for c in range(4):
+            dyn[c * ndyn] = up[row, c] if ctrl[0, c] > act[0, c] else down[row, c]
+        if not t[I_DRAG]:
+            return
+        held = numba.carray(_f64(t[I_HELD]), (n, 2, 3))
+        tick_t = floats[slot, F_TK] + j * floats[slot, F_CTRLDT]
+        if int(round(tick_t / floats[slot, F_TICKS])) % t[I_HOLD] == 0:
+            rotor_wrench(act, quat, qvel[:, 0:3], rates,
+                         numba.carray(_f64(t[I_MAP]), (n, 24, 6))[r], quat_to_r, held[r])
+            xfrc = numba.carray(_f64(words[o_xfrc]), (t[I_BODY] + 1, 6))
+            for c in range(3):
+                xfrc[t[I_BODY], c] = held[row, 0, c]
+                xfrc[t[I_BODY], 3 + c] = held[row, 1, c]
+        fsum = numba.carray(_f64(t[I_FSUM]), (n, 3))
+        dt = floats[slot, F_DTTICK]
+        for c in range(3):
+            fsum[row, c] += held[row, 0, c] * dt
+
+    return control
+
+
+def _hook():
+    """The installed callback, or None (and why, said once) when this process cannot fly it."""
+    with _lock:
+        if "hook" not in _state and "failed" not in _state:
+            try:
+                off = _offsets()
+            except (RuntimeError, ValueError, AttributeError) as err:
+                _state["failed"] = f"struct offsets not verified: {err}"
+            else:
+                cfunc = _compile(off)
+                _state["cfunc"] = cfunc
+                _state["hook"] = ctypes.CFUNCTYPE(None, ctypes.c_ssize_t,
+                                                  ctypes.c_ssize_t)(cfunc.address)
+        if "failed" in _state:
+            _say_once(_state["failed"])
+            return None
+        installed = mujoco.get_mjcb_control()
+        if installed is None:
+            mujoco.set_mjcb_control(_state["hook"])
+        elif installed is not _state["hook"]:
+            _say_once("another mjcb_control is installed")
+            return None
+        return _state["hook"]
+
+
+class Period:
+    """One batch's slot: :meth:`fly` flies one position period inside ``Batch.step``.
+
+    Built by :func:`attach`; it keeps every array the callback reads alive while registered and
+    frees its slot when collected (a later flight's stale tag then matches no key)."""
+
+    def __init__(self, plant, att, mixer, drag, steps_per_period: int, ctrl_dt: float):
+        n = plant.qpos.shape[0]
+        self._plant, self._n, self._nstep = plant, n, steps_per_period
+        self.thrust = np.zeros(n)  # the period's command thrust, N
+        self.saturated = np.zeros(n, dtype=np.uint8)  # a tick of the period saturated
+        self._held = np.zeros((n, 2, 3))  # the drag's held force and torque, world
+        target, k_rate, minus_k_angle, max_rate, ki_dt, i_limit, integral, use_integral = (
+            att.kernel_args)
+        collective, torques, tmax = mixer.kernel_args
+        tau_up, tau_down = plant.lag_constants
+        arrays = {I_TARGET: target, I_KRATE: k_rate, I_MKANGLE: minus_k_angle,
+                  I_MAXRATE: max_rate, I_KIDT: ki_dt, I_ILIMIT: i_limit, I_INTEGRAL: integral,
+                  I_COLL: collective, I_TORQ: torques, I_TMAX: tmax, I_TAUUP: tau_up,
+                  I_TAUDN: tau_down, I_THRUST: self.thrust, I_SAT: self.saturated,
+                  I_FSUM: plant.force_sum, I_HELD: self._held}
+        if drag is not None:
+            arrays[I_MAP] = drag.drag_map
+        for a in arrays.values():  # the callback reads them as C arrays of float64 rows
+            if not (a.flags.c_contiguous and a.shape[0] == n):
+                raise ValueError("a callback array is not contiguous per flight")
+        self._arrays = arrays
+        with _lock:
+            if not _free:
+                raise ValueError(f"more than {MAX_SLOTS} loops on the {NAME} path at once")
+            self._slot = slot = _free.pop()
+        ints, floats = _INTS[slot], _FLOATS[slot]
+        ints[:] = 0
+        for i, a in arrays.items():
+            ints[i] = a.ctypes.data
+        ints[I_N], ints[I_SUB], ints[I_TOTAL] = n, plant.substeps, steps_per_period
+        ints[I_USEINT], ints[I_DRAG] = int(bool(use_integral)), drag is not None
+        ints[I_HOLD] = 1 if drag is None else drag.hold
+        ints[I_BODY] = plant.body_id
+        floats[F_CTRLDT] = ctrl_dt
+        floats[F_TICKS] = ctrl_dt if drag is None else drag.tick_s
+        floats[F_DTTICK] = plant.substeps * plant.sim_dt  # as Plant.step's N s sum
+        key = 0.0
+        while key == 0.0:  # a key no idle or foreign userdata holds by chance
+            key = float(_rng.uniform(1.0, 2.0)) * 1e300
+        floats[F_KEY] = key
+        user = plant.batch.bind("userdata")
+        user[:, 0], user[:, 1], user[:, 2], user[:, 3] = key, slot, np.arange(n), -1.0
+        self._user = user
+        self._finalizer = weakref.finalize(self, _release, slot)
+
+    def fly(self, tk: float, thrust: np.ndarray, ids, sat_now: np.ndarray) -> None:
+        """The position period from ``tk`` (s) with the command ``thrust`` (n,) N for the
+        flights ``ids`` (None: all); or-s each flight's saturation into ``sat_now``."""
+        self.thrust[:] = thrust
+        self.saturated[:] = 0
+        _FLOATS[self._slot, F_TK] = tk
+        if ids is None:
+            self._user[:, 3] = 0.0
+        else:
+            self._user[ids, 3] = 0.0
+        self._plant.batch.step(ids, self._nstep)
+        sat_now |= self.saturated.view(bool)
+
+
+def _release(slot: int) -> None:
+    with _lock:
+        _FLOATS[slot, F_KEY] = 0.0
+        _free.append(slot)
+
+
+def attach(plant, att, mixer, fused, att_effects, steps_per_period: int,
+           ctrl_dt: float) -> Period | None:
+    """The callback's period for this loop's stages, or None when some per-attitude-tick stage
+    is not a compiled built-in (the numba path then flies) or the hook cannot be installed."""
+    from quadmfc.world.forces.aero import AirDrag
+
+    if fused is None or att_effects or not plant.rotors.nominal_gain:
+        return None
+    if plant.batch.model.nuserdata != NUSERDATA:
+        return None
+    drag = None
+    if plant.forces:
+        if len(plant.forces) != 1 or type(plant.forces[0]) is not AirDrag:
+            return None
+        drag = plant.forces[0].callback_view()
+        if drag is None:
+            return None
+    if _hook() is None:
+        return None
+    return Period(plant, att, mixer, drag, steps_per_period, ctrl_dt)

@@ -1,0 +1,143 @@
+"""The attitude period inside MuJoCo's step (engine ``numba-callback``, quadmfc.flight.callback):
+every bundled scenario with every built-in controller flies the numpy path's flights bit for bit
+(every logged signal); the flights whose per-tick work is not all compiled built-ins fly the
+``numba`` path and say so; a batch flight is the flight alone (a persistent batch and one of
+shared MjDatas); the process-wide hook dispatches by each flight's own tag (loops interleaved,
+batches in threads, a model quadmfc did not build untouched) and falls back, said once, when it
+cannot be installed or its offsets not verified.
+"""
+
+import ctypes
+import warnings
+from concurrent.futures import ThreadPoolExecutor
+
+import mujoco
+import numpy as np
+import pytest
+
+pytest.importorskip("numba")
+
+from quadmfc import scenario  # noqa: E402
+from quadmfc.controllers import BUILTIN  # noqa: E402
+from quadmfc.flight import callback, sim  # noqa: E402
+from quadmfc.flight.engine import CALLBACK  # noqa: E402
+from quadmfc.flight.loop import Loop  # noqa: E402
+from quadmfc.flight.plant import PERSISTENT_UP_TO  # noqa: E402
+from quadmfc.outputs import metrics  # noqa: E402
+from quadmfc.schema import ConfigError  # noqa: E402
+
+SHORT = ["duration_s=0.6"]
+# what the callback cannot fly: Lee's own attitude law, a wind, prescribed pulses, rotor faults
+NOT_IN_CALLBACK = {"gust", "wind", "hover", "motor-fault"}
+
+
+def same_flights(a, b) -> None:
+    assert a.data.keys() == b.data.keys()
+    for name in a.data:
+        assert np.array_equal(a.data[name], b.data[name], equal_nan=True), name
+    assert [str(s) for s in a.status] == [str(s) for s in b.status]
+
+
+@pytest.mark.parametrize("name", sorted(scenario.bundled()))
+@pytest.mark.parametrize("controller", BUILTIN)
+def test_the_callback_flies_the_numpy_flights(name, controller):
+    s = scenario.load(name, SHORT)
+    got, want = sim.fly(s, controller, engine=CALLBACK), sim.fly(s, controller, engine="numpy")
+    flew = "numba" if controller == "lee" or name in NOT_IN_CALLBACK else CALLBACK
+    assert got.engine == flew
+    same_flights(got, want)
+    assert str(metrics.compute(got, 0)) == str(metrics.compute(want, 0))
+
+
+@pytest.mark.parametrize("n", [3, PERSISTENT_UP_TO + 1])  # one MjData per flight, or shared
+def test_a_batch_flight_is_the_flight_alone_on_the_callback(n):
+    s = scenario.load("payload", ["duration_s=0.3"])
+    masses = np.linspace(0.0, 0.4, n)
+    batch = sim.fly(s, "ipd", n=n, payload_mass_kg=masses, engine=CALLBACK)
+    assert batch.engine == CALLBACK
+    for i in (1, n - 1):
+        alone = sim.fly(s, "ipd", payload_mass_kg=[masses[i]], engine="numpy")
+        for key, value in alone.data.items():
+            row = batch.data[key]
+            assert np.array_equal(row[i:i + 1] if row.shape[:1] == (n,) else row, value,
+                                  equal_nan=True), key
+
+
+def test_two_loops_interleaved_and_two_batches_in_threads_keep_their_own_flights():
+    a_s, b_s = scenario.load("square", SHORT), scenario.load("figure8", SHORT)
+    a, b = Loop(a_s, "ipd", engine=CALLBACK), Loop(b_s, "pd", n=2, engine=CALLBACK)
+    while not (a.done.all() and b.done.all()):
+        for loop in (a, b):
+            if not loop.done.all():
+                loop.step()
+    a_want, b_want = sim.fly(a_s, "ipd", engine="numpy"), sim.fly(b_s, "pd", n=2,
+                                                                   engine="numpy")
+    same_flights(a.log(), a_want)
+    same_flights(b.log(), b_want)
+    with ThreadPoolExecutor(2) as pool:
+        logs = list(pool.map(lambda job: sim.fly(*job, engine=CALLBACK),
+                             [(a_s, "ipd", 1), (b_s, "pd", 2)]))
+    assert [log.engine for log in logs] == [CALLBACK, CALLBACK]
+    same_flights(logs[0], a_want)
+    same_flights(logs[1], b_want)
+
+
+def test_a_model_quadmfc_did_not_build_is_left_untouched():
+    sim.fly(scenario.load("square", ["duration_s=0.1"]), "pd", engine=CALLBACK)
+    assert mujoco.get_mjcb_control() is not None  # the hook stays, process-wide
+    spec = mujoco.MjSpec()
+    spec.nuserdata = callback.NUSERDATA  # the size of quadmfc's tag, values of its own
+    body = spec.worldbody.add_body(pos=[0, 0, 1])
+    body.add_freejoint()
+    body.add_geom(size=[0.1, 0.1, 0.1])
+    model = spec.compile()
+
+    def flown() -> np.ndarray:
+        data = mujoco.MjData(model)
+        data.userdata[:] = [0.0, 0.0, 0.0, 0.0]  # as an idle quadmfc flight's, key aside
+        for _ in range(50):
+            mujoco.mj_step(model, data)
+        return np.concatenate([data.qpos, data.qvel, data.userdata])
+
+    with_hook = flown()
+    hook = mujoco.get_mjcb_control()
+    mujoco.set_mjcb_control(None)
+    try:
+        without = flown()
+    finally:
+        mujoco.set_mjcb_control(hook)
+    assert np.array_equal(with_hook, without)
+
+
+def test_a_thrusts_step_on_the_callback_is_refused_naming_it():
+    loop = Loop(scenario.load("square", SHORT), "pd", engine=CALLBACK)
+    with pytest.raises(ConfigError, match="thrusts"):
+        loop.step(thrusts=np.full((1, 4), 2.0))
+
+
+@pytest.mark.parametrize("why", ["offsets", "another hook"])
+def test_the_callback_falls_back_to_numba_and_says_so_once(monkeypatch, why):
+    s = scenario.load("square", ["duration_s=0.1"])
+    hook = mujoco.get_mjcb_control()
+    monkeypatch.setattr(callback, "_said", set())
+    other = None
+    if why == "offsets":
+        def broken():
+            raise RuntimeError("mjData/mjModel fields not found")
+
+        monkeypatch.setattr(callback, "_state", {})
+        monkeypatch.setattr(callback, "_offsets", broken)
+    else:
+        sim.fly(s, "pd", engine=CALLBACK)  # the hook installed, then a user's own instead
+        hook = mujoco.get_mjcb_control()
+        other = ctypes.CFUNCTYPE(None, ctypes.c_ssize_t, ctypes.c_ssize_t)(lambda m, d: None)
+        mujoco.set_mjcb_control(other)
+    try:
+        with warnings.catch_warnings(record=True) as said:
+            warnings.simplefilter("always")
+            logs = [sim.fly(s, "pd", engine=CALLBACK) for _ in range(2)]
+    finally:
+        mujoco.set_mjcb_control(hook)
+    assert [log.engine for log in logs] == ["numba", "numba"]
+    assert len([w for w in said if f"{CALLBACK} not available" in str(w.message)]) == 1
+    same_flights(logs[0], sim.fly(s, "pd", engine="numpy"))
