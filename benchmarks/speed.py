@@ -25,8 +25,10 @@ Both also say how much of the closed loop's own wall time was spent inside ``Bat
 (physics of exactly the states flown, take-off contacts included): the rest is quadmfc's
 Python.
 
-Issue 16's figures: the first two are flown on both paths (``numba``, the compiled attitude tick,
-and ``numpy``, quadmfc.flight.engine), each against bare MuJoCo in the same rounds, as the median
+Issue 16's figures: the first two are flown on three paths (``numba``, the compiled attitude tick,
+``numpy``, quadmfc.flight.engine, and ``numba-callback``, the attitude period inside ``mj_step``,
+quadmfc.flight.callback; the hover without its pulse on every path, since the callback flies no
+prescribed pulse), each against bare MuJoCo in the same rounds, as the median
 CPU time of ``--repeat`` interleaved rounds (the machine may be shared: the load average is
 printed at the start and the end); the square's time is broken down per stage
 (benchmarks/stages.py); the JIT compile's one-off cost is measured in fresh interpreters with an
@@ -35,6 +37,7 @@ empty numba cache; the last lines compare each ratio with the issue's target.
 
 import argparse
 import contextlib
+import dataclasses
 import io
 import os
 import statistics
@@ -51,11 +54,13 @@ from mujoco import batch as mjbatch  # noqa: E402
 
 from quadmfc import scenario  # noqa: E402
 from quadmfc.flight import sim  # noqa: E402
-from quadmfc.flight.engine import ENGINES  # noqa: E402
+from quadmfc.flight.engine import CALLBACK, ENGINES  # noqa: E402
 from quadmfc.flight.vehicle import build_model  # noqa: E402
 from scripts import readme  # noqa: E402
 
 NO_DRAG = "aero.rotor_drag=false"
+# the paths measured: the two of quadmfc.flight.engine, and the attitude period inside mj_step
+PATHS = (*ENGINES, CALLBACK)
 TARGETS: list[tuple[str, float, float]] = []  # (what, value, at most; negative: at least)
 
 
@@ -123,27 +128,31 @@ def single(quick: bool, repeat: int) -> None:
           f"CPU times, medians of {repeat} rounds")
     print(f"  bare mj_step, Python {py * 1e3:8.1f} ms   ({py / steps * 1e6:.2f} us/step)")
     print(f"  bare mj_step, C      {c * 1e3:8.1f} ms   ({c / steps * 1e6:.2f} us/step)")
-    for engine in ENGINES:
+    for engine in PATHS:
+        flew = sim.fly(s, "ipd", engine=engine).engine
+        assert flew == engine, f"square asked {engine}, flew {flew}"  # no silent fallback
         fly, bare = medians([lambda e=engine: sim.fly(s, "ipd", engine=e), bare_c], repeat)
         no_drag, bare_dry = medians([lambda e=engine: sim.fly(dry, "ipd", engine=e), bare_c],
                                     repeat)
-        print(f"  {engine:5s} flight loop    {fly * 1e3:8.1f} ms   {s.duration_s / fly:6.1f}x "
+        print(f"  {engine:14s} flight loop  {fly * 1e3:8.1f} ms   {s.duration_s / fly:6.1f}x "
               f"real time (CPU)   ratio to bare C {fly / bare:5.2f}")
-        print(f"  {engine:5s} without drag   {no_drag * 1e3:8.1f} ms   ratio "
+        print(f"  {engine:14s} without drag {no_drag * 1e3:8.1f} ms   ratio "
               f"{no_drag / bare_dry:5.2f}   drag costs "
               f"{fly / bare - no_drag / bare_dry:+.2f} x bare")
         TARGETS.append((f"square, iPD, {engine}: flight / bare mj_step", fly / bare, 3.0))
-        if engine == "numba":
-            TARGETS.append(("square, iPD, numba: drag's share of the flight",
+        if engine != "numpy":
+            TARGETS.append((f"square, iPD, {engine}: drag's share of the flight",
                             fly / bare / (no_drag / bare_dry) - 1, 0.05))
-    for engine in ENGINES:
+    for engine in PATHS:
         runs = [stages.breakdown(s, "ipd", engine) for _ in range(repeat)]
         share = {k: statistics.median(parts[k] / total for total, parts in runs)
                  for k in runs[0][1]}
         print(f"  where a {engine} flight's time goes (wall clock, median shares of {repeat}): "
-              + ", ".join(f"{k} {v:.0%}" for k, v in share.items()))
-        if engine == "numba":
-            TARGETS.append(("square, iPD, numba: monitor + log copies, share of the flight",
+              + ", ".join(f"{k} {v:.0%}" for k, v in share.items())
+              + (" (physics holds the attitude ticks, inside mj_step)" if engine == CALLBACK
+                 else ""))
+        if engine != "numpy":
+            TARGETS.append((f"square, iPD, {engine}: monitor + log copies, share of the flight",
                             share[stages.MONITOR] + share[stages.SENSE], 0.10))
 
 
@@ -184,7 +193,9 @@ def compile_cost() -> None:
 
 
 def batch(quick: bool, repeat: int, n: int) -> None:
-    s = scenario.load("hover", ["duration_s=2"] if quick else [])
+    # without its pulse at 10 s on every path: the callback flies no prescribed pulse
+    s = dataclasses.replace(scenario.load("hover", ["duration_s=2"] if quick else []),
+                            disturbance=())
     steps = int(round(s.duration_s * s.rates.physics_hz))
     model = build_model(s.rates.sim_dt)
     threads = os.cpu_count() or 1
@@ -197,7 +208,8 @@ def batch(quick: bool, repeat: int, n: int) -> None:
         for _ in range(steps // nstep):
             b.step(nstep=nstep)
 
-    dry = scenario.load("hover", [*(["duration_s=2"] if quick else []), NO_DRAG])
+    dry = dataclasses.replace(scenario.load("hover", [*(["duration_s=2"] if quick else []),
+                                                      NO_DRAG]), disturbance=())
     drone_s = n * s.duration_s
     print(f"hover, iPD, {n} flights in one Batch on {threads} threads, {s.duration_s:g} s each;"
           f" CPU times, medians of {repeat} rounds")
@@ -205,19 +217,21 @@ def batch(quick: bool, repeat: int, n: int) -> None:
     print(f"  bare Batch, 1 call   {one:8.2f} s   {drone_s / one:9.0f} drone-s/s")
     print(f"  bare Batch, {s.rates.substeps} steps/call {sub:6.2f} s   "
           f"{drone_s / sub:9.0f} drone-s/s")
-    for engine in ENGINES:
+    for engine in PATHS:
+        flew = sim.fly(s, "ipd", n=2, engine=engine).engine
+        assert flew == engine, f"hover asked {engine}, flew {flew}"
         fly, bare_one = medians([lambda e=engine: sim.fly(s, "ipd", n=n, engine=e),
                                  lambda: bare(steps)], repeat)
         no_drag, bare_dry = medians([lambda e=engine: sim.fly(dry, "ipd", n=n, engine=e),
                                      lambda: bare(steps)], repeat)
-        print(f"  {engine:5s} closed loop  {fly:8.2f} s   {drone_s / fly:9.0f} drone-s/s"
+        print(f"  {engine:14s} closed loop  {fly:8.2f} s   {drone_s / fly:9.0f} drone-s/s"
               f"   ratio to bare 1 call {fly / bare_one:5.2f}")
-        print(f"  {engine:5s} without drag {no_drag:8.2f} s   ratio {no_drag / bare_dry:5.2f}"
+        print(f"  {engine:14s} without drag {no_drag:8.2f} s   ratio {no_drag / bare_dry:5.2f}"
               f"   drag costs {fly / bare_one - no_drag / bare_dry:+.2f} x bare")
         TARGETS.append((f"hover x {n}, iPD, {engine}: batch / bare Batch.step",
                         fly / bare_one, 1.15))
-        if engine == "numba":
-            TARGETS.append((f"hover x {n}, numba: drag's share",
+        if engine != "numpy":
+            TARGETS.append((f"hover x {n}, {engine}: drag's share",
                             fly / bare_one / (no_drag / bare_dry) - 1, 0.05))
     total, stepping = inside_step(lambda: sim.fly(s, "ipd", n=n))
     print(f"  of the closed loop's {total:.2f} s, {stepping:.2f} s inside Batch.step:"
