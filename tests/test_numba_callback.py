@@ -141,3 +141,29 @@ def test_the_callback_falls_back_to_numba_and_says_so_once(monkeypatch, why):
     assert [log.engine for log in logs] == ["numba", "numba"]
     assert len([w for w in said if f"{CALLBACK} not available" in str(w.message)]) == 1
     same_flights(logs[0], sim.fly(s, "pd", engine="numpy"))
+
+
+def test_a_flight_mujoco_resets_within_a_period_ends_diverged_and_stays_tagged():
+    """MuJoCo resets a non-finite state, userdata included: the flight ends diverged at the
+    same tick as on the numpy path (its logged state at that tick may differ: the rest of its
+    period flew the last thrusts held) and its tag is put back."""
+    s = scenario.load("square", SHORT)
+    logs = {}
+    for engine in (CALLBACK, "numpy"):
+        loop = Loop(s, "pd", n=2, engine=engine)
+        loop.step()
+        loop._plant.qvel[1, 0] = np.nan  # flight 1 only
+        while not loop.done.all():
+            loop.step()
+        logs[engine] = loop.log()
+        if engine == CALLBACK:
+            user = loop._plant.batch.bind("userdata")
+            assert np.array_equal(user[:, 1:3], [[user[0, 1], 0], [user[0, 1], 1]])
+            assert user[0, 0] == user[1, 0] != 0.0
+    got, want = logs[CALLBACK], logs["numpy"]
+    assert [str(x) for x in got.status] == [str(x) for x in want.status]
+    assert got.status[1].code == "diverged"
+    for name in want.data:  # the other flight is untouched
+        row = want.data[name]
+        if row.shape[:1] == (2,):
+            assert np.array_equal(got.data[name][0], row[0], equal_nan=True), name

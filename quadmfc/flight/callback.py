@@ -279,7 +279,7 @@ class Period:
         key = 0.0
         while key == 0.0:  # a key no idle or foreign userdata holds by chance
             key = float(_rng.uniform(1.0, 2.0)) * 1e300
-        floats[F_KEY] = key
+        floats[F_KEY] = self._key = key
         user = plant.batch.bind("userdata")
         user[:, 0], user[:, 1], user[:, 2], user[:, 3] = key, slot, np.arange(n), -1.0
         self._user = user
@@ -297,6 +297,13 @@ class Period:
             self._user[ids, 3] = 0.0
         self._plant.batch.step(ids, self._nstep)
         sat_now |= self.saturated.view(bool)
+        # MuJoCo resets a flight whose state turned non-finite, userdata included: the rest of
+        # its period flew the last thrusts held (the monitor ends it diverged at this tick);
+        # its tag is put back so that the batch's rows stay tagged
+        lost = self._user[:, 0] != self._key
+        if lost.any():
+            self._user[lost, 0], self._user[lost, 1] = self._key, self._slot
+            self._user[lost, 2], self._user[lost, 3] = np.flatnonzero(lost), -1.0
 
 
 def _release(slot: int) -> None:

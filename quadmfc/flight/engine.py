@@ -11,6 +11,10 @@ The compiled path flies the same flights (``tests/test_numba_path.py``: the bund
 metrics on both paths). It covers the built-in attitude loop, the mixer, the motor lag's up/down
 choice and RotorS's rotor drag; a controller's own attitude loop (Lee's, users'), user force models
 and sensor effects run in Python on both paths.
+
+``numba-callback`` is asked for only (it is not the default): the whole attitude period inside
+MuJoCo's step (:mod:`quadmfc.flight.callback`), for a loop whose per-attitude-tick work is all
+compiled built-ins; any other loop flies ``numba`` and its log says ``engine = "numba"``.
 """
 
 import os
