@@ -11,8 +11,8 @@ import time
 from mujoco import batch as mjbatch
 
 from quadmfc import controllers
+from quadmfc.flight import callback, monitor, plant, sim
 from quadmfc.flight import loop as loop_mod
-from quadmfc.flight import monitor, plant, sim
 from quadmfc.flight.attitude import AttitudeController, CompiledAttitudeController
 from quadmfc.flight.mixer import CompiledMixer, Mixer
 from quadmfc.world.forces import aero
@@ -37,6 +37,8 @@ class Stages:
         self._patches += [(c, "update", ATTITUDE)
                           for c in (AttitudeController, CompiledAttitudeController)]
         self._patches += [(c, "mix", ATTITUDE) for c in (Mixer, CompiledMixer)]
+        # the callback path's one Batch.step a position period is called from here instead
+        self._patches.append((callback.Period, "fly", PLANT))
         self._saved: list = []
 
     def _timed(self, label, fn):
