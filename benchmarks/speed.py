@@ -190,6 +190,9 @@ def compile_cost() -> None:
     print(f"first flight in a fresh process: numba cold cache {cold:.2f} s, cached "
           f"{warm:.2f} s, numpy {numpy_path:.2f} s: the JIT compile costs "
           f"{cold - warm:.2f} s once, loading its cache {warm - numpy_path:+.2f} s a process")
+    hooked = first(CALLBACK)  # its cfunc is compiled in every process (not cached)
+    print(f"  {CALLBACK}: {hooked:.2f} s, its callback's compile {hooked - warm:+.2f} s a "
+          "process")
 
 
 def batch(quick: bool, repeat: int, n: int) -> None:

@@ -167,3 +167,16 @@ def test_a_flight_mujoco_resets_within_a_period_ends_diverged_and_stays_tagged()
         row = want.data[name]
         if row.shape[:1] == (2,):
             assert np.array_equal(got.data[name][0], row[0], equal_nan=True), name
+
+
+def test_every_slot_taken_flies_numba_and_says_so(monkeypatch):
+    monkeypatch.setattr(callback, "_free", [])
+    monkeypatch.setattr(callback, "_said", set())
+    s = scenario.load("square", ["duration_s=0.1"])
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
+        log = sim.fly(s, "pd", engine=CALLBACK)
+    assert log.engine == "numba"
+    assert [str(w.message) for w in said if CALLBACK in str(w.message)] == [
+        f"quadmfc: {CALLBACK} not available (more than {callback.MAX_SLOTS} loops on the "
+        f"{CALLBACK} path at once): flying the numba path"]

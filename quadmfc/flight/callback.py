@@ -331,4 +331,8 @@ def attach(plant, att, mixer, fused, att_effects, steps_per_period: int,
             return None
     if _hook() is None:
         return None
-    return Period(plant, att, mixer, drag, steps_per_period, ctrl_dt)
+    try:
+        return Period(plant, att, mixer, drag, steps_per_period, ctrl_dt)
+    except ValueError as err:  # every slot taken, or an array the callback cannot read
+        _say_once(str(err))
+        return None
