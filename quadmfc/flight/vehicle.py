@@ -40,6 +40,7 @@ def build_model(
     payload_mass_kg: float = 0.0,
     payload_offset_m: tuple[float, float, float] = (0.0, 0.0, -0.03),
     vehicle: str = DEFAULT_VEHICLE,
+    nuserdata: int = 0,
 ) -> mujoco.MjModel:
     """Compile the MJCF with the physics timestep and a payload rigidly attached to the body.
 
@@ -47,11 +48,14 @@ def build_model(
     flight its own payload mass with ``Batch.expand('body_mass')`` and ``set_const``. Its inertia
     is that of a point mass, which MuJoCo adds at the offset (parallel-axis term included).
     ``vehicle`` names the airframe (:data:`quadmfc.resources.MODELS`).
+    ``nuserdata``: the MjData's ``userdata`` size (the compiled control callback's per-flight tag,
+    :mod:`quadmfc.flight.callback`; the physics never reads it).
     """
     if not _LOG_SET:  # every model is built here: the API, sweeps, tuning and Ray workers too
         mujoco_log()
     spec = mujoco.MjSpec.from_file(str(model_path(vehicle)))
     spec.option.timestep = sim_dt
+    spec.nuserdata = nuserdata
     body = spec.body(BODY).add_body(name=PAYLOAD, pos=list(payload_offset_m))
     body.explicitinertial = True
     body.mass = payload_mass_kg
