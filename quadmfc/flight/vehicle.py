@@ -56,14 +56,18 @@ def build_model(
     spec = mujoco.MjSpec.from_file(str(model_path(vehicle)))
     spec.option.timestep = sim_dt
     spec.nuserdata = nuserdata
-    body = spec.body(BODY).add_body(name=PAYLOAD, pos=list(payload_offset_m))
+    # float64 arrays, not lists: converting a list runs Python code inside MuJoCo's bindings,
+    # where a Ctrl-C (KeyboardInterrupt) comes out as "TypeError: incompatible function
+    # arguments"; an array is taken as it is and the interrupt arrives after the call
+    body = spec.body(BODY).add_body(name=PAYLOAD,
+                                    pos=np.asarray(payload_offset_m, dtype=np.float64))
     body.explicitinertial = True
     body.mass = payload_mass_kg
-    body.inertia = [0.0, 0.0, 0.0]
+    body.inertia = np.zeros(3)
     body.add_geom(
-        name="payload", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.02, 0.02, 0.015],
+        name="payload", type=mujoco.mjtGeom.mjGEOM_BOX, size=np.array([0.02, 0.02, 0.015]),
         contype=0, conaffinity=0, group=1, mass=0.0,
-        rgba=[0.9, 0.7, 0.1, 1.0 if payload_mass_kg > 0 else 0.0],
+        rgba=np.array([0.9, 0.7, 0.1, 1.0 if payload_mass_kg > 0 else 0.0]),
     )
     return spec.compile()
 
