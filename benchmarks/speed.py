@@ -245,7 +245,7 @@ def sweep_figures(flights: int) -> None:
     import resource
     import tempfile
 
-    from quadmfc.controllers import BUILTIN
+    from quadmfc.controllers import COMPARED
     from quadmfc.resources import scenarios_dir
     from quadmfc.studies import sweep
 
@@ -253,7 +253,7 @@ def sweep_figures(flights: int) -> None:
     seeds = 10
     d = sweep.Definition(
         scenario="hover", scenario_text=text, sets=("noise.velocity_std_mps=0.01",),
-        controllers=tuple(BUILTIN), seeds=seeds,
+        controllers=COMPARED, seeds=seeds,
         axes=(sweep.parse_grid(f"payload.mass_kg=0:0.2:{max(1, flights // seeds)}"),))
     out = Path(tempfile.mkdtemp()) / "bench.parquet"
     all_chunks = sweep.plan_chunks(d, sweep.DEFAULT_MEMORY_BYTES)
@@ -275,7 +275,7 @@ def sweep_figures(flights: int) -> None:
             b.step(nstep=s.rates.substeps)
 
     t_bare = best(bare, 1) * n / size
-    print(f"sweep of hover, {n} flights of {s.duration_s:g} s ({len(BUILTIN)} controllers, "
+    print(f"sweep of hover, {n} flights of {s.duration_s:g} s ({len(COMPARED)} controllers, "
           f"batches of up to {size}, {len(all_chunks)} batches)")
     print(f"  sweep                {total:8.1f} s   {n / total * 60:9.0f} flights/min"
           f"   {n * s.duration_s / total:6.0f} drone-s/s   peak RSS {rss:.2f} GB")
