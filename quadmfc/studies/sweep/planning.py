@@ -130,8 +130,15 @@ def check_size(d: Definition) -> None:
 
 def plan(d: Definition, base: scenario.Scenario) -> list[Flight]:
     """Every flight of the sweep, in plan order: controller, point, seed. A point's seeds are
-    its own ``seed`` (a swept key, else the scenario's) + 0 .. ``seeds`` - 1."""
+    its own ``seed`` (a swept key, else the scenario's) + 0 .. ``seeds`` - 1. A controller the
+    scenario has no ``[controller.NAME]`` for is one ConfigError naming it (the CLI checks the
+    names first; from Python it was a KeyError deep in the memory figures)."""
     check_size(d)
+    missing = [c for c in d.controllers if c not in base.controller]
+    if missing:
+        raise ConfigError("sweep", "controllers", f"got {missing[0]!r}, expected a "
+                          f"[controller.NAME] of scenario {base.name!r}: "
+                          + ", ".join(base.controller))
     pts = points(d)
     grid = any(ax.kind == "grid" for ax in d.axes)
     draws = len(pts) // _grid_points(d) if d.combine == "product" else 1
