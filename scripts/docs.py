@@ -10,7 +10,6 @@ in ``quadmfc.flight.signals``. Nothing is flown, so this takes about a second.
 The blocks sit between ``<!-- NAME:start -->`` and ``<!-- NAME:end -->`` (``scripts/readme.py``).
 """
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -117,43 +116,19 @@ BLOCKS = {
 }
 
 
-def _current(page: str, name: str) -> str | None:
-    """The block's text in the page, None if the page or its markers are missing."""
-    try:
-        return readme.block(name, DOCS / page)
-    except (OSError, ValueError):
-        return None
+def _items() -> list[readme.Item]:
+    return [(f"docs/{page}", DOCS / page, name, make())
+            for page, blocks in BLOCKS.items() for name, make in blocks.items()]
 
 
 def stale() -> list[str]:
     """``page: block`` for every generated block that differs from what the code says (or is
     missing)."""
-    return [f"docs/{page}: {name}" for page, blocks in BLOCKS.items()
-            for name, make in blocks.items() if _current(page, name) != make().strip()]
+    return readme.stale(_items())
 
 
 def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--write", action="store_true")
-    g.add_argument("--check", action="store_true")
-    a = p.parse_args()
-    if a.check:
-        old = stale()
-        for item in old:
-            print(f"{item} is stale; run python scripts/docs.py --write")
-        return 1 if old else 0
-    for page, blocks in BLOCKS.items():
-        for name, make in blocks.items():
-            if not a.write:
-                print(make())
-            elif _current(page, name) is None:
-                print(f"docs/{page} has no <!-- {name}:start --> ... <!-- {name}:end --> block",
-                      file=sys.stderr)
-                return 2
-            else:
-                readme.replace(name, make(), DOCS / page)
-    return 0
+    return readme.main(__doc__.splitlines()[0], _items, "scripts/docs.py")
 
 
 if __name__ == "__main__":

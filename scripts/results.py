@@ -9,7 +9,6 @@ site's other generated blocks, which fly nothing, are scripts/docs.py's.
 The tests check one scenario at a time (:func:`check_scenario`), so that they run in parallel.
 """
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -175,24 +174,13 @@ def blocks() -> dict[str, str]:
 FILES = {"results": (readme.README, ROOT / "docs" / "results.md")}
 
 
+def _items() -> list[readme.Item]:
+    return [(str(path.relative_to(ROOT)), path, name, text)
+            for name, text in blocks().items() for path in FILES[name]]
+
+
 def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--write", action="store_true")
-    g.add_argument("--check", action="store_true")
-    a = p.parse_args()
-    stale = []
-    for name, text in blocks().items():
-        for path in FILES[name]:
-            if a.write:
-                readme.replace(name, text, path)
-            elif a.check and readme.block(name, path) != text.strip():
-                stale.append(f"{path.relative_to(ROOT)}: {name}")
-        if not (a.write or a.check):
-            print(text)
-    for item in stale:
-        print(f"{item} is stale; run python scripts/results.py --write")
-    return 1 if stale else 0
+    return readme.main(__doc__.splitlines()[0], _items, "scripts/results.py")
 
 
 if __name__ == "__main__":
