@@ -148,18 +148,6 @@ def test_reset_starts_the_same_episode_again_or_with_new_seeds():
     same(loop.log(), sim.fly(s, "ipd", n=2, seeds=[7, 8]))
 
 
-@pytest.mark.parametrize("flights", [[True, False], [0], np.array([1])])
-def test_a_partial_reset_is_refused_naming_flights(square, flights):
-    loop = quadmfc.Loop(square, "pd", n=2)
-    loop.step()
-    before = loop.log()
-    with pytest.raises(ConfigError, match="flights.*partial reset") as info:
-        loop.reset(flights=flights)
-    assert "\n" not in str(info.value)
-    loop.step()  # the loop goes on untouched
-    np.testing.assert_array_equal(loop.log().pos[:, 0], before.pos[:, 0])
-
-
 @pytest.mark.parametrize("call, name", [
     (lambda lp: lp.step(thrusts=np.full((2, 4), np.nan)), "thrusts"),
     (lambda lp: lp.step(thrusts=np.ones((2, 3))), "thrusts"),

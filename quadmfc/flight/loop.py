@@ -72,7 +72,7 @@ def run_to_end(loop: "Loop") -> FlightLog:
     """``loop`` stepped until every flight is done, then its log (what :func:`fly` returns);
     Ctrl-C raises FlightInterrupted (from the step, or between two)."""
     try:
-        while not loop._over:
+        while not loop._over or (loop._parts and not loop.done.all()):
             loop.step()
     except FlightInterrupted:
         raise
@@ -124,10 +124,13 @@ class Loop:
       step flies). ``measurement`` and ``reference``: what the controller sees at that tick
       (read-only arrays).
     - :meth:`reset` starts every flight again from the scenario's start, optionally with new
-      seeds (each flight's noise, sensors and turbulence re-seeded). A partial reset (some
-      flights only) is refused: the sensors, the monitor and the force models keep one tick
-      count for the whole batch, and a controller can only be reset for all its rows.
-    - :meth:`log` returns the :class:`FlightLog` of the episode since the last reset. Once every
+      seeds (each flight's noise, sensors and turbulence re-seeded); ``reset(flights=mask)``
+      only the flights of a boolean mask (n,), each then at its own time since its reset: they
+      fly as a batch of their own (a part: its own stages, controller and ``Batch``), so each
+      is bit for bit that flight alone from a fresh Loop and the others fly on untouched.
+      ``t``, ``done``, ``measurement``, ``reference``, ``step`` and ``log`` are then row by
+      row those of each flight's part; :func:`fly` never resets partially.
+    - :meth:`log` returns the :class:`FlightLog` of each flight since its last reset. Once every
       flight is done it is the final log (statuses ``ok``, ``oscillating``... as :func:`fly`
       gives); before that it is a copy of the ticks flown so far (NaN after them), and the
       flights still flying have status ``interrupted`` ("still flying at t = ...").
@@ -291,6 +294,10 @@ class Loop:
         self._cmd: controllers.Command | None = None  # held for the period
         self._over = not mon.alive.any() or n_ticks == 0
         self._final: FlightLog | None = None
+        # after a partial reset: each row's owner (this Loop or a part) and its row there
+        self._parts: list[Loop] = []
+        self._groups: list[tuple[Loop, np.ndarray, np.ndarray]] = []
+        self._current = list(flights)
 
     # -- what a user reads --------------------------------------------------------------------
 
@@ -301,13 +308,18 @@ class Loop:
 
     @property
     def flights(self) -> tuple[Scenario, ...]:
-        """Each flight's scenario (seed and payload included)."""
-        return self._flights
+        """Each flight's scenario (seed and payload included): since its last reset."""
+        return tuple(self._current) if self._parts else self._flights
 
     @property
     def done(self) -> np.ndarray:
         """(n,) bool: the flight has ended (monitor, controller's fault, duration flown or
         Ctrl-C): ``step`` no longer flies it."""
+        if self._parts:
+            return self._gathered(Loop._own_done)
+        return self._own_done()
+
+    def _own_done(self) -> np.ndarray:
         if self._over:
             return np.ones(self._n, dtype=bool)
         return ~self._mon.alive
@@ -316,6 +328,11 @@ class Loop:
     def t(self) -> np.ndarray:
         """(n,) s: each flight's time since its reset, at the tick the next step flies (its
         duration once flown)."""
+        if self._parts:
+            return self._gathered(Loop._own_t)
+        return self._own_t()
+
+    def _own_t(self) -> np.ndarray:
         k = self._k
         tk = self._time[k] if k < self._n_ticks else self._n_ticks * self._pos_dt
         return np.full(self._n, tk)
@@ -325,7 +342,14 @@ class Loop:
         """What the controller measures at the current tick (read-only arrays, the sensors'
         effects applied), taken once per tick. Once every flight is done: the last tick's, if
         the flights ended within it (the monitor, a fault, Ctrl-C); a RuntimeError when their
-        duration was flown or nothing flew (there is no tick left to measure)."""
+        duration was flown or nothing flew (there is no tick left to measure). After a partial
+        reset the rows are at their own ticks: ``t`` is then each row's time (n,) s, and a row
+        with no tick left to measure is NaN (the RuntimeError only when no row has one)."""
+        if self._parts:
+            return self._joined_measurement()
+        return self._own_measurement()
+
+    def _own_measurement(self) -> controllers.Measurement:
         if self._meas is None and not self._over:
             with np.errstate(all="ignore"):
                 self._sense()
@@ -338,7 +362,14 @@ class Loop:
     @property
     def reference(self) -> controllers.Reference:
         """The reference at the current tick: position (3,) m, velocity (3,) m/s,
-        acceleration (3,) m/s^2, jerk and snap (or None) (world ENU, read-only) and yaw (rad)."""
+        acceleration (3,) m/s^2, jerk and snap (or None) (world ENU, read-only) and yaw (rad).
+        After a partial reset, each row's at its own tick: (n, 3) arrays (jerk and snap None
+        unless every row has them), yaw a number if the rows' agree, else (n,) rad."""
+        if self._parts:
+            return self._joined_reference()
+        return self._own_reference()
+
+    def _own_reference(self) -> controllers.Reference:
         return self._reference_at(min(self._k, self._n_ticks - 1))
 
     def _reference_at(self, k: int) -> controllers.Reference:
@@ -359,54 +390,181 @@ class Loop:
             raise ConfigError("Loop.step", "thrusts", "got both a command and thrusts, "
                               "expected one of them")
         if thrusts is not None:
-            if self._period is not None:
-                raise ConfigError("Loop.step", "thrusts", f"the {CALLBACK} engine flies whole "
-                                  "position periods only: fly thrusts with engine='numba'")
             thrusts = self._given_thrusts(thrusts)
-        elif self._j:
+        elif command is not None:
+            command = self._given_command(command)
+        owners = self._groups if self._parts else ((self, None, None),)
+        for loop, _, _ in owners:  # what a part refuses, before any flies
+            loop._steppable(thrusts is not None)
+        try:
+            with np.errstate(all="ignore"):
+                for loop, rows, local in owners:
+                    if loop._over:
+                        continue
+                    if rows is not None:
+                        given = (_rows_of(command, rows, local, loop._n) if thrusts is None
+                                 else _rows_of(thrusts, rows, local, loop._n))
+                    else:
+                        given = command if thrusts is None else thrusts
+                    if thrusts is None:
+                        loop._tick(given)
+                    else:
+                        loop._thrust_tick(given)
+        except KeyboardInterrupt:
+            self._interrupt()
+            raise FlightInterrupted(self.log()) from None
+        return self.done
+
+    def _steppable(self, thrusts: bool) -> None:
+        """A ConfigError if this batch cannot fly the step asked (thrusts or a position step)."""
+        if thrusts and self._period is not None:
+            raise ConfigError("Loop.step", "thrusts", f"the {CALLBACK} engine flies whole "
+                              "position periods only: fly thrusts with engine='numba'")
+        if not thrusts and self._j:
             raise ConfigError("Loop.step", "command", f"got a position step {self._j} of "
                               f"{self._A} attitude periods into a period of thrusts: finish "
                               "it with step(thrusts=...)")
-        elif command is not None:
-            command = self._given_command(command)
-        if not self._over:
-            try:
-                with np.errstate(all="ignore"):
-                    if thrusts is None:
-                        self._tick(command)
-                    else:
-                        self._thrust_tick(thrusts)
-            except KeyboardInterrupt:
-                self._interrupt()
-                raise FlightInterrupted(self.log()) from None
-        return self.done
 
     def reset(self, seeds: Sequence[int] | None = None, flights: Any = None) -> None:
-        """Every flight back to the scenario's start, time zero, with the given ``seeds`` (one
-        per flight; default: each keeps its own). ``flights`` (a mask or indices) may only
-        name every flight: a partial reset is refused (see the class docstring)."""
-        if flights is not None:
-            try:
-                rows = np.arange(self._n)[np.asarray(flights)]
-            except (IndexError, ValueError, TypeError):
-                raise ConfigError("Loop.reset", "flights", f"got {flights!r}, expected a "
-                                  f"boolean mask of {self._n} or indices of flights") from None
-            if np.unique(rows).size != self._n:
-                raise ConfigError("Loop.reset", "flights", "a partial reset is not supported: "
-                                  "the sensors, monitor and force models keep one tick count "
-                                  "for the batch and a controller resets all its rows; reset "
-                                  "every flight (flights=None), or fly the others in a Loop "
-                                  "of their own")
-        seeds = _per_flight_values("seeds", seeds, self._n, None)
-        if seeds[0] is None:
-            seeds = [f.seed for f in self._flights]
+        """Flights back to the scenario's start, each at time zero since its own reset:
+        every flight (``flights`` None), or those of the boolean mask ``flights`` (n,); with
+        the given ``seeds`` (one per flight reset, in row order; default: each keeps its own).
+
+        A partial reset flies the reset flights as a batch of their own, built from their
+        scenarios as a fresh Loop would (stages, controller and random streams anew), in its
+        own ``mujoco.batch.Batch``; the other flights go on in theirs, untouched. So a reset
+        flight is bit for bit that flight flown alone from a fresh Loop, and the others bit for
+        bit as if no reset had happened. A mask of no flight resets nothing. Refused (one
+        ConfigError naming ``flights``) for a Loop given ``force_models``, ``sensor_effects``
+        or ``attitude_effects`` objects: they are built for the whole batch (name them in the
+        scenario's ``[[forces]]`` and ``[[sensors.effects]]`` instead)."""
+        if "_again" not in self.__dict__:
+            raise ConfigError("Loop.reset", "flights", "got a Loop that is not built, expected "
+                              "one made by Loop(scenario, ...) or Loop.from_flights(...)")
+        mask = self._mask(flights)
+        rows = np.arange(self._n) if mask is None else np.flatnonzero(mask)
+        seeds = _per_flight_values("seeds", seeds, len(rows), None, "Loop.reset",
+                                   "one per flight reset")
+        current = self.flights
+        if seeds and seeds[0] is None:
+            seeds = [current[i].seed for i in rows]
         _check_seeds("Loop.reset", seeds)
-        again = [replace(f, seed=int(seed)) for f, seed in zip(self._flights, seeds, strict=True)]
-        self._build(again, **self._again)
+        again = [replace(current[i], seed=int(seed)) for i, seed in zip(rows, seeds, strict=True)]
+        if len(rows) == self._n:
+            self._build(again, **self._again)
+        elif len(rows):
+            self._reset_rows(rows, again)
+
+    def _mask(self, flights: Any) -> np.ndarray | None:
+        """``flights`` as a boolean mask (n,), None for every flight; a ConfigError naming
+        ``flights`` if it is not one."""
+        if flights is None:
+            return None
+        try:
+            mask = np.asarray(flights)
+        except (TypeError, ValueError):
+            mask = None
+        if mask is None or mask.dtype != bool or mask.shape != (self._n,):
+            got = (f"dtype {mask.dtype}, shape {mask.shape}" if mask is not None
+                   else type(flights).__name__)
+            raise ConfigError("Loop.reset", "flights", f"got {got}, expected a boolean mask "
+                              f"of shape ({self._n},) (True: reset that flight)")
+        return mask
+
+    def _reset_rows(self, rows: np.ndarray, flights: list[Scenario]) -> None:
+        """The flights ``rows`` start again as a part of their own (see :meth:`reset`)."""
+        given = self._again
+        objects = [name for name in ("force_models", "sensor_effects", "attitude_effects")
+                   if given[name]]
+        if objects:
+            raise ConfigError("Loop.reset", "flights", "got a partial reset of a Loop given "
+                              f"{' and '.join(objects)} objects, built for its whole batch: "
+                              "reset every flight (flights=None), or name them in the "
+                              "scenario's [[forces]] / [[sensors.effects]]")
+        options = dict(given, progress=None, contract=False)
+        if given["rotors"] is not None:
+            options["rotors"] = given["rotors"].rows(rows)
+        part = Loop.from_flights(flights, **options)
+        if not self._parts:  # every row its own here
+            self._owner = [self] * self._n
+            self._local = np.arange(self._n)
+        for j, i in enumerate(rows):
+            self._owner[i]._retire(int(self._local[i]))
+            self._owner[i], self._local[i] = part, j
+            self._current[i] = flights[j]
+        groups: dict[int, tuple[Loop, list[int]]] = {}
+        for i, owner in enumerate(self._owner):
+            groups.setdefault(id(owner), (owner, []))[1].append(i)
+        self._groups = [(owner, np.array(members), self._local[members])
+                        for owner, members in groups.values()]
+        self._parts = [owner for owner, _, _ in self._groups if owner is not self] or [part]
+
+    def _retire(self, row: int) -> None:
+        """Row ``row`` of this batch flies no more (it was reset into another part): it is
+        not stepped again and its status is never read."""
+        alive = self._mon.alive
+        alive[row] = False
+        self._ids = np.flatnonzero(alive)
+        if not alive.any():
+            self._over = True
+
+    def _gathered(self, get: Callable[["Loop"], np.ndarray]) -> np.ndarray:
+        """``get(owner)``'s rows of each row's owner, as one (n, ...) array."""
+        out = None
+        for loop, rows, local in self._groups:
+            values = np.asarray(get(loop))[local]
+            if out is None:
+                out = np.empty((self._n, *values.shape[1:]), dtype=values.dtype)
+            out[rows] = values
+        return out
+
+    def _joined_measurement(self) -> controllers.Measurement:
+        got, out = {}, {}
+        for loop, _, _ in self._groups:
+            try:
+                got[id(loop)] = loop._own_measurement()
+            except RuntimeError:
+                got[id(loop)] = None
+        if not any(m is not None for m in got.values()):
+            raise RuntimeError("Loop.measurement: every flight is done and no tick is left to "
+                               "measure: reset() to fly again")
+        for name in ("t", *MEASURED):
+            def field(loop, name=name):
+                m = got[id(loop)]
+                if m is None:
+                    width = () if name == "t" else np.shape(getattr(
+                        next(x for x in got.values() if x is not None), name))[1:]
+                    return np.full((loop._n, *width), np.nan)
+                value = getattr(m, name)
+                return np.full(loop._n, value) if name == "t" else value
+            out[name] = _read_only(self._gathered(field))
+        return controllers.Measurement(**out)
+
+    def _joined_reference(self) -> controllers.Reference:
+        refs = {id(loop): loop._own_reference() for loop, _, _ in self._groups}
+        out = {}
+        for name in ("pos", "vel", "acc", "jerk", "snap"):
+            if any(getattr(r, name) is None for r in refs.values()):
+                out[name] = None
+                continue
+            out[name] = _read_only(self._gathered(lambda lp, name=name: np.broadcast_to(
+                getattr(refs[id(lp)], name), (lp._n, 3))))
+        yaw = {r.yaw for r in refs.values()}
+        out["yaw"] = (yaw.pop() if len(yaw) == 1 else
+                      _read_only(self._gathered(lambda lp: np.full(lp._n, refs[id(lp)].yaw))))
+        return controllers.Reference(**out)
 
     def log(self) -> FlightLog:
-        """The :class:`FlightLog` of the episode since the last reset (see the class
-        docstring: final once every flight is done, else a copy of the ticks so far)."""
+        """The :class:`FlightLog` of each flight since its last reset (see the class
+        docstring: final once every flight is done, else a copy of the ticks so far). After a
+        partial reset each row holds its own flight from its reset: its samples from its own
+        time zero (``t`` and the reference are the scenario's, the same for every row), its
+        status and events; ``flights`` the scenarios flown (their seeds)."""
+        if self._parts:
+            return self._joined_log()
+        return self._own_log()
+
+    def _own_log(self) -> FlightLog:
         if self._over:
             if self._final is None:
                 self._final = self._finish()
@@ -423,6 +581,33 @@ class Loop:
             status.append(st if st is not None else Status(
                 INTERRUPTED, tk, f"still flying at t = {tk:.2f} s (Loop.log before the end)"))
         return self._flight_log(data, tuple(status))
+
+    def _joined_log(self) -> FlightLog:
+        """Each row's flight from the log of the part that flies it (see :meth:`log`)."""
+        logs = {id(loop): loop._own_log() for loop, _, _ in self._groups}
+        first = next(iter(logs.values()))
+        data = {}
+        for sig in self._log.signals:
+            name = sig.name
+            data[name] = (first.data[name] if sig.shared else
+                          self._gathered(lambda lp, name=name: logs[id(lp)].data[name]))
+        status: list[Status | None] = [None] * self._n
+        events: list[Event] = []
+        alike: dict[Event, list[int]] = {}  # an event of all a part's flights: their rows
+        for loop, rows, local in self._groups:
+            lg = logs[id(loop)]
+            to_row = dict(zip(local.tolist(), rows.tolist(), strict=True))
+            for j, i in to_row.items():
+                status[i] = lg.status[j]
+            events += [replace(e, flight=to_row[e.flight]) for e in lg.events
+                       if e.flight in to_row]
+            for e in lg.events:
+                if e.flight == -1:
+                    alike.setdefault(e, []).extend(to_row.values())
+        for e, rows in alike.items():  # one for all if every row has it, else one per row
+            events += [e] if len(rows) == self._n else [replace(e, flight=i) for i in rows]
+        return replace(first, flights=tuple(self._current), data=MappingProxyType(data),
+                       status=tuple(status), events=tuple(sorted(events, key=lambda e: e.t_s)))
 
     # -- the stages ---------------------------------------------------------------------------
 
@@ -602,9 +787,12 @@ class Loop:
         self._over = True
 
     def _interrupt(self) -> None:
-        """Ctrl-C: the flights still flying end ``interrupted`` at the tick being flown."""
-        self._mon.interrupt(float(self._time[min(self._k, self._n_ticks - 1)]))
-        self._over = True
+        """Ctrl-C: the flights still flying end ``interrupted`` at the tick being flown (each
+        part's at its own)."""
+        for loop in (self, *self._parts):
+            if not loop._over:
+                loop._mon.interrupt(float(loop._time[min(loop._k, loop._n_ticks - 1)]))
+                loop._over = True
 
     def _finish(self) -> FlightLog:
         if self._progress is not None:
@@ -677,18 +865,40 @@ def _check_seeds(where: str, seeds: Sequence[Any]) -> None:
                               "[0, 2^63 - 1]")
 
 
-def _per_flight_values(name: str, values: Any, n: int, default: Any) -> list:
+def _per_flight_values(name: str, values: Any, n: int, default: Any, where: str = "fly",
+                       each: str = "one per flight") -> list:
     """``values`` (one per flight, or None: ``default`` for each) as a list of ``n``."""
     if values is None:
         return [default] * n
     if isinstance(values, str | bytes) or not isinstance(values, Iterable):
-        raise ConfigError("fly", name, f"got {type(values).__name__}, expected one value per "
+        raise ConfigError(where, name, f"got {type(values).__name__}, expected one value per "
                           "flight (a list)")
     values = list(values)
     if len(values) != n:
-        raise ConfigError("fly", name, f"got {len(values)} values, expected one per flight: "
+        raise ConfigError(where, name, f"got {len(values)} values, expected {each}: "
                           f"n = {n}")
     return values
+
+
+def _rows_of(given: Any, rows: np.ndarray, local: np.ndarray, n: int) -> Any:
+    """The rows ``rows`` of a given command or thrusts (n, ...) as the batch of ``n`` flights
+    that flies them at its rows ``local`` (its other rows, which fly no more, zero)."""
+    if given is None:
+        return None
+
+    def part(a: np.ndarray) -> np.ndarray:
+        out = np.zeros((n, *np.shape(a)[1:]))
+        out[local] = np.asarray(a)[rows]
+        return out
+
+    if isinstance(given, np.ndarray):
+        return part(given)
+    diagnostics = given.diagnostics
+    if isinstance(diagnostics, Mapping) and diagnostics:
+        diagnostics = {name: part(v) for name, v in diagnostics.items()
+                       if np.ndim(v) and np.shape(v)[0] == len(np.asarray(given.thrust))}
+    return replace(given, thrust=part(given.thrust), attitude=part(given.attitude),
+                   acceleration=part(given.acceleration), diagnostics=diagnostics)
 
 
 def _with_shorthands(vary: Any, n: int, seeds: Any, payload_mass_kg: Any

@@ -70,6 +70,12 @@ class PerFlight:
     tau_down_s: np.ndarray
     faults: tuple[Fault, ...] = ()
 
+    def rows(self, rows: np.ndarray) -> "PerFlight":
+        """The actuators of the flights ``rows`` (indices) only, as a batch of their own."""
+        return PerFlight(self.k_f_scale[rows], self.tau_up_s[rows], self.tau_down_s[rows],
+                         tuple(Fault(f.rotor[rows], f.start_s[rows], f.effectiveness[rows])
+                               for f in self.faults))
+
     @property
     def nominal_gain(self) -> bool:
         """The model's own gain (1) on every rotor, at every time."""
