@@ -2,6 +2,9 @@
 Loop, bit for bit; the others go on as if nothing happened; bad masks and seeds are one
 ConfigError naming them."""
 
+import dataclasses
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -9,8 +12,10 @@ import quadmfc
 from quadmfc.flight import sim
 from quadmfc.flight.loop import FlightInterrupted, Loop
 from quadmfc.schema import ConfigError
+from quadmfc.world import actuators
 
 AIR = ["start.on_floor=false", "start.position_m=[0,0,1]"]
+PLUGINS = str(Path(__file__).resolve().parents[1] / "examples" / "side_force.toml")
 SHORT = "duration_s=0.3"
 KINDS = {
     "still air": ("hover", [SHORT, *AIR, "disturbance=[]", "aero.rotor_drag=false"], "ipd"),
@@ -25,6 +30,7 @@ KINDS = {
     "pid": ("square", [SHORT], "pid"),
     "lee": ("square", [SHORT], "lee"),
     "indi": ("sensors", [SHORT], "indi"),
+    "a force model and a sensor effect by file": (PLUGINS, [SHORT], "ipd"),
 }
 
 
@@ -46,10 +52,29 @@ def row_is(log, i, alone) -> None:
 @pytest.mark.parametrize("kind", list(KINDS))
 def test_a_reset_flight_is_that_flight_alone_and_the_others_fly_on(kind):
     name, over, ctrl = KINDS[kind]
-    s = quadmfc.load(name, over)
+    resets_each_row_alone(quadmfc.load(name, over), ctrl, {})
+
+
+@pytest.mark.parametrize("engine", ["numpy", "numba-callback"])
+def test_the_other_engines_reset_flights_alike(engine):
+    resets_each_row_alone(quadmfc.load("square", [SHORT]), "pd", {"engine": engine})
+
+
+def test_given_rotors_are_each_reset_flights_own():
+    s = quadmfc.load("hover", [SHORT, *AIR, "disturbance=[]"])
+    flights = [dataclasses.replace(s, seed=i) for i in (1, 2, 3)]
+    rotors = actuators.from_scenario(flights, 0.0125, 0.025)
+    rotors = dataclasses.replace(rotors, k_f_scale=rotors.k_f_scale * [[0.9], [1.0], [1.1]])
+    resets_each_row_alone(s, "pd", {"rotors": rotors},
+                          alone=lambda i: {"rotors": rotors.rows(np.array([i]))})
+
+
+def resets_each_row_alone(s, ctrl, options, alone=lambda i: {}) -> None:
+    """Rows 1 then 0 and 1 of a batch of 3 reset at two ticks: each is its flight alone, row
+    2 the flight it was flying."""
     masses = [0.0, 0.1, 0.05]
-    loop = Loop(s, ctrl, n=3, seeds=[1, 2, 3], payload_mass_kg=masses)
-    untouched = sim.fly(s, ctrl, n=3, seeds=[1, 2, 3], payload_mass_kg=masses)
+    loop = Loop(s, ctrl, n=3, seeds=[1, 2, 3], payload_mass_kg=masses, **options)
+    untouched = sim.fly(s, ctrl, n=3, seeds=[1, 2, 3], payload_mass_kg=masses, **options)
     for _ in range(4):
         loop.step()
     loop.reset(seeds=[9], flights=np.array([False, True, False]))
@@ -63,7 +88,7 @@ def test_a_reset_flight_is_that_flight_alone_and_the_others_fly_on(kind):
     log = loop.log()
     assert [f.seed for f in log.flights] == [1, 9, 3]
     for i in (0, 1):
-        row_is(log, i, sim.fly_flights([loop.flights[i]], ctrl))
+        row_is(log, i, sim.fly_flights([loop.flights[i]], ctrl, **{**options, **alone(i)}))
     row_is(log, 2, untouched.flight(2))
 
 
