@@ -39,6 +39,11 @@ from quadmfc.world.forces import ForceModel, Wrench, merge
 PERSISTENT_UP_TO = 256
 SETTLE_S = 0.5  # a floor start first rests this long on its feet, rotors off
 SETTLE_CHUNK = 50  # physics steps per call while settling: Ctrl-C is answered between calls
+# Below this many flights a batch steps on one thread by default: a call's hand-over to the
+# worker threads costs about 100 us (measured on 2 cores: 2 flights, 2 physics steps a call,
+# 102 us of CPU on two threads against 22 us on one; 16 flights 247 against 164), more than
+# the physics of a few flights. Results are bit-identical on any number of threads.
+THREADED_FROM = 16
 
 
 def threads_available() -> int:
@@ -71,7 +76,8 @@ class Plant:
                                  nuserdata)
         self.vehicle = Vehicle.from_model(self.model)
         self.substeps, self.sim_dt = r.substeps, r.sim_dt
-        threads = nthread if nthread is not None else min(n, threads_available())
+        threads = (nthread if nthread is not None else
+                   1 if n < THREADED_FROM else min(n, threads_available()))
         b = mjbatch.Batch(self.model, n, nthread=threads, persistent=n <= PERSISTENT_UP_TO)
         if per_flight_mass:
             b.body(PAYLOAD).mass = masses[:, None]
