@@ -39,8 +39,9 @@ the thrust over the nominal mass along the commanded body z axis, minus g), ``dt
 divergence: termination). A whole episode's return is ``-(MSE + w effort / T) - penalty``.
 
 Episodes: flights that start together fly in one Loop (a cohort, one ``mujoco.batch.Batch``);
-a flight reset while the others fly starts a new cohort (the Loop resets every flight of a
-batch at once), so a flight is always the same flight as alone, bit for bit. Domain
+a flight reset while the others fly starts a new cohort (as ``Loop.reset(flights=mask)`` flies
+the flights it resets in a batch of their own; a cohort can also take draws of keys a Loop's
+reset does not), so a flight is always the same flight as alone, bit for bit. Domain
 randomisation draws ``KEY=DIST:A:B`` (``quadmfc sweep --random``'s syntax) per flight at every
 reset from the environment's own generator: the keys a batch holds per flight (payload mass,
 nominal mass, tilt limit) in one cohort; the others (wind, gusts, faults, delays) change the

@@ -394,8 +394,9 @@ class Loop:
         elif command is not None:
             command = self._given_command(command)
         owners = self._groups if self._parts else ((self, None, None),)
-        for loop, _, _ in owners:  # what a part refuses, before any flies
-            loop._steppable(thrusts is not None)
+        for loop, rows, _ in owners:  # what a part still flying refuses, before any flies
+            if rows is None or not loop._over:
+                loop._steppable(thrusts is not None)
         try:
             with np.errstate(all="ignore"):
                 for loop, rows, local in owners:
