@@ -208,3 +208,21 @@ def test_a_partial_reset_of_given_objects_or_an_unbuilt_loop_is_refused_naming_f
     loop.reset(flights=[True, True])  # a whole reset builds them as before
     with pytest.raises(ConfigError, match="flights.*not built"):
         Loop.__new__(Loop).reset()
+
+
+def test_a_whole_reset_after_partial_ones_is_one_batch_again():
+    s = quadmfc.load("sensors", ["duration_s=0.1"])
+    loop = Loop(s, "ipd", n=2, seeds=[1, 2])
+    loop.step()
+    loop.reset(seeds=[8], flights=[True, False])
+    loop.step()
+    loop.reset()  # every flight, each with its seed now: 8 and 2
+    assert not loop._parts and loop.t.tolist() == [0.0, 0.0]
+    while not loop.done.all():
+        loop.step()
+    log = loop.log()
+    assert log is loop.log()
+    want = sim.fly(s, "ipd", n=2, seeds=[8, 2])
+    for name in want.data:
+        np.testing.assert_array_equal(log.data[name], want.data[name], err_msg=name)
+    assert log.status == want.status and log.events == want.events
