@@ -26,7 +26,8 @@ order of the operations is the same). :func:`quadmfc.flight.sim.fly` and
 Why above 400 lines: the stages share one batch's state (the log's arrays, the plant, the
 command held for the period, the flights still flying), and the order in which they read and
 write it is the loop's contract (bit-identical flights); :class:`Loop` keeps that order in one
-place, with the checks of what a user gives :meth:`Loop.step`.
+place, with the checks of what a user gives :meth:`Loop.step`, and after a partial
+:meth:`Loop.reset` gathers row by row what the batches of its flights (its parts) give.
 """
 
 import numbers
