@@ -27,6 +27,25 @@ the first window that found it: up to a period late, or early by a transient's s
 shorter than 7 s cannot be found oscillating, nor an oscillation slower than about 0.85 Hz
 (``MIN_PERIODS`` whole periods in the window) or smaller than ``OSC_MIN_AMPLITUDE``.
 
+The attitude loop (``roll rate``, ``pitch rate``: the measured body rates p, q, MuJoCo's
+``qvel[3:5]``, body frame). Its oscillations are faster than the 25 Hz channels can see: with the
+motor lag tau on the torque, J phi'' = J w_n^2 (phi_d - phi) - J 2 zeta w_n phi' becomes
+tau s^3 + s^2 + 2 zeta w_n s + w_n^2 = 0, unstable beyond w_n = 2 zeta / tau (Routh), at a
+frequency near w_n; sampled as flown (500 Hz attitude period, 1 ms physics step:
+:class:`quadmfc.studies.stability.Axis`) the bound is lower: the Crazyflie (tau = 45 ms) goes
+unstable at w_n = 38.5 rad/s (6.5 Hz; 7.1 Hz at 45 rad/s), the hummingbird (mean tau 18.75 ms) at
+78 rad/s (14.2 Hz), and the faster its gains the faster the oscillation (17 Hz and 29 Hz at
+200 rad/s). So the body rates are sampled every position tick, alias-free up to half
+``rates.position_hz`` (50 Hz at the bundled 100 Hz), and go through :func:`oscillation` over the
+last ``RATE_WINDOW_S`` at each look (its periods must be regular to a sample: found up to a
+quarter of the position rate, beyond it only where the period falls evenly on the samples; the
+message says the rate and warns above a quarter of it). A body-rate swing whose angle swing
+(amplitude / 2 pi f) is less than twice its tilt command's swing in the same look follows the
+command (the position loop's cycle, found in the commands); the attitude loop's own oscillation
+is asked nothing. An unstable attitude loop grows into the rotors' limits and settles into a limit
+cycle, slower than its linear frequency (the Crazyflie at 45 rad/s: 7.3 Hz while it grows,
+5.4 Hz saturated): flagged ``oscillating``; one that tips the vehicle over ends ``flipped``.
+
 On a moving reference the commands swing with it (a figure eight's thrust at its harmonics): a
 swing at a frequency at which the reference's own demand or position swings in the same window
 is driven, not flagged (:class:`Monitor`'s ``demand``).
@@ -75,6 +94,12 @@ HYSTERESIS = 0.3  # a swing counts when it crosses +- this share of the window's
 OSC_CHANNELS = ("thrust command", "roll command", "pitch command",
                 "x error", "y error", "z error")
 OSC_MIN_AMPLITUDE = np.array([0.3, np.deg2rad(2.0), np.deg2rad(2.0), 0.01, 0.01, 0.01])
+# the attitude loop's channels: the body rates p, q (rad/s), every position tick
+RATE_CHANNELS = ("roll rate", "pitch rate")
+RATE_WINDOW_S = 2.0  # 3 periods from 1.5 Hz: an attitude-loop oscillation is faster (3-30 Hz)
+RATE_MIN_AMPLITUDE = np.deg2rad(20.0)  # rad/s: 0.5 deg of tilt at 6.5 Hz
+CHANNELS = OSC_CHANNELS + RATE_CHANNELS
+MIN_AMPLITUDE = np.append(OSC_MIN_AMPLITUDE, [RATE_MIN_AMPLITUDE] * 2)
 DRIVEN_FREQ_TOL = 0.25  # a command swing within 25 % of the demand's frequency is driven
 
 
@@ -210,6 +235,9 @@ class Monitor:
         self._osc_tick = np.zeros(self._osc_len, dtype=int)
         self._osc_every = max(1, int(round(OSC_EVERY_S * hz)))
         self._osc_min = np.tile(OSC_MIN_AMPLITUDE, n)
+        # the body-rate ring: every tick, p and q (rad/s), (ticks, n, 2); slot k % len: tick k
+        self._rate_len = max(2, int(round(RATE_WINDOW_S * hz)))
+        self._rates = np.zeros((self._rate_len, n, 2))
         self._swing_since = np.full(n, np.nan)  # time of the first look of the current run
         self._swing_start = np.full(n, np.nan)  # when that look's cycle began
         # per flight, the last look that found a sustained cycle: its time (NaN: never), and
@@ -236,6 +264,7 @@ class Monitor:
             fine &= ~(self.airborne & low & (self._vz < -self.s.limits.crash_speed_mps))
             fine &= pos[:, 2] >= self.rest_z - THROUGH_FLOOR_M
         self._vz = qvel[:, 2].copy()
+        self._rates[k % self._rate_len] = qvel[:, 3:5]
         if not self._all_airborne:
             lift = ~self.airborne & (pos[:, 2] > self.rest_z + TAKEOFF_HEIGHT_M) & self.alive
             for i in np.flatnonzero(lift):
@@ -253,7 +282,7 @@ class Monitor:
             row[:, 0], row[:, 1:3], row[:, 3:6] = thrust, attitude[:, :2], pos
             self._osc_tick[j % self._osc_len] = k
             if j >= self._osc_len - 1 and k % self._osc_every == 0:
-                self._swings(j, t)
+                self._swings(j, k, t)
         if self._climb_tick is not None and not self._all_airborne and (
                 k == self._climb_tick + self._no_takeoff_ticks):
             codes.update(self._no_takeoff(k, codes))
@@ -307,36 +336,51 @@ class Monitor:
             self.status[i] = Status(INTERRUPTED, t, f"interrupted at t = {t:.2f} s")
             self.events.append(Event(t, int(i), INTERRUPTED, self.status[i].message))
 
-    def _swings(self, j: int, t: float) -> None:
-        """A look at the last window (its newest sample ``j``, at time ``t``) for cycles."""
+    def _swings(self, j: int, k: int, t: float) -> None:
+        """A look at the last windows (the newest sample ``j`` of the 25 Hz ring, tick ``k``,
+        at time ``t``) for cycles."""
         order = np.arange(j + 1 - self._osc_len, j + 1) % self._osc_len
         x = self._osc[order]  # (S, n, 6), oldest first
         if self._reference is not None:
             x[:, :, 3:6] -= self._reference[self._osc_tick[order]][:, None, :]
         n = x.shape[1]
+        first_tick = k + 1 - self._rate_len  # of the body-rate window
+        rates = self._rates[np.arange(first_tick, k + 1) % self._rate_len]  # (R, n, 2)
         swing = oscillation(x.reshape(len(order), n * 6), self._osc_dt, self._osc_min)
-        found = swing.found.reshape(n, 6)
+        fast = oscillation(rates.reshape(self._rate_len, n * 2), 1.0 / self.s.rates.position_hz,
+                           RATE_MIN_AMPLITUDE)
+        found = np.hstack([swing.found.reshape(n, 6), fast.found.reshape(n, 2)])
+        freq = np.hstack([swing.freq_hz.reshape(n, 6), fast.freq_hz.reshape(n, 2)])
+        amplitude = np.hstack([swing.amplitude.reshape(n, 6), fast.amplitude.reshape(n, 2)])
+        # a body rate swinging A rad/s at f swings its angle A / (2 pi f): a tilt command
+        # (roll for p, pitch for q) that swings half as much or more leads it (the position
+        # loop's cycle, found in the commands); the attitude loop's own swing is asked nothing
+        swung = amplitude[:, 6:] / (2 * np.pi * np.maximum(freq[:, 6:], 1e-9))
+        found[:, 6:] &= amplitude[:, 1:3] < 0.5 * swung
         if self._demand is not None:
-            found &= ~self._driven(order, swing.freq_hz.reshape(n, 6))
+            found &= ~self._driven(order, freq)
         now = found.any(axis=1) & self.alive
         flagged = ~np.isnan(self._swing_until)
         lost = ~now & ~flagged  # a run not yet sustained is over (a flagged one stays)
         self._swing_since[lost] = self._swing_start[lost] = np.nan
         begin = now & np.isnan(self._swing_since)
         if begin.any():
-            starts = np.where(found, swing.start.reshape(n, 6), np.iinfo(int).max).min(axis=1)
-            ticks = self._osc_tick[order[np.minimum(starts, len(order) - 1)]]
+            # each channel's first upward swing as a tick (never: a tick past the window)
+            start_ticks = np.hstack([
+                self._osc_tick[order[np.maximum(swing.start, 0)]].reshape(n, 6),
+                (first_tick + fast.start).reshape(n, 2)])
+            ticks = np.where(found, start_ticks, k + 1).min(axis=1)
             self._swing_since[begin] = t
             self._swing_start[begin] = ticks[begin] / self.s.rates.position_hz
         keep = now & (flagged | (t - self._swing_since >= OSC_SUSTAIN_S - 1e-9))
         if not keep.any():
             return
         if self._last is None:
-            self._last = (np.zeros_like(x), np.zeros((n, 6), dtype=bool), np.zeros((n, 6)),
-                          np.zeros((n, 6)))
+            m = len(CHANNELS)
+            self._last = (np.zeros_like(x), np.zeros_like(rates), np.zeros((n, m), dtype=bool),
+                          np.zeros((n, m)), np.zeros((n, m)))
         self._swing_until[keep] = t
-        for last, new in zip(self._last, (x, found, swing.amplitude.reshape(n, 6),
-                                          swing.freq_hz.reshape(n, 6)), strict=True):
+        for last, new in zip(self._last, (x, rates, found, amplitude, freq), strict=True):
             if last.ndim == 3:
                 last[:, keep] = new[:, keep]
             else:
@@ -347,7 +391,7 @@ class Monitor:
                                      f"oscillating from t = {start:.2f} s: " + self._describe(i)))
 
     def _driven(self, order: np.ndarray, freq_hz: np.ndarray) -> np.ndarray:
-        """(n, 6): the channels whose swing (at ``freq_hz`` (n, 6)) is at a frequency at which
+        """(n, m): the channels whose swing (at ``freq_hz`` (n, m)) is at a frequency at which
         the reference (its demand or position) swings in the same window."""
         # half the flag's amplitude: a demand just under it still drives a command over it
         ask = oscillation(self._demand[self._osc_tick[order]], self._osc_dt,
@@ -360,12 +404,22 @@ class Monitor:
 
     def _describe(self, i: int) -> str:
         """What flight ``i`` oscillates in, from the last look that found it: the biggest
-        swing (against its channel's ``OSC_MIN_AMPLITUDE``), its frequency, amplitude, limits."""
-        x, found, amp, freq = (a[:, i] if a.ndim == 3 else a[i] for a in self._last)
-        c = int(np.argmax(np.where(found, amp / OSC_MIN_AMPLITUDE, -1.0)))
-        f = peak_frequency(x[:, c], self._osc_dt, float(freq[c]))
+        swing (against its channel's ``MIN_AMPLITUDE``), its frequency, amplitude, limits."""
+        x, rates, found, amp, freq = (a[:, i] if a.ndim == 3 else a[i] for a in self._last)
+        c = int(np.argmax(np.where(found, amp / MIN_AMPLITUDE, -1.0)))
+        hz = self.s.rates.position_hz
+        if c >= len(OSC_CHANNELS):
+            f = peak_frequency(rates[:, c - len(OSC_CHANNELS)], 1.0 / hz, float(freq[c]))
+        else:
+            f = peak_frequency(x[:, c], self._osc_dt, float(freq[c]))
         lim = self.s.limits
-        if c == 0:
+        if c >= len(OSC_CHANNELS):
+            # sampled every position tick: alias-free below hz / 2, periods regular to ~hz / 4
+            near = (f", near what {hz} Hz samples resolve: it may be an alias"
+                    if f > hz / 4 else "")
+            size, low, high, limits = f"{np.rad2deg(amp[c]):.0f} deg/s", False, False, ""
+            size += f" (the attitude loop; body rates sampled at {hz} Hz{near})"
+        elif c == 0:
             top = 4 * self._thrust_max if self._thrust_max is not None else np.inf
             size, low, high = f"{amp[c]:.2f} N", x[:, c].min() <= 1e-9, x[:, c].max() >= top
             limits = f"0 and {top:.3g} N"
@@ -378,8 +432,8 @@ class Monitor:
             size, low, high, limits = f"{100 * amp[c]:.1f} cm", False, False, ""
         where = (f", between its limits {limits}" if low and high
                  else f", reaching its limit ({limits})" if low or high else "")
-        also = [OSC_CHANNELS[j] for j in np.flatnonzero(found) if j != c]
-        return (f"{OSC_CHANNELS[c]} {f:.2f} Hz, amplitude {size}{where}"
+        also = [CHANNELS[j] for j in np.flatnonzero(found) if j != c]
+        return (f"{CHANNELS[c]} {f:.2f} Hz, amplitude {size}{where}"
                 + (f" (also in the {', '.join(also)})" if also else ""))
 
     def _no_takeoff(self, k: int, known) -> dict:
