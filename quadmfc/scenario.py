@@ -118,6 +118,21 @@ class Start:
 
 
 REFERENCE_KINDS = ("step", "waypoints", "circle", "lemniscate", "minsnap", "csv", "callable")
+# the reference's lengths, m: far beyond any flight (no limit on the distance from the start:
+# a target past limits.max_distance_m is a divergence to fly), and far inside where the
+# controllers' arithmetic overflows (the error squared, or times a gain: 1e308 gave NaN
+# commands, read as the controller's error)
+MAX_REFERENCE_M = 1e6
+REFERENCE_EXPECT = "coordinates within +-1e6 m"
+
+
+def within_reference(v: Any) -> bool:
+    """A length, a point or points of a reference, each coordinate within MAX_REFERENCE_M."""
+    return all(map(within_reference, v)) if isinstance(v, tuple) else abs(v) <= MAX_REFERENCE_M
+
+
+def reference_length(v: float) -> bool:
+    return 0 < v <= MAX_REFERENCE_M
 
 
 @dataclass(frozen=True)
@@ -139,8 +154,10 @@ class ReferenceSpec:
 
     kind: str = param("step", "step, waypoints, circle, lemniscate, minsnap, csv (callable: "
                       "from Python)", choices=REFERENCE_KINDS)
-    target_m: Vec3 = param((0.0, 0.0, 1.0), "set point (kind step), m")
-    waypoints_m: tuple[Vec3, ...] = param((), "waypoints (kinds waypoints, minsnap), m")
+    target_m: Vec3 = param((0.0, 0.0, 1.0), "set point (kind step), m", within_reference,
+                           REFERENCE_EXPECT)
+    waypoints_m: tuple[Vec3, ...] = param((), "waypoints (kinds waypoints, minsnap), m",
+                                          within_reference, REFERENCE_EXPECT)
     segment_s: float = param(5.0, "duration of each move (waypoints), of the move to the first "
                              "point (circle, lemniscate), s", positive, "a positive number")
     hold_s: float = param(0.0, "hold at each waypoint (waypoints), at the first point (circle, "
@@ -148,10 +165,12 @@ class ReferenceSpec:
     yaw_deg: float = param(0.0, "yaw to hold (yaw = \"fixed\"), deg")
     yaw: str = param("fixed", "fixed (yaw_deg) or tangent (along the horizontal velocity)",
                      choices=("fixed", "tangent"))
-    centre_m: Vec3 = param((0.0, 0.0, 1.0), "centre (circle, lemniscate), m")
-    radius_m: float = param(1.0, "radius (circle), m", positive, "a positive length")
-    size_m: float = param(1.0, "half-width and height (lemniscate), m", positive,
-                          "a positive length")
+    centre_m: Vec3 = param((0.0, 0.0, 1.0), "centre (circle, lemniscate), m", within_reference,
+                           REFERENCE_EXPECT)
+    radius_m: float = param(1.0, "radius (circle), m", reference_length,
+                            "a positive length up to 1e6 m")
+    size_m: float = param(1.0, "half-width and height (lemniscate), m", reference_length,
+                          "a positive length up to 1e6 m")
     period_s: float = param(0.0, "time of one lap (circle, lemniscate), s; 0: from speed_mps "
                             "(circle)", non_negative, "a time >= 0")
     speed_mps: float = param(0.0, "speed along the circle once ramped in, m/s (with period_s "
@@ -794,6 +813,8 @@ def validate(s: Any, source: str, like: Scenario | None = None) -> None:
 
 def _plain(v: Any) -> Any:
     """A part of a scenario (not its controllers) as a file's table would hold it."""
+    if isinstance(v, Variant):  # a [[forces]] entry: its kind beside its params
+        return {"kind": v.kind, **to_table(v.params)}
     if dataclasses.is_dataclass(v):
         return to_table(v)
     return [_plain(x) for x in v] if isinstance(v, tuple) else v

@@ -157,6 +157,10 @@ def _grid_points(d: Definition) -> int:
 
 
 def _freeze(v: Any) -> Any:
+    """A point's value as a key: lists as tuples, a table (a grid over an array of tables,
+    ``motor_fault=[[{...}], []]``) as its items in key order, tagged as a table."""
+    if isinstance(v, dict):
+        return dict, tuple(sorted((k, _freeze(x)) for k, x in v.items()))
     return tuple(map(_freeze, v)) if isinstance(v, list | tuple) else v
 
 

@@ -32,6 +32,7 @@ wind, :class:`~quadmfc.world.forces.aero.AirDrag`, is ``"aero"``) replaces it, u
 ``replace_forces=False`` adds it (:func:`combined`).
 """
 
+import contextlib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
@@ -39,7 +40,9 @@ from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
-from quadmfc.plugins import Group
+from quadmfc.controllers import error_summary
+from quadmfc.plugins import CONTAINED, Group
+from quadmfc.schema import ConfigError
 from quadmfc.world.setup import WorldSetup, declared, entries
 
 
@@ -134,9 +137,42 @@ BUILDERS = _builders()
 
 def build(flights: Sequence[Any], setup: WorldSetup) -> list[ForceModel]:
     """The force models of a batch of ``flights`` (scenarios): those of the scenario's own
-    tables (:func:`from_scenario`), then one per ``[[forces]]`` entry."""
-    return [*from_scenario(flights), *entries(GROUP, flights, lambda f: f.forces, setup,
-                                             "forces")]
+    tables (:func:`from_scenario`), then one per ``[[forces]]`` entry, a plug-in's
+    ``update`` and ``sample`` guarded (:func:`guarded`)."""
+    own = entries(GROUP, flights, lambda f: f.forces, setup, "forces")
+    where = f"scenario {flights[0].name!r}"
+    for i, (entry, model) in enumerate(zip(flights[0].forces, own, strict=True)):
+        if entry.kind not in GROUP.builtin():
+            guarded(model, where, f"forces[{i}]")
+    return [*from_scenario(flights), *own]
+
+
+def guarded(model: Any, source: str, key: str) -> Any:
+    """``model`` with its ``update`` and ``sample`` raising a :class:`ConfigError` naming
+    ``key`` of ``source`` (and the time) when they raise: a plug-in force model that fails
+    mid-flight is a broken input, not anyone's flight to keep. Not a controller's error: the
+    world is every controller's alike, and its failure must not count against one. Set on the
+    instance, so its class (its ``SIGNALS``, its :func:`kind`) is unchanged; a model whose
+    attributes cannot be set (``__slots__``) keeps its own methods."""
+    for name in ("update", "sample"):
+        method = getattr(model, name, None)
+        if callable(method):
+            with contextlib.suppress(AttributeError, TypeError):
+                object.__setattr__(model, name, _guard(method, type(model).__name__, name,
+                                                       source, key))
+    return model
+
+
+def _guard(method: Callable, owner: str, name: str, source: str, key: str) -> Callable:
+    def call(t: float, *args: Any) -> Any:
+        try:
+            return method(t, *args)
+        except CONTAINED as err:
+            raise ConfigError(source, key, f"{owner}.{name} failed at t = {t:.3f} s: "
+                              f"{error_summary(err)} (the flights stopped there; nothing "
+                              "of them kept)") from None
+
+    return call
 
 
 def from_scenario(flights: Sequence[Any]) -> list[ForceModel]:

@@ -1,0 +1,112 @@
+"""Edges that gave a traceback or a wrong answer: a force model plug-in that raises mid-flight,
+a sweep over an array of tables or with a plug-in force entry."""
+
+import subprocess
+import sys
+
+import pyarrow.parquet as pq
+import pytest
+
+from quadmfc import scenario
+from quadmfc.flight import sim
+from quadmfc.schema import ConfigError
+
+PLUGIN = '''
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadmfc.world.forces import Wrench
+
+
+class Calm:
+    @dataclass(frozen=True)
+    class Params:
+        pass
+
+    def __init__(self, params, setup):
+        self.n = setup.n
+
+    def update(self, t, plant):
+        return Wrench(np.zeros((self.n, 3)))
+
+
+class Boom(Calm):
+    def update(self, t, plant):
+        if t > 0.2:
+            raise RuntimeError("no table beyond 0.2 s")
+        return super().update(t, plant)
+'''
+
+
+def cli(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "quadmfc", *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=120)
+
+
+def forces(tmp_path, cls: str) -> str:
+    path = tmp_path / "plugin.py"
+    path.write_text(PLUGIN)
+    return f'forces=[{{kind = "{path}:{cls}"}}]'
+
+
+def test_a_force_model_that_raises_mid_flight_is_one_config_error_naming_it(tmp_path):
+    s = scenario.load("hover", [forces(tmp_path, "Boom"), "duration_s=0.5"])
+    with pytest.raises(ConfigError, match=r"^scenario 'hover': forces\[0\]: Boom.update failed "
+                       r"at t = 0\.20\d s: RuntimeError: no table beyond 0\.2 s"):
+        sim.fly(s, "pd")
+
+
+def test_the_cli_says_it_in_one_line_exit_2_and_writes_nothing(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    proc = cli("run", "hover", "--set", forces(tmp_path, "Boom"), "--set", "duration_s=0.5",
+               "--out", str(out / "f.rrd"), "--json", str(out / "f.json"), cwd=tmp_path)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and "forces[0]: Boom.update failed at t = 0.20" in lines[0]
+    assert "Traceback" not in proc.stderr and list(out.iterdir()) == []
+
+
+def test_a_sweep_over_an_array_of_tables_with_a_plugin_force_flies_each_point(tmp_path):
+    """The planner's point keys held the tables (unhashable), the parquet column wanted
+    numbers, and each point's plug-in [[forces]] entry failed its revalidation (its params as a
+    nested table): the faults' column is their TOML text."""
+    proc = cli("sweep", "hover", "--ctrl", "pd", "--set", forces(tmp_path, "Calm"), "--set",
+               "duration_s=0.3", "--grid",
+               "motor_fault=[[{rotor = 0, effectiveness = 0.5, start_s = 0.1}], []]",
+               "--out", "s.parquet", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    table = pq.read_table(tmp_path / "s.parquet")
+    assert table.column("motor_fault").to_pylist() == [
+        "[{rotor = 0, effectiveness = 0.5, start_s = 0.1}]", "[]"]
+    rmse = table.column("rmse_3d").to_pylist()
+    assert table.column("status").to_pylist() == ["ok", "ok"] and rmse[0] > rmse[1]
+
+
+@pytest.mark.parametrize("key, value", [
+    ("radius_m", "1e308"), ("radius_m", "1.000001e6"), ("size_m", "inf"),
+    ("target_m", "[0, -2e6, 1]"), ("centre_m", "[1e300, 0, 1]"),
+    ("waypoints_m", "[[0, 0, 1], [0, 0, 1e7]]"),
+])
+def test_a_reference_length_beyond_1e6_m_is_refused_naming_it(key, value):
+    """1e308 flew to controller_error (the errors overflowed into NaN commands)."""
+    with pytest.raises(ConfigError, match=rf"reference\.{key}: got .*, expected "):
+        scenario.load("circle", [f"reference.{key}={value}"])
+
+
+def test_a_far_reference_within_the_bound_still_flies():
+    """A target past limits.max_distance_m is a divergence to fly, not bad input (the tune
+    tests fly a 50 m target with a 1.05 m limit)."""
+    s = scenario.load("hover", ["reference.target_m=[1e6, 0, 1]", "limits.max_distance_m=2",
+                                "start.on_floor=false", "start.position_m=[0, 0, 1]",
+                                "duration_s=3"])
+    assert sim.fly(s, "pd").status[0].code == "diverged"
+
+
+def test_the_cli_refuses_a_huge_radius_in_one_line(tmp_path):
+    proc = cli("run", "circle", "--set", "reference.radius_m=1e308", "--no-record",
+               cwd=tmp_path)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert "reference.radius_m: got 1e+308, expected a positive length up to 1e6 m" in proc.stderr
+    assert list(tmp_path.iterdir()) == []
