@@ -746,6 +746,11 @@ def check_reference(ref: ReferenceSpec, source: str) -> None:
 PAYLOAD_MAX = 10.0  # a payload of at most 10 m
 FORCE_MAX = 100.0  # a disturbance force of at most 100 m g
 NOMINAL_MASS_RANGE = (0.1, 10.0)  # the mass the controllers believe in, within [0.1, 10] m
+# the rotor drag's force per m/s of airspeed at hover over the weight (s/m), and its rolling
+# moment's angular acceleration (rad/s^2 per m/s): at most this many times the RotorS
+# hummingbird's with its own coefficients (0.021 s/m, 0.26); the hummingbird's coefficients on
+# the Crazyflie give 88 and 1700 times (a drag time constant of 55 ms instead of 4.9 s)
+AERO_MAX = 10.0
 
 
 class LiftWarning(UserWarning):
@@ -768,6 +773,13 @@ def plausible(s: Scenario, source: str) -> None:
         raise ConfigError(source, "limits.nominal_mass_kg",
                           f"got {s.limits.nominal_mass_kg:g}, expected within [{low:g}, {high:g}]x "
                           f"the vehicle's mass, [{low * m:.4g}, {high * m:.4g}] kg")
+    if s.limits.chatter_thrust_n > 4 * v.thrust_max_n:
+        raise ConfigError(source, "limits.chatter_thrust_n", f"got {s.limits.chatter_thrust_n:g}"
+                          f" N, expected at most the vehicle's thrust range, 4 x thrust_max = "
+                          f"{4 * v.thrust_max_n:.4g} N (a mean change per tick beyond it is no "
+                          "check of chatter)")
+    if s.aero.rotor_drag:
+        _plausible_aero(s, source, v)
     for i, d in enumerate(s.disturbance):
         if math.hypot(*d.force_n) > FORCE_MAX * weight:
             raise ConfigError(source, f"disturbance[{i}].force_n",
@@ -780,6 +792,29 @@ def plausible(s: Scenario, source: str) -> None:
             f"payload.mass_kg: a payload beyond {lift:.4g} kg (4 x thrust_max / g - the "
             f"vehicle's mass) is more than the rotors can lift: such flights cannot take off"),
             stacklevel=2)
+
+
+def _plausible_aero(s: Scenario, source: str, v: Any) -> None:
+    """The rotor drag and rolling moment within ``AERO_MAX`` times the hummingbird's, each per
+    m/s of airspeed at hover (4 |w_hover| c) over the weight and the roll inertia."""
+    from quadmfc.flight import vehicle
+    from quadmfc.world.forces import aero
+
+    def per_speed(veh: Any, drag: float, moment: float) -> tuple[float, float]:
+        w = 4 * math.sqrt(veh.mass_kg * vehicle.G / (4 * veh.k_f))
+        return w * drag / (veh.mass_kg * vehicle.G), w * moment / veh.inertia_kgm2[0]
+
+    own = per_speed(v, s.aero.rotor_drag_ns2pm, s.aero.rolling_moment_ns2)
+    ref = per_speed(vehicle.default(DEFAULT_VEHICLE), aero.ROTOR_DRAG_NS2PM,
+                    aero.ROLLING_MOMENT_NS2)
+    for key, got, top, unit in (("rotor_drag_ns2pm", own[0], ref[0], "x the weight"),
+                                ("rolling_moment_ns2", own[1], ref[1], "rad/s^2")):
+        if got > AERO_MAX * top:
+            value = getattr(s.aero, key)
+            raise ConfigError(source, f"aero.{key}", f"got {value:g}: {got:.3g} {unit} per m/s "
+                              f"of airspeed at hover, expected at most {AERO_MAX:g} times the "
+                              f"hummingbird's ({top:.3g}): at most "
+                              f"{AERO_MAX * top / got * value:.3g} for this vehicle")
 
 
 def validate(s: Any, source: str, like: Scenario | None = None) -> None:

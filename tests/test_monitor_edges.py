@@ -110,3 +110,27 @@ def test_the_cli_refuses_a_huge_radius_in_one_line(tmp_path):
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
     assert "reference.radius_m: got 1e+308, expected a positive length up to 1e6 m" in proc.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+CRAZYFLIE_ON_HOVER = ['vehicle="crazyflie"', "limits.nominal_mass_kg=0.027", "disturbance=[]"]
+CRAZYFLIE_OWN = ["limits.chatter_thrust_n=0.132", "aero.rotor_drag_ns2pm=9.1785e-7",
+                 "aero.rolling_moment_ns2=0"]
+
+
+@pytest.mark.parametrize("left", range(len(CRAZYFLIE_OWN)))
+def test_the_hummingbirds_chatter_and_drag_defaults_on_the_crazyflie_are_refused(left):
+    """hover.toml with vehicle = "crazyflie": the hummingbird's 3.5 N chatter threshold is past
+    the Crazyflie's whole thrust (0.64 N: the check never fires) and its drag coefficients give
+    88 and 1700 times the drag per weight and the rolling acceleration; each one left is one
+    error naming it (the nominal mass already was)."""
+    sets = [*CRAZYFLIE_ON_HOVER, *CRAZYFLIE_OWN[:left]]
+    key = CRAZYFLIE_OWN[left].split("=")[0]
+    with pytest.raises(ConfigError, match=rf"{key}: got .*, expected at most"):
+        scenario.load("hover", sets)
+
+
+def test_the_crazyflie_with_its_own_values_loads_and_so_does_every_bundled_scenario():
+    s = scenario.load("hover", [*CRAZYFLIE_ON_HOVER, *CRAZYFLIE_OWN])
+    assert s.vehicle == "crazyflie" and s.limits.chatter_thrust_n == 0.132
+    for name in scenario.bundled():
+        scenario.load(name)
