@@ -4,6 +4,7 @@ a sweep over an array of tables or with a plug-in force entry."""
 import subprocess
 import sys
 
+import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
@@ -134,3 +135,45 @@ def test_the_crazyflie_with_its_own_values_loads_and_so_does_every_bundled_scena
     assert s.vehicle == "crazyflie" and s.limits.chatter_thrust_n == 0.132
     for name in scenario.bundled():
         scenario.load(name)
+
+
+def test_chatter_on_the_floor_is_not_an_unstable_position_loop():
+    """INDI on `sensors` was `diverged` at t = 1.00 s while still on its feet: on the floor its
+    thrust direction is a near-zero vector's (the floor holds the weight; quadmfc.controllers
+    .indi), so its tilt command bangs +-30 deg with the noise. The chatter check now waits for
+    a whole second airborne: the same banging ends the flight one second after take-off."""
+    from quadmfc.flight.monitor import Monitor
+
+    hz, rest = 100, 0.05
+    s = scenario.load("hover", ["duration_s=5"])
+    mon = Monitor(s, 1, rest, True, reference=np.tile([0.0, 0.0, 1.0], (500, 1)))
+    qpos, qvel = np.array([[0.0, 0.0, rest, 1.0, 0.0, 0.0, 0.0]]), np.zeros((1, 6))
+    for k in range(500):
+        qpos[0, 2] = rest if k < 200 else 1.0  # lifted at tick 200
+        tilt = np.deg2rad(30.0) * (-1) ** k
+        if mon.check(k, k / hz, qpos, qvel, np.zeros(1, bool), np.full(1, 1.0),
+                     np.array([[tilt, 0.0, 0.0]])):
+            break
+    assert k == 300 and mon.status[0].code == "diverged", mon.status[0]
+    assert "commands chatter" in mon.status[0].message
+
+
+def test_indi_flies_the_noisy_square_from_the_floor():
+    s = scenario.load("sensors", ["duration_s=3"])
+    assert sim.fly(s, "indi").status[0].ok
+
+
+@pytest.mark.parametrize("vehicle_name", ["hummingbird", "crazyflie"])
+def test_the_recordings_arms_end_at_the_models_rotors(vehicle_name):
+    """The arms were drawn along x and y whatever the frame: 45 deg off the Crazyflie's 'x'."""
+    from quadmfc.flight.attitude import rotate
+    from quadmfc.flight.vehicle import default
+    from quadmfc.outputs.recording import arms
+
+    centres = default(vehicle_name).visual.rotor_centers_m
+    lengths, xyzw = arms(centres)
+    tips = rotate(xyzw[:, [3, 0, 1, 2]], np.array(lengths)[:, None] * [0.0, 0.0, 1.0])
+    np.testing.assert_allclose(tips[:, :2], centres[:, :2], atol=1e-12)
+    np.testing.assert_allclose(tips[:, 2], 0.0, atol=1e-12)
+    diagonal = vehicle_name == "crazyflie"  # 'x': every rotor off the body axes
+    assert (np.abs(centres[:, :2]).min(axis=1) > 0.01).all() == diagonal

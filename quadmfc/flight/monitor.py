@@ -6,9 +6,10 @@ Checked every position tick: non-finite state or MuJoCo's bad-acceleration warni
 than ``limits.crash_speed_mps`` after take-off or sunk through the floor (crashed). Every
 ``CHATTER_EVERY`` ticks: the mean change per tick of the thrust and tilt commands over the last
 second beyond ``limits.chatter_*`` (diverged: an unstable position loop, which the motor lag
-can hide from the state for a long while). The monitor keeps its own history of the commands
-and the position, so it needs no flight log. A flight shorter than a second cannot be found
-chattering.
+can hide from the state for a long while), once that second was flown off the floor (there
+the floor holds the weight, and INDI's command points where the noise does). The monitor keeps
+its own history of the commands and the position, so it needs no flight log. A flight shorter
+than a second cannot be found chattering.
 
 Never left the floor (``no_takeoff``, the flight ends): from a floor start, ``NO_TAKEOFF_S``
 after the reference first asks to be more than ``TAKEOFF_HEIGHT_M`` above the resting height,
@@ -205,6 +206,8 @@ class Monitor:
         self.alive = np.ones(n, dtype=bool)
         self.airborne = np.full(n, not on_floor)
         self._all_airborne = not on_floor
+        # the tick each flight left the floor (0 for an airborne start; past the end: not yet)
+        self._airborne_at = np.full(n, 0 if not on_floor else np.iinfo(np.int64).max // 2)
         self.status: list[Status | None] = [None] * n
         self.events: list[Event] = []
         self._vz = np.zeros(n)
@@ -270,6 +273,7 @@ class Monitor:
             for i in np.flatnonzero(lift):
                 self.events.append(Event(t, int(i), "takeoff", "airborne"))
             self.airborne |= lift
+            self._airborne_at[lift] = k
             self._all_airborne = bool(self.airborne.all())
         codes = {}
         for i in np.flatnonzero(~fine & self.alive):
@@ -314,6 +318,10 @@ class Monitor:
         d_thrust = np.abs(np.diff(self._thrust[order], axis=0)).mean(axis=0)
         d_tilt = np.linalg.norm(np.diff(self._tilt[order], axis=0), axis=2).mean(axis=0)
         bad = (d_thrust > lim.chatter_thrust_n) | (d_tilt > np.deg2rad(lim.chatter_tilt_deg))
+        # a whole window airborne: on the floor the floor holds the weight, and the command of
+        # a controller that inverts the measured acceleration (INDI) points where the noise
+        # does (quadmfc.controllers.indi): no position loop to judge yet
+        bad &= k - self._airborne_at >= self._window
         return {
             i: ("diverged", f"the position loop is unstable: its commands chatter (mean change "
                 f"per tick over the last second {d_thrust[i]:.2f} N thrust, "

@@ -235,6 +235,20 @@ def _world(rec: rr.RecordingStream, flights: Sequence[FlightLog]) -> None:
         ), static=True)
 
 
+def arms(rotor_centers_m: np.ndarray) -> tuple[list[float], np.ndarray]:
+    """One arm per rotor, from the hub's centre to the rotor's centre in the body's xy plane
+    (the model's rotors: '+' for the hummingbird, 'x' for the Crazyflie): the lengths (m) and
+    the rotations (x, y, z, w) turning a capsule's local +z onto each arm, 90 deg about
+    z x d for the arm's direction d."""
+    xy = np.asarray(rotor_centers_m, dtype=float)[:, :2]
+    lengths = np.hypot(xy[:, 0], xy[:, 1])
+    d = xy / lengths[:, None]
+    half = np.sqrt(0.5)  # sin and cos of 45 deg
+    quats = np.column_stack([-d[:, 1] * half, d[:, 0] * half, np.zeros(len(d)),
+                             np.full(len(d), half)])
+    return lengths.tolist(), quats
+
+
 def _vehicle(rec: rr.RecordingStream, base: str, log: FlightLog, name: str,
              color: Color) -> None:
     """The body geometry, static, in the body frame, as the model has it, labelled ``name``."""
@@ -243,14 +257,10 @@ def _vehicle(rec: rr.RecordingStream, base: str, log: FlightLog, name: str,
         half_sizes=[v.hub_half_size_m], colors=[color], fill_mode="solid", labels=[name],
         show_labels=True,
     ), static=True)
-    # A capsule runs from its origin along its local +z: turn z onto x (about y), onto y.
-    arm = v.arm_half_length_m
+    lengths, quats = arms(v.rotor_centers_m)
     rec.log(f"{base}/arms", rr.Capsules3D(
-        lengths=[2 * arm, 2 * arm], radii=[v.arm_radius_m, v.arm_radius_m],
-        translations=[(-arm, 0.0, 0.0), (0.0, -arm, 0.0)],
-        rotation_axis_angles=[rr.RotationAxisAngle(axis=(0, 1, 0), degrees=90),
-                              rr.RotationAxisAngle(axis=(1, 0, 0), degrees=-90)],
-        colors=[(90, 90, 90)],
+        lengths=lengths, radii=[v.arm_radius_m] * len(lengths),
+        quaternions=[rr.Quaternion(xyzw=q) for q in quats], colors=[(90, 90, 90)],
     ), static=True)
     # The rotor discs in the controller's colour, the front one (rotor 0, +x) darker.
     light = _shade(color, 0.5)
