@@ -261,7 +261,7 @@ class Monitor:
         # are false); tilt past 90 degrees is qx^2 + qy^2 > 1/2 (body z . world z < 0)
         fine = ((pos * pos).sum(axis=1) <= self._far2) & np.isfinite(qvel.sum(axis=1))
         fine &= (qpos[:, 4:6] ** 2).sum(axis=1) <= 0.5
-        fine &= ~bad_state
+        np.greater(fine, bad_state, out=fine)  # fine and not bad, in one operation
         low = pos[:, 2] < self.rest_z + 0.02
         if low.any():
             fine &= ~(self.airborne & low & (self._vz < -self.s.limits.crash_speed_mps))
@@ -276,8 +276,9 @@ class Monitor:
             self._airborne_at[lift] = k
             self._all_airborne = bool(self.airborne.all())
         codes = {}
-        for i in np.flatnonzero(~fine & self.alive):
-            codes[i] = self._reason(qpos[i], qvel[i], bool(bad_state[i]))
+        if not fine.all():
+            for i in np.flatnonzero(~fine & self.alive):
+                codes[i] = self._reason(qpos[i], qvel[i], bool(bad_state[i]))
         if k >= self._window and k % self.CHATTER_EVERY == 0:
             codes.update(self._chatter(k, codes))
         if k % self._osc_step == 0:
@@ -316,7 +317,11 @@ class Monitor:
         lim = self.s.limits
         order = (np.arange(k - self._window, k + 1)) % (self._window + 1)
         d_thrust = np.abs(np.diff(self._thrust[order], axis=0)).mean(axis=0)
-        d_tilt = np.linalg.norm(np.diff(self._tilt[order], axis=0), axis=2).mean(axis=0)
+        # |d tilt| as sqrt(dx^2 + dy^2) with the two columns added: what norm(axis=2) gives,
+        # bit for bit, without its reduction over a length-2 axis (8 times slower at n = 100)
+        d = np.diff(self._tilt[order], axis=0)
+        d *= d
+        d_tilt = np.sqrt(d[..., 0] + d[..., 1]).mean(axis=0)
         bad = (d_thrust > lim.chatter_thrust_n) | (d_tilt > np.deg2rad(lim.chatter_tilt_deg))
         # a whole window airborne: on the floor the floor holds the weight, and the command of
         # a controller that inverts the measured acceleration (INDI) points where the noise
