@@ -59,8 +59,9 @@ def rate_cycle(log) -> tuple[str, float, float]:
                                            ("hover", HUMMINGBIRD_TAU, 82.0)])
 def test_a_barely_damped_or_unstable_attitude_loop_is_flagged_at_its_predicted_frequency(
         name, tau, wn):
-    """Near the bound (damping ratio -0.003 and +0.013) the swing stays small and linear: its
-    frequency is the theory's within 4 %, in the pitch rate (the x step pitches)."""
+    """Near the bound (damping ratio +0.003, decaying at 0.12 /s, and -0.012, growing at
+    1.1 /s) the swing stays small and linear: its frequency is the theory's within 4 %, in the
+    pitch rate (the x step pitches)."""
     log = sim.fly(scenario.load(name, [*KICK, f"attitude.roll_pitch_natural_freq_rps={wn}"]),
                   "pd")
     channel, freq, amp = rate_cycle(log)
