@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from quadmfc.outputs import metrics
-from quadmfc.schema import ConfigError, value_text
+from quadmfc.schema import ConfigError
 from quadmfc.studies.sweep.planning import Chunk, Loader, plan, plan_chunks
 from quadmfc.studies.sweep.spec import Definition
 from quadmfc.versions import FORMAT, versions
@@ -28,17 +28,15 @@ LOCK_NAME = "lock"
 def _rows(d: Definition, chunk: Chunk, log) -> list[dict[str, Any]]:
     """The chunk's rows. A flight whose metrics cannot be computed keeps its row, without
     metrics, its ``metrics_error`` saying why (the chunk and the sweep go on)."""
-    keys = [ax.key for ax in d.axes if ax.key != "seed"]  # a seed axis: its seeds are flown
-    # an axis over tables (``motor_fault=[[{...}], []]``) is a column of their TOML text
-    tables = {ax.key for ax in d.axes if any(map(_holds_table, ax.values))}
+    axes = [ax for ax in d.axes if ax.key != "seed"]  # a seed axis: its seeds are flown
     out = []
     for i, f in enumerate(chunk.flights):
         st = log.status[i]
         row: dict[str, Any] = {"flight": f.index, "controller": f.controller, "kind": log.kind,
                                "group": chunk.group, "point": f.grid, "seed": f.seed}
         point = dict(f.point)
-        for k in keys:
-            row[k] = value_text(point[k]) if k in tables and k in point else point.get(k)
+        for ax in axes:
+            row[ax.key] = ax.column(point.get(ax.key))
         row.update({"status": st.code, "status_message": st.message, "end_time_s": st.t_s,
                     "metrics_error": None, "engine": log.engine})
         try:
@@ -62,10 +60,6 @@ def fly_chunk(d: Definition, chunk: Chunk, nthread: int | None = None,
     flights = [dataclasses.replace(loader(f.point), seed=f.seed) for f in chunk.flights]
     log = sim.fly_flights(flights, chunk.controller, nthread=nthread, progress=progress)
     return _rows(d, chunk, log)
-
-
-def _holds_table(v: Any) -> bool:
-    return isinstance(v, dict) or (isinstance(v, list) and any(map(_holds_table, v)))
 
 
 class BackendFailed(Exception):

@@ -3,6 +3,7 @@ rows, and their parsing from the command line (``--grid``, ``--random``) and a s
 ``[sweep]`` table. See :mod:`quadmfc.studies.sweep` for the axes' syntax."""
 
 import dataclasses
+import functools
 import json
 from typing import Any
 
@@ -24,6 +25,20 @@ class Axis:
     kind: str
     values: tuple = ()
     args: tuple = ()
+
+    @functools.cached_property
+    def _tables(self) -> bool:
+        return any(map(_holds_table, self.values))
+
+    def column(self, value: Any) -> Any:
+        """A point's value as its row holds it: as given, or for an axis over tables
+        (``motor_fault=[[{...}], []]``, which no Parquet number or list column holds) every
+        value as its TOML text."""
+        return value_text(value) if self._tables and value is not None else value
+
+
+def _holds_table(v: Any) -> bool:
+    return isinstance(v, dict) or (isinstance(v, list) and any(map(_holds_table, v)))
 
 
 @dataclasses.dataclass(frozen=True)
