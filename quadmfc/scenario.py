@@ -675,6 +675,7 @@ def check(s: Scenario, source: str) -> None:
                           f"got {list(s.start.position_m)}, expected within "
                           f"limits.max_distance_m = {far} m of the origin (farther is diverged)")
     check_reference(s.reference, source)
+    _check_lap(s.reference, r, source)
     for name in s.controllers:
         if name not in s.controller:
             raise ConfigError(source, "controllers", f"got {name!r}, expected names of "
@@ -694,6 +695,21 @@ def check(s: Scenario, source: str) -> None:
 
 
 MAX_MINSNAP_WAYPOINTS = 100
+
+
+def _check_lap(ref: ReferenceSpec, r: Any, source: str) -> None:
+    """A circle's or lemniscate's lap at least two position periods (its frequency below the
+    position loop's Nyquist): a faster one, sampled once a tick, is aliased into another path
+    (speed_mps = 1e308 flew as a position loop "chattering")."""
+    if ref.kind not in ("circle", "lemniscate"):
+        return
+    key, lap = (("period_s", ref.period_s) if ref.period_s > 0 else
+                ("speed_mps", 2 * math.pi * ref.radius_m / ref.speed_mps))
+    if not lap >= 2 * r.pos_dt:
+        raise ConfigError(source, f"reference.{key}", f"got {getattr(ref, key):g}: a lap of "
+                          f"{lap:.3g} s, expected at least two position-loop periods "
+                          f"({2 * r.pos_dt:g} s at rates.position_hz = {r.position_hz}): "
+                          "faster, its samples alias it")
 
 
 def check_reference(ref: ReferenceSpec, source: str) -> None:

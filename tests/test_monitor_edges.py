@@ -177,3 +177,22 @@ def test_the_recordings_arms_end_at_the_models_rotors(vehicle_name):
     np.testing.assert_allclose(tips[:, 2], 0.0, atol=1e-12)
     diagonal = vehicle_name == "crazyflie"  # 'x': every rotor off the body axes
     assert (np.abs(centres[:, :2]).min(axis=1) > 0.01).all() == diagonal
+
+
+@pytest.mark.parametrize("name, sets, key", [
+    ("circle", ["reference.speed_mps=1e308"], "speed_mps"),
+    ("circle", ["reference.speed_mps=315"], "speed_mps"),  # 1 m: a lap of 0.0199 s
+    ("figure8", ["reference.period_s=0.019"], "period_s"),
+    ("figure8", ["reference.period_s=0.1", "rates.position_hz=10", "rates.attitude_hz=500"],
+     "period_s"),
+])
+def test_a_lap_faster_than_the_position_loops_nyquist_is_refused(name, sets, key):
+    """speed_mps = 1e308 flew as a chattering position loop (diverged): a lap shorter than two
+    position periods is sampled into another path."""
+    with pytest.raises(ConfigError, match=rf"reference\.{key}: got .*expected at least two "
+                                          "position-loop periods"):
+        scenario.load(name, sets)
+
+
+def test_a_lap_of_two_position_periods_loads():
+    assert scenario.load("circle", ["reference.speed_mps=314"]).reference.speed_mps == 314
