@@ -127,3 +127,14 @@ def test_body_rate_cycles_are_found_up_to_a_quarter_of_the_sampling_rate_and_noi
         freq = float(re.search(r"roll rate ([\d.]+) Hz", st.message).group(1))
         assert abs(freq / f_hz - 1) < 0.02, st.message
     assert ["may be an alias" in st.message for st in status[:3]] == [False, False, True]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("controller", ["pd", "pid", "indi"])
+def test_the_crazyflies_rotor_fault_rings_its_attitude_loop_without_a_flag(controller):
+    """The bundled scenario most likely to be newly flagged: rotor 0 losing 30 % kicks the
+    Crazyflie's lightly damped attitude loop (30 rad/s: decays at 2.1 /s), which rings down in
+    well under the 2 s window. (All 70 bundled flights keep their statuses and messages; the
+    iPD's flags there are its position-loop cycle, and Lee flips.)"""
+    st = sim.fly(scenario.load("crazyflie-motor-fault"), controller).status[0]
+    assert st.ok, st.message
