@@ -118,6 +118,21 @@ class Start:
 
 
 REFERENCE_KINDS = ("step", "waypoints", "circle", "lemniscate", "minsnap", "csv", "callable")
+# the reference's lengths, m: far beyond any flight (no limit on the distance from the start:
+# a target past limits.max_distance_m is a divergence to fly), and far inside where the
+# controllers' arithmetic overflows (the error squared, or times a gain: 1e308 gave NaN
+# commands, read as the controller's error)
+MAX_REFERENCE_M = 1e6
+REFERENCE_EXPECT = "coordinates within +-1e6 m"
+
+
+def within_reference(v: Any) -> bool:
+    """A length, a point or points of a reference, each coordinate within MAX_REFERENCE_M."""
+    return all(map(within_reference, v)) if isinstance(v, tuple) else abs(v) <= MAX_REFERENCE_M
+
+
+def reference_length(v: float) -> bool:
+    return 0 < v <= MAX_REFERENCE_M
 
 
 @dataclass(frozen=True)
@@ -139,8 +154,10 @@ class ReferenceSpec:
 
     kind: str = param("step", "step, waypoints, circle, lemniscate, minsnap, csv (callable: "
                       "from Python)", choices=REFERENCE_KINDS)
-    target_m: Vec3 = param((0.0, 0.0, 1.0), "set point (kind step), m")
-    waypoints_m: tuple[Vec3, ...] = param((), "waypoints (kinds waypoints, minsnap), m")
+    target_m: Vec3 = param((0.0, 0.0, 1.0), "set point (kind step), m", within_reference,
+                           REFERENCE_EXPECT)
+    waypoints_m: tuple[Vec3, ...] = param((), "waypoints (kinds waypoints, minsnap), m",
+                                          within_reference, REFERENCE_EXPECT)
     segment_s: float = param(5.0, "duration of each move (waypoints), of the move to the first "
                              "point (circle, lemniscate), s", positive, "a positive number")
     hold_s: float = param(0.0, "hold at each waypoint (waypoints), at the first point (circle, "
@@ -148,10 +165,12 @@ class ReferenceSpec:
     yaw_deg: float = param(0.0, "yaw to hold (yaw = \"fixed\"), deg")
     yaw: str = param("fixed", "fixed (yaw_deg) or tangent (along the horizontal velocity)",
                      choices=("fixed", "tangent"))
-    centre_m: Vec3 = param((0.0, 0.0, 1.0), "centre (circle, lemniscate), m")
-    radius_m: float = param(1.0, "radius (circle), m", positive, "a positive length")
-    size_m: float = param(1.0, "half-width and height (lemniscate), m", positive,
-                          "a positive length")
+    centre_m: Vec3 = param((0.0, 0.0, 1.0), "centre (circle, lemniscate), m", within_reference,
+                           REFERENCE_EXPECT)
+    radius_m: float = param(1.0, "radius (circle), m", reference_length,
+                            "a positive length up to 1e6 m")
+    size_m: float = param(1.0, "half-width and height (lemniscate), m", reference_length,
+                          "a positive length up to 1e6 m")
     period_s: float = param(0.0, "time of one lap (circle, lemniscate), s; 0: from speed_mps "
                             "(circle)", non_negative, "a time >= 0")
     speed_mps: float = param(0.0, "speed along the circle once ramped in, m/s (with period_s "
@@ -656,6 +675,7 @@ def check(s: Scenario, source: str) -> None:
                           f"got {list(s.start.position_m)}, expected within "
                           f"limits.max_distance_m = {far} m of the origin (farther is diverged)")
     check_reference(s.reference, source)
+    _check_lap(s.reference, r, source)
     for name in s.controllers:
         if name not in s.controller:
             raise ConfigError(source, "controllers", f"got {name!r}, expected names of "
@@ -675,6 +695,21 @@ def check(s: Scenario, source: str) -> None:
 
 
 MAX_MINSNAP_WAYPOINTS = 100
+
+
+def _check_lap(ref: ReferenceSpec, r: Any, source: str) -> None:
+    """A circle's or lemniscate's lap at least two position periods (its frequency below the
+    position loop's Nyquist): a faster one, sampled once a tick, is aliased into another path
+    (speed_mps = 1e308 flew as a position loop "chattering")."""
+    if ref.kind not in ("circle", "lemniscate"):
+        return
+    key, lap = (("period_s", ref.period_s) if ref.period_s > 0 else
+                ("speed_mps", 2 * math.pi * ref.radius_m / ref.speed_mps))
+    if not lap >= 2 * r.pos_dt:
+        raise ConfigError(source, f"reference.{key}", f"got {getattr(ref, key):g}: a lap of "
+                          f"{lap:.3g} s, expected at least two position-loop periods "
+                          f"({2 * r.pos_dt:g} s at rates.position_hz = {r.position_hz}): "
+                          "faster, its samples alias it")
 
 
 def check_reference(ref: ReferenceSpec, source: str) -> None:
@@ -727,6 +762,11 @@ def check_reference(ref: ReferenceSpec, source: str) -> None:
 PAYLOAD_MAX = 10.0  # a payload of at most 10 m
 FORCE_MAX = 100.0  # a disturbance force of at most 100 m g
 NOMINAL_MASS_RANGE = (0.1, 10.0)  # the mass the controllers believe in, within [0.1, 10] m
+# the rotor drag's force per m/s of airspeed at hover over the weight (s/m), and its rolling
+# moment's angular acceleration (rad/s^2 per m/s): at most this many times the RotorS
+# hummingbird's with its own coefficients (0.021 s/m, 0.26); the hummingbird's coefficients on
+# the Crazyflie give 88 and 1700 times (a drag time constant of 55 ms instead of 4.9 s)
+AERO_MAX = 10.0
 
 
 class LiftWarning(UserWarning):
@@ -749,6 +789,13 @@ def plausible(s: Scenario, source: str) -> None:
         raise ConfigError(source, "limits.nominal_mass_kg",
                           f"got {s.limits.nominal_mass_kg:g}, expected within [{low:g}, {high:g}]x "
                           f"the vehicle's mass, [{low * m:.4g}, {high * m:.4g}] kg")
+    if s.limits.chatter_thrust_n > 4 * v.thrust_max_n:
+        raise ConfigError(source, "limits.chatter_thrust_n", f"got {s.limits.chatter_thrust_n:g}"
+                          f" N, expected at most the vehicle's thrust range, 4 x thrust_max = "
+                          f"{4 * v.thrust_max_n:.4g} N (a mean change per tick beyond it is no "
+                          "check of chatter)")
+    if s.aero.rotor_drag:
+        _plausible_aero(s, source, v)
     for i, d in enumerate(s.disturbance):
         if math.hypot(*d.force_n) > FORCE_MAX * weight:
             raise ConfigError(source, f"disturbance[{i}].force_n",
@@ -761,6 +808,29 @@ def plausible(s: Scenario, source: str) -> None:
             f"payload.mass_kg: a payload beyond {lift:.4g} kg (4 x thrust_max / g - the "
             f"vehicle's mass) is more than the rotors can lift: such flights cannot take off"),
             stacklevel=2)
+
+
+def _plausible_aero(s: Scenario, source: str, v: Any) -> None:
+    """The rotor drag and rolling moment within ``AERO_MAX`` times the hummingbird's, each per
+    m/s of airspeed at hover (4 |w_hover| c) over the weight and the roll inertia."""
+    from quadmfc.flight import vehicle
+    from quadmfc.world.forces import aero
+
+    def per_speed(veh: Any, drag: float, moment: float) -> tuple[float, float]:
+        w = 4 * math.sqrt(veh.mass_kg * vehicle.G / (4 * veh.k_f))
+        return w * drag / (veh.mass_kg * vehicle.G), w * moment / veh.inertia_kgm2[0]
+
+    own = per_speed(v, s.aero.rotor_drag_ns2pm, s.aero.rolling_moment_ns2)
+    ref = per_speed(vehicle.default(DEFAULT_VEHICLE), aero.ROTOR_DRAG_NS2PM,
+                    aero.ROLLING_MOMENT_NS2)
+    for key, got, top, unit in (("rotor_drag_ns2pm", own[0], ref[0], "x the weight"),
+                                ("rolling_moment_ns2", own[1], ref[1], "rad/s^2")):
+        if got > AERO_MAX * top:
+            value = getattr(s.aero, key)
+            raise ConfigError(source, f"aero.{key}", f"got {value:g}: {got:.3g} {unit} per m/s "
+                              f"of airspeed at hover, expected at most {AERO_MAX:g} times the "
+                              f"hummingbird's ({top:.3g}): at most "
+                              f"{AERO_MAX * top / got * value:.3g} for this vehicle")
 
 
 def validate(s: Any, source: str, like: Scenario | None = None) -> None:
@@ -794,6 +864,8 @@ def validate(s: Any, source: str, like: Scenario | None = None) -> None:
 
 def _plain(v: Any) -> Any:
     """A part of a scenario (not its controllers) as a file's table would hold it."""
+    if isinstance(v, Variant):  # a [[forces]] entry: its kind beside its params
+        return {"kind": v.kind, **to_table(v.params)}
     if dataclasses.is_dataclass(v):
         return to_table(v)
     return [_plain(x) for x in v] if isinstance(v, tuple) else v

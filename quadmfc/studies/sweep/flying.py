@@ -28,15 +28,15 @@ LOCK_NAME = "lock"
 def _rows(d: Definition, chunk: Chunk, log) -> list[dict[str, Any]]:
     """The chunk's rows. A flight whose metrics cannot be computed keeps its row, without
     metrics, its ``metrics_error`` saying why (the chunk and the sweep go on)."""
-    keys = [ax.key for ax in d.axes if ax.key != "seed"]  # a seed axis: its seeds are flown
+    axes = [ax for ax in d.axes if ax.key != "seed"]  # a seed axis: its seeds are flown
     out = []
     for i, f in enumerate(chunk.flights):
         st = log.status[i]
         row: dict[str, Any] = {"flight": f.index, "controller": f.controller, "kind": log.kind,
                                "group": chunk.group, "point": f.grid, "seed": f.seed}
         point = dict(f.point)
-        for k in keys:
-            row[k] = point.get(k)
+        for ax in axes:
+            row[ax.key] = ax.column(point.get(ax.key))
         row.update({"status": st.code, "status_message": st.message, "end_time_s": st.t_s,
                     "metrics_error": None, "engine": log.engine})
         try:
