@@ -116,6 +116,14 @@ BAD_FILES = [
     (dict(activations=np.array(["softmax"])), "activations"),
     (dict(mode="rotors"), "mode"),
     (dict(obs_var=np.array([{}] * D, dtype=object)), "cannot read"),  # a pickle: refused
+    (dict(W0=np.float64(1.0)), "W0"),  # a number where a matrix should be
+    (dict(n_layers="two"), "not of its type"),
+    (dict(base="lee"), "base"),
+    (dict(base="pd", base_kp=np.array([1.0, np.nan, 1.0])), "base_kp"),
+    (dict(base="pd", base_kd=np.array([1.0, 1.0])), "base_kd"),
+    (dict(base="pd", residual_scale=0.0), "residual_scale"),
+    (dict(base="pd", residual_scale=np.inf), "residual_scale"),
+    (dict(base="pd", residual_scale="big"), "not of its type"),
 ]
 
 
@@ -147,6 +155,46 @@ def test_the_cli_refuses_a_bad_policy_file_with_exit_2(file):
     assert result.exit_code == 2, result.output
     lines = [ln for ln in result.output.splitlines() if ln.strip()]
     assert len(lines) == 1 and "controller.mine.file" in lines[0]
+
+
+def test_the_pd_base_action_is_the_pd_controllers_command():
+    """pd_action mapped by attitude_command is what the PD controller commands (eq. 11's
+    thrust at the measured tilt, the tilt at the measured yaw), on random states."""
+    from quadmfc.contracts import Measurement, Reference, Setup
+    from quadmfc.controllers.pd import PD, PDParams
+    from quadmfc.flight.attitude import quat_from_euler
+
+    rng = np.random.default_rng(7)
+    n, mass = 64, 0.716
+    euler = rng.uniform(-0.3, 0.3, (n, 3)) * [1, 1, 10]
+    quat = quat_from_euler(euler)
+    pos, vel = rng.normal(0, 0.3, (n, 3)), rng.normal(0, 0.3, (n, 3))
+    ref = Reference(np.zeros(3), np.array([0.2, -0.1, 0.0]), np.zeros(3), 0.0)
+    meas = Measurement(t=0.0, pos=pos, vel=vel, euler=euler, quat=quat,
+                       omega=np.zeros((n, 3)), specific_force=np.zeros((n, 3)))
+    setup = Setup(n=n, dt=0.01, attitude_dt=0.002, nominal_mass_kg=mass,
+                  inertia_kgm2=(0.007, 0.007, 0.012), tilt_max_rad=TILT, thrust_max_n=1e3)
+    want = PD(PDParams(), setup).update(meas, ref)
+    obs = policy.observation(pos, vel, quat, np.zeros((n, 3)), ref, [], np.zeros((n, 4)))
+    got = policy.attitude_command(policy.pd_action(obs, KP, KD, TILT), mass, TILT, 0.0)
+    inside = want.thrust < 2 * mass * G  # the action's thrust range is [0, 2 m g]
+    assert inside.sum() > n // 2
+    np.testing.assert_allclose(got.thrust[inside], want.thrust[inside], rtol=1e-12)
+    np.testing.assert_allclose(got.attitude, want.attitude, atol=1e-12)
+
+
+def test_a_residual_policy_with_no_correction_flies_as_the_pd(tmp_path):
+    """Zero weights on the PD's law at its gains: the PD's flight, to round-off."""
+    import quadmfc
+
+    policy.load.cache_clear()
+    path = write(tmp_path / "zero.npz", [(np.zeros((D, 4)), np.zeros(4))], ["identity"],
+                 base="pd", base_kp=KP, base_kd=KD, residual_scale=0.25)
+    s = quadmfc.with_controller(quadmfc.load("square", ["duration_s=8"]), "zero",
+                                kind="policy", file=str(path))
+    pd, zero = quadmfc.fly(s, "pd"), quadmfc.fly(s, "zero")
+    np.testing.assert_allclose(zero.pos, pd.pos, rtol=0, atol=1e-9)
+    assert "the PD plus a learned correction" in policy.describe(str(path))
 
 
 def test_policy_is_a_built_in_kind_whose_instance_is_ppo():

@@ -12,7 +12,9 @@ The file (``numpy.savez``, read with ``allow_pickle=False``: numbers and strings
 flies as a controller), ``lookahead`` (0: a controller sees the reference of its tick only),
 ``n_layers``, ``W0, b0, ...`` (``W`` shaped (inputs, outputs)), ``activations`` (one per layer:
 ``tanh``, ``relu`` or ``identity``), ``obs_mean``, ``obs_var``, ``obs_clip``, ``obs_eps``, and
-``provenance`` (JSON: the training command, seed, steps and versions).
+``provenance`` (JSON: the training command, seed, steps and versions); optionally ``base``
+("pd", or "" for none: the default), ``base_kp`` and ``base_kd`` (3 each, the PD's gains, 1/s^2
+and 1/s) and ``residual_scale`` (> 0).
 
 Each layer is evaluated input by input (a sum of rows in a fixed order, not a matrix product
 whose rounding depends on the batch): a flight in a batch is the same flight alone, bit for bit.
@@ -20,12 +22,13 @@ whose rounding depends on the batch): a flight in a batch is the same flight alo
 
 import functools
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from quadmfc.contracts import Command, Measurement, Reference, Setup
+from quadmfc.controllers.common import tilt_from_acceleration
 from quadmfc.flight.vehicle import G
 from quadmfc.schema import ConfigError, param, positive
 
@@ -33,6 +36,7 @@ LAYOUT_VERSION = 1
 BASE_SIZE = 19  # the observation's entries before the look-ahead points and the last action
 ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0), "identity": lambda x: x}
 SHIPPED = "ppo"  # the policy file that ships in the package: quadmfc/data/policies/ppo.npz
+BASES = ("", "pd")  # what a policy's output is added to: nothing, or the PD's law
 
 
 def observation(pos: np.ndarray, vel: np.ndarray, quat: np.ndarray, omega: np.ndarray,
@@ -72,6 +76,26 @@ def attitude_command(a: np.ndarray, mass: np.ndarray | float, tilt: np.ndarray |
     return Command(thrust, att, acceleration(thrust, att, mass))
 
 
+def pd_action(obs: np.ndarray, kp: np.ndarray, kd: np.ndarray,
+              tilt: np.ndarray | float) -> np.ndarray:
+    """(n, 4) the action of the PD's law u = -(kp e + kd e') (m/s^2, world) at the
+    observations ``obs`` (n, d): its tilt as the PD's (the measured yaw, the limit ``tilt``
+    rad), its thrust ``(g + u_z) m / (cos phi cos theta)`` (eq. 11, the nominal mass cancels in
+    the action), so that :func:`attitude_command` of it is the PD's command (within the
+    action's [-1, 1], clipped here)."""
+    u = -(kp * obs[:, 0:3] + kd * obs[:, 3:6])
+    w, x, y, z = obs[:, 6], obs[:, 7], obs[:, 8], obs[:, 9]
+    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    up = 1.0 - 2.0 * (x * x + y * y)  # cos(phi) cos(theta): body z's share along world z
+    roll, pitch, _ = tilt_from_acceleration(u[:, :2], yaw, tilt)
+    a = np.empty((obs.shape[0], 4))
+    a[:, 0] = (G + u[:, 2]) / (G * np.where(up == 0.0, 1e-12, up)) - 1.0
+    a[:, 1] = roll / tilt
+    a[:, 2] = pitch / tilt
+    a[:, 3] = 0.0
+    return np.clip(a, -1.0, 1.0)
+
+
 def acceleration(thrust: np.ndarray, att: np.ndarray, mass: np.ndarray) -> np.ndarray:
     """(n, 3) m/s^2, world: ``thrust`` (n,) N over ``mass`` (n,) kg along the body z axis of
     the ZYX angles ``att`` (n, 3) rad, minus g."""
@@ -97,6 +121,10 @@ class MLP:
     mode: str
     lookahead: int
     provenance: str
+    base: str = ""  # "pd": a residual policy on the PD's law (see the module's doc)
+    base_kp: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    base_kd: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    residual_scale: float = 1.0
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Actions (n, 4) in [-1, 1] of observations (n, d), row by row alike."""
@@ -144,15 +172,20 @@ def load(file: str) -> MLP:
                   np.asarray(data["obs_mean"], dtype=float),
                   np.asarray(data["obs_var"], dtype=float), float(data["obs_clip"]),
                   float(data["obs_eps"]), str(data["mode"]), int(data["lookahead"]),
-                  str(data["provenance"]))
+                  str(data["provenance"]), str(data.get("base", "")),
+                  np.asarray(data.get("base_kp", np.zeros(3)), dtype=float),
+                  np.asarray(data.get("base_kd", np.zeros(3)), dtype=float),
+                  float(data.get("residual_scale", 1.0)))
     except KeyError as err:
         raise ConfigError(where, str(err.args[0]), "missing from the file") from None
+    except (TypeError, ValueError) as err:  # a string where a number should be, say
+        raise ConfigError(where, "file", f"a field is not of its type: {err}") from None
     d = BASE_SIZE + 3 * mlp.lookahead + 4
-    shapes_ok = (len(mlp.activations) == n_layers >= 1 and weights[0].shape[0] == d
-                 and weights[-1].shape[1] == 4 and mlp.obs_mean.shape == (d,)
-                 and mlp.obs_var.shape == (d,)
+    shapes_ok = (len(mlp.activations) == n_layers >= 1
                  and all(w.ndim == 2 and b.shape == (w.shape[1],)
                          for w, b in zip(weights, biases, strict=True))
+                 and weights[0].shape[0] == d and weights[-1].shape[1] == 4
+                 and mlp.obs_mean.shape == (d,) and mlp.obs_var.shape == (d,)
                  and all(a.shape[1] == b.shape[0] for a, b in zip(weights[:-1], weights[1:],
                                                               strict=True)))
     if not shapes_ok:
@@ -165,6 +198,15 @@ def load(file: str) -> MLP:
     if not all(np.isfinite(a).all() for a in arrays) or (mlp.obs_var < 0).any():
         raise ConfigError(where, "W0", "the file holds numbers that are not finite (or a "
                           "negative variance)")
+    if mlp.base not in BASES:
+        raise ConfigError(where, "base", f"got {mlp.base!r}, expected one of "
+                          + ", ".join(repr(b) for b in BASES))
+    for name, g in (("base_kp", mlp.base_kp), ("base_kd", mlp.base_kd)):
+        if not (g.shape == (3,) and np.isfinite(g).all() and (g >= 0).all()):
+            raise ConfigError(where, name, f"got {g.tolist()}, expected 3 finite numbers >= 0")
+    if not 0 < mlp.residual_scale < float("inf"):
+        raise ConfigError(where, "residual_scale", f"got {mlp.residual_scale}, expected a "
+                          "finite number > 0")
     if mlp.mode != "attitude" or mlp.lookahead:
         raise ConfigError(where, "mode", f"got mode {mlp.mode!r} with {mlp.lookahead} "
                           "look-ahead points: a controller flies mode 'attitude' without "
@@ -175,6 +217,20 @@ def load(file: str) -> MLP:
 def provenance(file: str) -> dict:
     """The training provenance recorded in the policy ``file`` (JSON)."""
     return json.loads(load(file).provenance)
+
+
+def describe(file: str) -> str:
+    """What the policy of ``file`` is, in words: a correction on the PD learned by the
+    algorithm its provenance names, or a policy learned from scratch."""
+    mlp = load(file)
+    try:
+        algorithm = str(json.loads(mlp.provenance).get("algorithm", "")).split(" ")[0]
+    except (ValueError, AttributeError):
+        algorithm = ""
+    by = f"{algorithm}-learned" if algorithm else "learned"
+    if mlp.base == "pd":
+        return f"the PD plus a {by} correction, not learned from scratch"
+    return f"a policy {by} from scratch"
 
 
 def _policy_file(v: str) -> bool:
@@ -194,10 +250,10 @@ class PolicyParams:
                       _policy_file, "a readable quadmfc-policy .npz (layout "
                       f"{LAYOUT_VERSION}, mode attitude, no look-ahead) or 'ppo'",
                       per_flight=False)
-    action_scale: float = param(1.0, "scales the policy's actions before their mapping to "
-                                "thrust and tilt (1: as trained), -", positive, "a positive "
-                                "number")
-    trim: bool = param(True, "subtract the policy's action at rest on its reference (then it "
+    action_scale: float = param(1.0, "scales the policy's actions (a residual policy's "
+                                "learned correction) before their mapping to thrust and tilt "
+                                "(1: as trained), -", positive, "a positive number")
+    trim: bool = param(True, "subtract the policy's output at rest on its reference (then it "
                        "asks exactly the hover thrust and no tilt there); false: as trained")
 
 
@@ -210,7 +266,7 @@ def _at_rest(yaw: float) -> np.ndarray:
 
 
 class Policy:
-    """A learned policy (numpy MLP, .npz; the shipped one is PPO's)."""
+    """A learned policy (numpy MLP, .npz; the shipped one: the PD plus a PPO-learned correction)."""
 
     Params = PolicyParams
 
@@ -227,12 +283,15 @@ class Policy:
 
     def update(self, meas: Measurement, ref: Reference) -> Command:
         obs = observation(meas.pos, meas.vel, meas.quat, meas.omega, ref, [], self.last)
-        a = self.mlp.act(obs)
+        mlp, s = self.mlp, self.setup
+        a = mlp.act(obs)
         if self.trim:
             if self.offset is None or self.offset[0] != ref.yaw:
-                self.offset = (ref.yaw, self.mlp.act(_at_rest(ref.yaw)))
+                self.offset = (ref.yaw, mlp.act(_at_rest(ref.yaw)))
             a = a - self.offset[1]
-        a = np.clip(a * self.scale, -1.0, 1.0)
+        a = a * self.scale
+        if mlp.base:  # the PD's law plus the scaled correction (at rest the law's action is 0)
+            a = pd_action(obs, mlp.base_kp, mlp.base_kd, s.tilt_max_rad) + mlp.residual_scale * a
+        a = np.clip(a, -1.0, 1.0)
         self.last = a
-        s = self.setup
         return attitude_command(a, s.nominal_mass_kg, s.tilt_max_rad, ref.yaw)
