@@ -224,3 +224,32 @@ def table(results: Results) -> list[list[str]]:
             row.append(cell)
         rows.append(row)
     return rows
+
+
+def learned(results: Results, policy: str, what: str, on: str = "square", base: str = "pd",
+            algebraic: str = "ipd") -> str:
+    """A sentence: what the learned ``policy`` (``what`` it is, e.g. a correction on ``base``)
+    buys against the algebraic model-free control ``algebraic``: on how many scenarios it has
+    the lower RMSE than each (beyond the paired interval, flights ``ok`` only), on how many it
+    did not fly to the end, and its RMSE over theirs on scenario ``on``; empty if it was not
+    flown."""
+    if not any(policy in per for per in results.values()):
+        return ""
+
+    def tally(a: str) -> str:
+        v = [_better(r) for r in ratios(results, a, policy).values()]
+        return f"{sum(x is True for x in v)} of {len(v)}"
+
+    ended = [n for n, per in results.items() if policy in per
+             and any(s not in ("ok", "oscillating") for s in per[policy]["status"])]
+    text = (f"What learned model-free control buys against the algebraic one: `{policy}` "
+            f"({what}) has a lower RMSE than the {algebraic} on {tally(algebraic)} scenarios "
+            f"and than the {base} on {tally(base)}")
+    if ended:
+        text += f"; it did not fly {', '.join(ended)} to the end"
+    times = [(c, ratios(results, policy, c).get(on)) for c in (algebraic, base)]
+    shown = [f"{_fmt(r['stats']['mean'])} times the {c}'s" for c, r in times
+             if r is not None and r["stats"]["n"]]
+    if shown:
+        text += f"; on {on} its RMSE is {' and '.join(shown)}"
+    return text + "."
