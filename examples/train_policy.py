@@ -1,21 +1,31 @@
-"""Train a policy with stable-baselines3's PPO on randomised hover and square tasks, and export
-it as a numpy ``.npz`` that the controller kind ``policy`` flies (numpy only).
+"""Train a residual policy on top of the PD with stable-baselines3's PPO on randomised hover and
+square tasks, and export it as a numpy ``.npz`` that the controller kind ``policy`` flies
+(numpy only).
 
-    pip install ".[rl]"          # gymnasium, stable-baselines3, torch
-    python examples/train_policy.py --minutes 25 --out ppo.npz
+    pip install torch==2.13.0 && pip install ".[rl]"   # gymnasium, stable-baselines3, torch
+    nice -n 10 python examples/train_policy.py --minutes 25 --out ppo.npz
     quadmfc compare square --ctrl ipd --ctrl pd --set controller.mine.kind=policy \
         --set controller.mine.file=ppo.npz --ctrl mine
 
-The tasks (:data:`TASKS`): the bundled ``hover`` and ``square`` scenarios, and their windy
-cousins ``gust`` and ``wind``, each flight with a payload of 0 to 0.2 kg and, for hover and
-square, a steady wind drawn from a few directions (``quadmfc sweep --random``'s syntax, drawn at
-every reset). The policy is first warm-started by imitating the PD's actions (``--imitate``
-steps of demonstrations; its value function fitted to their returns), then trained by PPO.
-The policy with the best mean return of the training episodes ended in a rollout is exported to
-``--out`` as it is found, and the last one at the end (the time budget ``--minutes``, Ctrl-C or
-SIGTERM) to ``OUT-last.npz``, each with its provenance (this command, the seed, the steps, the
-versions, which one it is), so a run cut short still leaves a policy. Progress: one line per
-rollout (steps, steps per second, how the finished episodes ended and their mean return).
+What is learned is a correction, not a controller from scratch: the action flown is the PD's law
+at its Table II gains (:func:`quadmfc.controllers.policy.pd_action`) plus ``--residual-scale``
+times the MLP's output, clipped to [-1, 1]; the MLP's last layer starts at zero, so the training
+starts from the PD exactly, and the file records the base and its gains. (PPO from scratch did
+not learn in this budget, and PPO warm-started by imitating the PD degraded its warm start.)
+
+The tasks (:data:`TASKS`): the bundled ``hover``, each flight in a steady wind of 0 or 1.5 m/s
+from one of four directions (``quadmfc sweep --random``'s syntax, drawn at every reset; zero on
+average), the bundled ``square`` undisturbed, and their windy cousins ``gust`` (a 5 m/s 1-cos
+gust) and ``wind`` (the square in a 3 m/s wind with turbulence, its seed drawn at every reset). The
+policy exported to ``--out`` is the one of the best training score, found as it trains: the
+mean over the tasks of each task's latest mean training return, scored each time every task
+has ended episodes since the last score (the training's own signal, never the flights it is
+verified on); the last one at the end (the time budget ``--minutes``, Ctrl-C or SIGTERM) goes
+to ``OUT-last.npz``, each with its provenance (this command, the seed, the steps, the
+versions, which one it is), so a run cut short still leaves a policy. Progress: one
+line per rollout (steps, steps per second, how the finished episodes ended and their mean
+return), and the training score when there is one. Each task's rewards are divided by the PD's
+mean squared error on its scenario (:func:`pd_mse`), so a score of -1 is the PD's level.
 
 The environments are stepped through :class:`quadmfc.envs.tasks.Episodes` directly (one batch
 per task), with stable-baselines3's own autoreset (the final observation kept in ``infos``).
@@ -32,20 +42,34 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+KP, KD = np.array([1.5, 1.5, 3.0]), np.array([4.0, 4.0, 2.4])  # the PD's (Table II)
+# a steady wind of zero mean over its draws: a draw the policy cannot observe (a payload, a
+# wind from one side) would teach it a bias that the undisturbed flights then pay for
+WINDS = "wind.steady_mps=choice:[0,0,0],[1.5,0,0],[-1.5,0,0],[0,1.5,0],[0,-1.5,0]"
 TASKS = (
-    ("hover", ["payload.mass_kg=uniform:0:0.2",
-               "wind.steady_mps=choice:[0,0,0],[2,0,0],[0,-2,0],[-1.5,1.5,0]"]),
-    ("square", ["payload.mass_kg=uniform:0:0.2",
-                "wind.steady_mps=choice:[0,0,0],[2,0,0],[0,2,0],[-1.5,-1.5,0]"]),
-    ("gust", ["payload.mass_kg=uniform:0:0.2"]),
-    ("wind", ["payload.mass_kg=uniform:0:0.2"]),
+    ("hover", [WINDS]),
+    ("square", []),  # undisturbed: the tracking itself, its errors not drowned by the wind's
+    ("gust", []),
+    ("wind", []),
 )
 
 
-def make_vec_env(per_task: int, seed: int):
-    """A stable-baselines3 VecEnv of ``per_task`` environments of each task."""
+def pd_mse(name: str) -> float:
+    """The PD's mean squared 3-D error (m^2) on the bundled scenario ``name``, seed 0."""
+    import quadmfc
+
+    return quadmfc.evaluate(quadmfc.fly(quadmfc.load(name), "pd"))["rmse"]["3d"] ** 2
+
+
+def make_vec_env(per_task: int, seed: int, residual_scale: float):
+    """A stable-baselines3 VecEnv of ``per_task`` environments of each task, whose actions are
+    the corrections added to the PD's (``residual_scale`` times them), each task's rewards
+    divided by the PD's mean squared error on its scenario (:func:`pd_mse`): the square's
+    errors are a twentieth of the windy square's, and would weigh nothing in PPO's normalised
+    advantages; so a return of -1 is the PD's on every task."""
     from stable_baselines3.common.vec_env import VecEnv
 
+    from quadmfc.controllers.policy import pd_action
     from quadmfc.envs.tasks import Episodes, Task
 
     class TaskVecEnv(VecEnv):
@@ -60,9 +84,12 @@ def make_vec_env(per_task: int, seed: int):
             for g, eps in enumerate(self.groups):
                 eps.seed(range(per_task), [seed + g * per_task + i for i in range(per_task)])
             self.actions = None
+            self.tilt = [np.deg2rad(eps.base.limits.tilt_max_deg) for eps in self.groups]
+            self.scale = [1.0 / pd_mse(name) for name, _ in TASKS]
             self.ended = Counter()  # how the episodes since the last report ended
             self.returns = np.zeros(self.num_envs)
             self.finished: list[float] = []
+            self.by_task: dict[str, list[float]] = {}  # returns ended since the last score
 
         def reset(self):
             for eps in self.groups:
@@ -70,6 +97,7 @@ def make_vec_env(per_task: int, seed: int):
             # what the progress reports counts from here (not the imitation's episodes)
             self.returns[:] = 0.0
             self.finished.clear()
+            self.by_task.clear()
             self.ended.clear()
             return self._obs()
 
@@ -82,8 +110,10 @@ def make_vec_env(per_task: int, seed: int):
         def step_wait(self):
             rewards, dones, infos = [], [], []
             for g, eps in enumerate(self.groups):
-                a = self.actions[g * per_task:(g + 1) * per_task]
+                a = np.clip(self.actions[g * per_task:(g + 1) * per_task], -1.0, 1.0)
+                a = pd_action(eps.obs, KP, KD, self.tilt[g]) + residual_scale * a
                 r, term, trunc, status = eps.step(a)
+                r = r * self.scale[g]
                 ended = np.flatnonzero(term | trunc)
                 info = [{} for _ in range(per_task)]
                 for i in ended:
@@ -98,6 +128,11 @@ def make_vec_env(per_task: int, seed: int):
             rewards, dones = np.concatenate(rewards), np.concatenate(dones)
             self.returns += rewards
             self.finished += list(self.returns[dones])
+            for g, (name, _) in enumerate(TASKS):
+                rows = slice(g * per_task, (g + 1) * per_task)
+                ended = self.returns[rows][dones[rows]]
+                if ended.size:
+                    self.by_task.setdefault(name, []).extend(ended)
             self.returns[dones] = 0.0
             return self._obs(), rewards.astype(np.float32), dones, infos
 
@@ -124,67 +159,9 @@ def make_vec_env(per_task: int, seed: int):
     return TaskVecEnv()
 
 
-def pd_actions(obs: np.ndarray) -> np.ndarray:
-    """The PD law u = -(kp e + kd e') with the PD's Table II gains, in the action space
-    (``quadmfc.controllers.common``'s small-angle map at yaw 0, 30 deg tilt limit): the
-    demonstrations of the imitation warm start."""
-    kp, kd, tilt = np.array([1.5, 1.5, 3.0]), np.array([4.0, 4.0, 2.4]), np.deg2rad(30.0)
-    u = -(kp * obs[:, 0:3] + kd * obs[:, 3:6])
-    a = np.stack([u[:, 2] / 9.81, -u[:, 1] / (9.81 * tilt), u[:, 0] / (9.81 * tilt),
-                  np.zeros(len(obs))], axis=1)
-    return np.clip(a, -1.0, 1.0)
-
-
-def imitate(model, env, steps: int, seed: int, gamma: float) -> None:
-    """Warm start: fly the PD's actions (with a little noise, for the states around them) for
-    ``steps`` steps (whole episodes: give enough), then fit the policy's mean to them and the
-    value to their discounted (normalised) returns, both by mean squared error: a critic that
-    starts random would push the policy off what it imitated in PPO's first updates."""
-    import torch
-
-    rng = np.random.default_rng(seed)
-    env.reset()
-    obs_n, acts, rewards, dones = [], [], [], []
-    for _ in range(max(1, steps // env.num_envs)):
-        raw = env.get_original_obs()
-        a = pd_actions(raw)
-        obs_n.append(env.normalize_obs(raw).astype(np.float32))
-        acts.append(a.astype(np.float32))
-        _, r, done, _ = env.step(np.clip(a + rng.normal(0.0, 0.05, a.shape), -1, 1)
-                                 .astype(np.float32))
-        rewards.append(r)
-        dones.append(done)
-    returns = np.zeros_like(np.array(rewards))
-    ahead = np.zeros(env.num_envs)
-    for t in range(len(rewards) - 1, -1, -1):  # no bootstrap after the last step: 0
-        ahead = rewards[t] + gamma * ahead * (1.0 - dones[t])
-        returns[t] = ahead
-    x, y = np.concatenate(obs_n), np.concatenate(acts)
-    # the last action's entries at random: the PD's action is close to its last one, and a policy
-    # that learnt to repeat it would not have learnt the law (the copycat problem)
-    x[:, -4:] = rng.normal(0.0, 1.0, (len(x), 4))
-    x, y = torch.as_tensor(x), torch.as_tensor(y)
-    v = torch.as_tensor(returns.reshape(-1).astype(np.float32))
-    policy = model.policy
-    opt = torch.optim.Adam(policy.parameters(), lr=1e-3)
-    gen = torch.Generator().manual_seed(seed)
-    for epoch in range(30):
-        order = torch.randperm(len(x), generator=gen)
-        for i in range(0, len(x), 256):
-            batch = order[i:i + 256]
-            mean = policy.get_distribution(x[batch]).distribution.mean
-            loss = ((mean - y[batch]) ** 2).mean()
-            value = ((policy.predict_values(x[batch]).flatten() - v[batch]) ** 2).mean()
-            opt.zero_grad()
-            (loss + value).backward()
-            opt.step()
-        if epoch % 10 == 9:
-            print(f"imitation of the PD: epoch {epoch + 1}, mean squared error {loss.item():.2e}"
-                  f" (value {value.item():.2e})", flush=True)
-
-
-def export(model, norm, out: Path, provenance: dict) -> None:
-    """The policy's mean action as a numpy MLP in ``out`` (atomically: a temporary, renamed)."""
+def export(model, norm, out: Path, provenance: dict, residual_scale: float) -> None:
+    """The policy's mean action as a numpy MLP in ``out``, the correction added to the PD's
+    law (atomically: a temporary, renamed)."""
     from quadmfc.controllers.policy import LAYOUT_VERSION
 
     layers = [m for m in model.policy.mlp_extractor.policy_net if hasattr(m, "weight")]
@@ -199,7 +176,8 @@ def export(model, norm, out: Path, provenance: dict) -> None:
              activations=np.array(["tanh"] * (len(layers) - 1) + ["identity"]),
              obs_mean=norm.obs_rms.mean.astype(float), obs_var=norm.obs_rms.var.astype(float),
              obs_clip=float(norm.clip_obs), obs_eps=float(norm.epsilon),
-             provenance=json.dumps(provenance, sort_keys=True), **arrays)
+             provenance=json.dumps(provenance, sort_keys=True), base="pd", base_kp=KP,
+             base_kd=KD, residual_scale=float(residual_scale), **arrays)
     tmp.replace(out)
 
 
@@ -207,14 +185,24 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--minutes", type=float, default=25.0, help="wall-clock budget (min)")
     p.add_argument("--steps", type=int, default=20_000_000, help="at most this many steps")
-    p.add_argument("--per-task", type=int, default=4, help="environments per task")
+    p.add_argument("--per-task", type=int, default=8, help="environments per task")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=Path("ppo.npz"))
-    p.add_argument("--imitate", type=int, default=100_000,
-                   help="steps of the PD's demonstrations for the warm start (0: none)")
+    p.add_argument("--critic-rollouts", type=int, default=10,
+                   help="rollouts that train the value function alone, the policy held at the "
+                   "PD (a random critic's first advantages would push it anywhere)")
+    p.add_argument("--hidden", type=int, nargs="*", default=[],
+                   help="the correction's hidden layers' widths (none: a linear correction of "
+                   "the normalised observation)")
+    p.add_argument("--residual-scale", type=float, default=0.25,
+                   help="the correction's share of the action range (thrust: of m g; tilt: of "
+                   "the limit)")
     args = p.parse_args()
-    if not (args.minutes > 0 and args.steps > 0 and args.per_task > 0 and args.imitate >= 0):
-        sys.exit("train_policy: --minutes, --steps and --per-task must be > 0, --imitate >= 0")
+    if not (args.minutes > 0 and args.steps > 0 and args.per_task > 0
+            and args.critic_rollouts >= 0 and 0 < args.residual_scale <= 2
+            and all(0 < h <= 4096 for h in args.hidden)):
+        sys.exit("train_policy: --minutes, --steps and --per-task must be > 0, "
+                 "--critic-rollouts >= 0, --residual-scale in (0, 2], --hidden in [1, 4096]")
 
     import stable_baselines3
     import torch
@@ -226,31 +214,49 @@ def main() -> None:
     from quadmfc.versions import versions
 
     torch.set_num_threads(1)
-    env = VecNormalize(make_vec_env(args.per_task, args.seed), gamma=0.99, clip_obs=10.0)
-    model = PPO("MlpPolicy", env, seed=args.seed, n_steps=256, batch_size=1024, n_epochs=5,
-                learning_rate=3e-5, gamma=0.99, gae_lambda=0.95, clip_range=0.2,
-                ent_coef=0.0, max_grad_norm=0.5, verbose=0,
-                policy_kwargs=dict(net_arch=dict(pi=[64, 64], vf=[64, 64]),
-                                   activation_fn=torch.nn.Tanh, log_std_init=-2.5))
+    # a long horizon (gamma 0.995, lambda 0.98: about 2 s at 100 Hz): an action's effect on the
+    # position error takes the attitude loop's and the airframe's time to show
+    env = VecNormalize(make_vec_env(args.per_task, args.seed, args.residual_scale),
+                       gamma=0.995, clip_obs=10.0)
+    model = PPO("MlpPolicy", env, seed=args.seed, n_steps=512, batch_size=2048, n_epochs=5,
+                learning_rate=3e-4, gamma=0.995, gae_lambda=0.98, clip_range=0.2,
+                target_kl=0.02, ent_coef=0.0, max_grad_norm=0.5, verbose=0,
+                policy_kwargs=dict(net_arch=dict(pi=args.hidden, vf=[64, 64]),
+                                   activation_fn=torch.nn.Tanh, log_std_init=-3.0))
+    # the exploration's noise small (std 0.05 of the correction's range): a larger one made the
+    # training flights' errors 20-40 times the PD's, hiding what the mean correction does
+    with torch.no_grad():  # the correction starts at zero: the training starts from the PD
+        model.policy.action_net.weight.zero_()
+        model.policy.action_net.bias.zero_()
+    actor = [*model.policy.mlp_extractor.policy_net.parameters(),
+             *model.policy.action_net.parameters(), model.policy.log_std]
+
+    def train_actor(on: bool) -> None:
+        for q in actor:
+            q.requires_grad_(on)
+
+    train_actor(args.critic_rollouts == 0)
     start = time.time()
     script = Path(sys.argv[0]).resolve()
     if script.is_relative_to(ROOT):  # as run from the checkout's root
         script = script.relative_to(ROOT)
     base = {"command": " ".join(["python", str(script), *sys.argv[1:]]), "seed": args.seed,
             "tasks": [[name, dr] for name, dr in TASKS],
-            "algorithm": "PPO (stable-baselines3)" + (
-                f", warm-started by imitating the PD's actions over {args.imitate} steps"
-                if args.imitate else ""),
+            "algorithm": "PPO (stable-baselines3) of a residual policy: the PD's law (kp "
+                         f"{KP.tolist()}, kd {KD.tolist()}) plus {args.residual_scale} times the "
+                         "learned correction (" + (f"an MLP, hidden layers {args.hidden}" if
+                                                   args.hidden else "linear in the normalised "
+                                                   "observation") + "), started at zero",
             "versions": {**versions(), "quadmfc": quadmfc.__version__,
                          "stable_baselines3": stable_baselines3.__version__,
                          "torch": torch.__version__}}
 
-    best = {"return": -np.inf}
+    best = {"score": -np.inf}
 
     def save(path: Path, selected: str) -> None:
         export(model, env, path, {**base, "steps": int(model.num_timesteps),
                                   "minutes": round((time.time() - start) / 60, 2),
-                                  "selected": selected})
+                                  "selected": selected}, args.residual_scale)
 
     class Progress(BaseCallback):
         def __init__(self):
@@ -262,6 +268,10 @@ def main() -> None:
 
         def _on_rollout_end(self) -> None:
             self.rollouts += 1
+            if self.rollouts == args.critic_rollouts + 1:  # the critic has had its rollouts
+                train_actor(True)
+                env.training = False  # the observation normalisation frozen where it is
+                print("        the policy trains from here", flush=True)
             vec = env.venv
             ends = ", ".join(f"{k} {v}" for k, v in sorted(vec.ended.items()))
             ret, vec.finished = vec.finished, []
@@ -270,25 +280,29 @@ def main() -> None:
                   f"{self.num_timesteps / (time.time() - start):6.0f} steps/s  "
                   f"ended: {ends or '-'}" + (f"  mean return {np.mean(ret):.3g}" if ret else ""),
                   flush=True)
-            # the policy kept: the best mean return of the training episodes (the training's
-            # own signal, not the flights it is verified on), exported as it is found
-            if ret and np.mean(ret) > best["return"]:
-                best["return"] = float(np.mean(ret))
-                save(args.out, f"the best mean training return, {best['return']:.4g}, of "
-                     f"{len(ret)} episodes ended in rollout {self.rollouts}")
+            # the policy kept: the best training score (the training's own signal, not the
+            # flights it is verified on): the tasks' episodes differ in length and return, so a
+            # score averages each task's latest mean return, once every task has some
+            if len(vec.by_task) == len(TASKS):
+                score = float(np.mean([np.mean(r) for r in vec.by_task.values()]))
+                vec.by_task = {}
+                print(f"        training score {score:.4g} (the mean of the tasks' mean "
+                      "returns)", flush=True)
+                if score > best["score"]:
+                    best["score"] = score
+                    save(args.out, f"the best training score, {score:.4g} (the mean over the "
+                         f"tasks of their mean training return), after rollout {self.rollouts}")
 
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     try:
-        if args.imitate:
-            imitate(model, env, args.imitate, args.seed, 0.99)
         model.learn(args.steps, callback=Progress())
     except KeyboardInterrupt:
         print("interrupted: exporting the policy so far", flush=True)
     last = args.out.with_name(args.out.stem + "-last.npz")
     save(last, "the last")
-    if best["return"] == -np.inf:  # no episode ended: the last is all there is
-        save(args.out, "the last (no training episode ended)")
-    print(f"exported {args.out} (best: {best['return']:.4g}) and {last} (the last) after "
+    if best["score"] == -np.inf:  # no score yet: the last is all there is
+        save(args.out, "the last (no training score yet)")
+    print(f"exported {args.out} (best score: {best['score']:.4g}) and {last} (the last) after "
           f"{model.num_timesteps} steps", flush=True)
 
 

@@ -1,5 +1,6 @@
 """examples/train_policy.py, short (when the rl extra is installed): it trains, shows its
-progress, and exports a policy the numpy-only kind ``policy`` loads and flies."""
+progress, and exports a residual policy (on the PD) that the numpy-only kind ``policy`` loads
+and flies."""
 
 import subprocess
 import sys
@@ -23,7 +24,7 @@ def test_a_short_training_exports_a_policy_that_flies(tmp_path):
 
     out = tmp_path / "p.npz"
     proc = subprocess.run([sys.executable, str(ROOT / "examples" / "train_policy.py"),
-                           "--steps", "64", "--imitate", "256", "--per-task", "1", "--seed", "3",
+                           "--steps", "64", "--critic-rollouts", "0", "--per-task", "1", "--seed", "3",
                            "--out", str(out)],
                           capture_output=True, text=True, cwd=tmp_path, timeout=300)
     assert proc.returncode == 0, proc.stderr
@@ -31,6 +32,7 @@ def test_a_short_training_exports_a_policy_that_flies(tmp_path):
     made = policy.provenance(str(out))
     assert made["seed"] == 3 and "--seed 3" in made["command"] and made["steps"] > 0
     assert {"quadmfc", "mujoco", "numpy", "torch", "stable_baselines3"} <= set(made["versions"])
+    assert "residual" in made["algorithm"] and policy.load(str(out)).base == "pd"
     s = quadmfc.load("hover", ["duration_s=0.5"])
     table = {**s.controller, "mine": Variant("policy", policy.PolicyParams(file=str(out)))}
     log = quadmfc.fly(dataclasses.replace(s, controller=MappingProxyType(table)), "mine")
