@@ -160,25 +160,151 @@ def make_vec_env(per_task: int, seed: int, residual_scale: float):
 
 
 def export(model, norm, out: Path, provenance: dict, residual_scale: float) -> None:
-    """The policy's mean action as a numpy MLP in ``out``, the correction added to the PD's
-    law (atomically: a temporary, renamed)."""
-    from quadmfc.controllers.policy import LAYOUT_VERSION
-
+    """The PPO policy's mean action as a numpy MLP in ``out``, the correction added to the PD's
+    law."""
     layers = [m for m in model.policy.mlp_extractor.policy_net if hasattr(m, "weight")]
     layers.append(model.policy.action_net)
+    write(out, [(layer.weight.detach().cpu().numpy().astype(float).T,
+                 layer.bias.detach().cpu().numpy().astype(float)) for layer in layers],
+          norm.obs_rms.mean.astype(float), norm.obs_rms.var.astype(float),
+          float(norm.clip_obs), float(norm.epsilon), provenance, residual_scale)
+
+
+def write(out: Path, layers: list, mean: np.ndarray, var: np.ndarray, clip: float, eps: float,
+          provenance: dict, residual_scale: float) -> None:
+    """A residual policy file: ``layers`` [(W (in, out), b), ...] tanh between them, on the
+    PD's law (atomically: a temporary, renamed)."""
+    from quadmfc.controllers.policy import LAYOUT_VERSION
+
     arrays = {}
-    for i, layer in enumerate(layers):
-        arrays[f"W{i}"] = layer.weight.detach().cpu().numpy().astype(float).T
-        arrays[f"b{i}"] = layer.bias.detach().cpu().numpy().astype(float)
+    for i, (w, b) in enumerate(layers):
+        arrays[f"W{i}"], arrays[f"b{i}"] = w, b
     tmp = out.with_name(out.name + ".tmp.npz")
     np.savez(tmp, format="quadmfc-policy", layout_version=LAYOUT_VERSION, mode="attitude",
              lookahead=0, n_layers=len(layers),
              activations=np.array(["tanh"] * (len(layers) - 1) + ["identity"]),
-             obs_mean=norm.obs_rms.mean.astype(float), obs_var=norm.obs_rms.var.astype(float),
-             obs_clip=float(norm.clip_obs), obs_eps=float(norm.epsilon),
+             obs_mean=mean, obs_var=var, obs_clip=clip, obs_eps=eps,
              provenance=json.dumps(provenance, sort_keys=True), base="pd", base_kp=KP,
              base_kd=KD, residual_scale=float(residual_scale), **arrays)
     tmp.replace(out)
+
+
+def ars(args, base: dict, start: float) -> None:
+    """Augmented random search (Mania, Guy and Recht 2018, "V2-t") of a linear correction on the
+    PD, numpy only: each iteration flies every task with ``--directions`` random perturbations
+    of the weights, each both ways (the two flights of a pair share their seed, so their
+    difference is the perturbation's), and steps along the ``--top`` best pairs' differences
+    over their returns' standard deviation. The observation normalisation is that of the PD's
+    flights (iteration 0, the weights zero), then frozen. The correction flown is the one the
+    controller kind flies with ``trim`` (its value at rest on the reference subtracted). The
+    weights of the best training score (the mean return of an iteration's flights, both ways:
+    the training's own signal) are exported to ``--out`` as found, the last to OUT-last.npz."""
+    from quadmfc.controllers.policy import BASE_SIZE, pd_action
+    from quadmfc.envs.tasks import Episodes, Task
+
+    rng = np.random.default_rng(args.seed)
+    rows = 2 * args.directions
+    groups = [Episodes(Task.make(name, randomize=dr), rows) for name, dr in TASKS]
+    tilt = [np.deg2rad(eps.base.limits.tilt_max_deg) for eps in groups]
+    scale = [1.0 / pd_mse(name) for name, _ in TASKS]
+    d, clip, tiny = groups[0].size, 10.0, 1e-8
+    rest = np.zeros((1, d))
+    rest[0, 6] = 1.0  # level at yaw 0 (every task's reference yaw), the last action 0
+    weights = np.zeros((d, 4))
+    norm: dict = {}
+    steps = 0
+
+    def act(x: np.ndarray, w: np.ndarray) -> np.ndarray:
+        z = np.clip((x - norm["mean"]) / np.sqrt(norm["var"] + tiny), -clip, clip)
+        return np.clip(np.einsum("nd,ndk->nk", z, w), -1.0, 1.0)
+
+    def fly(w: np.ndarray, seeds: list[int]) -> tuple[np.ndarray, Counter]:
+        """Each row's return (rows,), summed over the tasks, of the weights ``w`` (rows, d, 4),
+        and how the flights ended; iteration 0 (no normalisation yet) measures it."""
+        nonlocal steps
+        total, ended, seen = np.zeros(rows), Counter(), []
+        for g, eps in enumerate(groups):
+            eps.seed(range(rows), seeds)
+            eps.reset(range(rows))
+            done = np.zeros(rows, dtype=bool)
+            while not done.all():
+                x = eps.obs
+                if norm:
+                    r = act(x, w) - act(np.repeat(rest, rows, axis=0), w)
+                else:
+                    seen.append(x.copy())
+                    r = np.zeros((rows, 4))
+                a = pd_action(x, KP, KD, tilt[g]) + args.residual_scale * r
+                reward, term, trunc, status = eps.step(np.clip(a, -1.0, 1.0))
+                total += np.where(done, 0.0, reward * scale[g])
+                for i in np.flatnonzero((term | trunc) & ~done):
+                    ended[status[i].code if status[i] is not None else "ended early"] += 1
+                done |= term | trunc
+                steps += rows
+        if not norm:
+            o = np.concatenate(seen)
+            # a floor (std 0.1 in the entry's unit): an entry nearly constant in the PD's
+            # flights (its yaw, say) would otherwise switch the correction on its noise
+            norm.update(mean=o.mean(axis=0), var=np.maximum(o.var(axis=0), 1e-2))
+            norm["mean"][BASE_SIZE:] = 0.0  # the last action: centred on the PD's, no scale
+            norm["var"][BASE_SIZE:] = 1.0
+        return total, ended
+
+    def save(path: Path, w: np.ndarray, selected: str) -> None:
+        write(path, [(w, np.zeros(4))], norm["mean"], norm["var"], clip, tiny,
+              {**base, "steps": steps, "minutes": round((time.time() - start) / 60, 2),
+               "selected": selected}, args.residual_scale)
+
+    pd_return, _ = fly(np.zeros((rows, d, 4)), [args.seed] * rows)
+    best = float(pd_return.mean())
+    print(f"{time.time() - start:7.0f} s  the PD alone: training score {best:.4g} (the "
+          "observation normalisation measured on its flights)", flush=True)
+    save(args.out, weights, f"the PD alone (iteration 0, training score {best:.4g}): no "
+         "iteration has bettered it yet")
+    it = 0
+    try:
+        while time.time() - start < 60 * args.minutes and steps < args.steps:
+            it += 1
+            delta = rng.normal(size=(args.directions, d, 4))
+            delta[..., 3] = 0.0  # no correction of the yaw: the PD's (the reference's) is kept
+            w = np.repeat(weights[None], rows, axis=0)
+            w[0::2] += args.noise * delta
+            w[1::2] -= args.noise * delta
+            seeds = np.repeat(rng.integers(2**31, size=args.directions), 2).tolist()
+            ret, ended = fly(w, seeds)
+            plus, minus = ret[0::2], ret[1::2]
+            score = float(ret.mean())
+            top = np.argsort(-np.maximum(plus, minus))[:args.top]
+            sigma = float(np.concatenate([plus[top], minus[top]]).std()) or 1.0
+            ends = ", ".join(f"{k} {v}" for k, v in sorted(ended.items()))
+            print(f"{time.time() - start:7.0f} s  iteration {it:4d}  {steps:9d} steps  "
+                  f"ended: {ends}  training score {score:.4g}", flush=True)
+            if score > best:  # the weights flown both ways around: those of this score
+                best = score
+                save(args.out, weights, f"the best training score, {score:.4g} (the mean "
+                     f"return of the iteration's flights), at iteration {it}")
+            weights = weights + args.step / (args.top * sigma) * np.einsum(
+                "i,idk->dk", plus[top] - minus[top], delta[top])
+    except KeyboardInterrupt:
+        print("interrupted: exporting the policy so far", flush=True)
+    last = args.out.with_name(args.out.stem + "-last.npz")
+    save(last, weights, "the last")
+    print(f"exported {args.out} (best score: {best:.4g}) and {last} (the last) after {steps} "
+          "steps", flush=True)
+
+
+def provenance(args, algorithm: str, more_versions: dict) -> dict:
+    """What the file records of its training: this command, the seed, the tasks, the algorithm
+    and the versions."""
+    import quadmfc
+    from quadmfc.versions import versions
+
+    script = Path(sys.argv[0]).resolve()
+    if script.is_relative_to(ROOT):  # as run from the checkout's root
+        script = script.relative_to(ROOT)
+    return {"command": " ".join(["python", str(script), *sys.argv[1:]]), "seed": args.seed,
+            "tasks": [[name, dr] for name, dr in TASKS], "algorithm": algorithm,
+            "versions": {**versions(), "quadmfc": quadmfc.__version__, **more_versions}}
 
 
 def main() -> None:
@@ -197,21 +323,36 @@ def main() -> None:
     p.add_argument("--residual-scale", type=float, default=0.25,
                    help="the correction's share of the action range (thrust: of m g; tilt: of "
                    "the limit)")
+    p.add_argument("--algorithm", choices=("ppo", "ars"), default="ppo",
+                   help="ppo: stable-baselines3's PPO; ars: augmented random search of a linear "
+                   "correction (numpy only)")
+    p.add_argument("--directions", type=int, default=16, help="ars: perturbations an iteration")
+    p.add_argument("--top", type=int, default=8, help="ars: the best perturbations stepped on")
+    p.add_argument("--noise", type=float, default=0.005, help="ars: the perturbations' size")
+    p.add_argument("--step", type=float, default=0.005, help="ars: the step size")
     args = p.parse_args()
     if not (args.minutes > 0 and args.steps > 0 and args.per_task > 0
             and args.critic_rollouts >= 0 and 0 < args.residual_scale <= 2
-            and all(0 < h <= 4096 for h in args.hidden)):
-        sys.exit("train_policy: --minutes, --steps and --per-task must be > 0, "
-                 "--critic-rollouts >= 0, --residual-scale in (0, 2], --hidden in [1, 4096]")
+            and all(0 < h <= 4096 for h in args.hidden)
+            and 0 < args.top <= args.directions and args.noise > 0 and args.step > 0):
+        sys.exit("train_policy: --minutes, --steps, --per-task, --noise and --step must be > 0, "
+                 "--critic-rollouts >= 0, --residual-scale in (0, 2], --hidden in [1, 4096], "
+                 "--top in [1, --directions]")
+    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    if args.algorithm == "ars":
+        ars(args, provenance(args, "augmented random search (Mania, Guy and Recht 2018, V2-t;"
+                             f" {args.directions} directions, the best {args.top}, noise "
+                             f"{args.noise}, step {args.step}) of a residual policy: the PD's "
+                             f"law (kp {KP.tolist()}, kd {KD.tolist()}) plus "
+                             f"{args.residual_scale} times a learned linear correction of the "
+                             "normalised observation, started at zero", {}), time.time())
+        return
 
     import stable_baselines3
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import VecNormalize
-
-    import quadmfc
-    from quadmfc.versions import versions
 
     torch.set_num_threads(1)
     # a long horizon (gamma 0.995, lambda 0.98: about 2 s at 100 Hz): an action's effect on the
@@ -237,19 +378,13 @@ def main() -> None:
 
     train_actor(args.critic_rollouts == 0)
     start = time.time()
-    script = Path(sys.argv[0]).resolve()
-    if script.is_relative_to(ROOT):  # as run from the checkout's root
-        script = script.relative_to(ROOT)
-    base = {"command": " ".join(["python", str(script), *sys.argv[1:]]), "seed": args.seed,
-            "tasks": [[name, dr] for name, dr in TASKS],
-            "algorithm": "PPO (stable-baselines3) of a residual policy: the PD's law (kp "
-                         f"{KP.tolist()}, kd {KD.tolist()}) plus {args.residual_scale} times the "
-                         "learned correction (" + (f"an MLP, hidden layers {args.hidden}" if
-                                                   args.hidden else "linear in the normalised "
-                                                   "observation") + "), started at zero",
-            "versions": {**versions(), "quadmfc": quadmfc.__version__,
-                         "stable_baselines3": stable_baselines3.__version__,
-                         "torch": torch.__version__}}
+    base = provenance(args, "PPO (stable-baselines3) of a residual policy: the PD's law (kp "
+                      f"{KP.tolist()}, kd {KD.tolist()}) plus {args.residual_scale} times the "
+                      "learned correction (" + (f"an MLP, hidden layers {args.hidden}" if
+                                                args.hidden else "linear in the normalised "
+                                                "observation") + "), started at zero",
+                      {"stable_baselines3": stable_baselines3.__version__,
+                       "torch": torch.__version__})
 
     best = {"score": -np.inf}
 
@@ -293,7 +428,6 @@ def main() -> None:
                     save(args.out, f"the best training score, {score:.4g} (the mean over the "
                          f"tasks of their mean training return), after rollout {self.rollouts}")
 
-    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     try:
         model.learn(args.steps, callback=Progress())
     except KeyboardInterrupt:

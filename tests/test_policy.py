@@ -194,7 +194,22 @@ def test_a_residual_policy_with_no_correction_flies_as_the_pd(tmp_path):
                                 kind="policy", file=str(path))
     pd, zero = quadmfc.fly(s, "pd"), quadmfc.fly(s, "zero")
     np.testing.assert_allclose(zero.pos, pd.pos, rtol=0, atol=1e-9)
-    assert "the PD plus a learned correction" in policy.describe(str(path))
+    assert policy.describe(str(path)) == ("the PD plus a learned correction, not a policy "
+                                          "learned from scratch")
+
+
+def test_the_shipped_policy_tracks_the_square_better_than_the_pd():
+    """It is a correction on the PD (every surface says so), flies the square to its end and
+    tracks it closer than the PD at its stated gains."""
+    import quadmfc
+
+    assert policy.load("ppo").base == "pd"
+    assert policy.describe("ppo").startswith("the PD plus a correction learned by ")
+    assert "residual policy" in policy.provenance("ppo")["algorithm"]
+    s = quadmfc.load("square")
+    pd, ppo = quadmfc.fly(s, "pd"), quadmfc.fly(s, "ppo")
+    assert ppo.status[0].ok, ppo.status[0].message
+    assert quadmfc.evaluate(ppo)["rmse"]["3d"] < quadmfc.evaluate(pd)["rmse"]["3d"]
 
 
 def test_policy_is_a_built_in_kind_whose_instance_is_ppo():
@@ -205,7 +220,9 @@ def test_the_shipped_policy_says_how_it_was_trained():
     made = policy.provenance("ppo")
     assert made["command"].startswith("python examples/train_policy.py")
     assert {"seed", "steps", "minutes", "selected", "tasks", "algorithm"} <= set(made)
-    assert {"quadmfc", "mujoco", "numpy", "torch", "stable_baselines3"} <= set(made["versions"])
+    # random search is numpy only: no torch, no stable-baselines3 in its versions
+    assert {"quadmfc", "mujoco", "numpy"} <= set(made["versions"])
+    assert f"--seed {made['seed']}" in made["command"] or made["seed"] == 0
 
 
 @pytest.mark.slow

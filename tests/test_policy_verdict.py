@@ -6,7 +6,7 @@ import pytest
 
 from quadmfc.studies import verdict
 
-WHAT = "the PD plus a PPO-learned correction, not learned from scratch"
+WHAT = "the PD plus a correction learned by PPO, not a policy learned from scratch"
 
 
 def flown(**per):

@@ -221,16 +221,18 @@ def provenance(file: str) -> dict:
 
 def describe(file: str) -> str:
     """What the policy of ``file`` is, in words: a correction on the PD learned by the
-    algorithm its provenance names, or a policy learned from scratch."""
+    algorithm its provenance names (the words before any bracket), or a policy learned from
+    scratch."""
     mlp = load(file)
     try:
-        algorithm = str(json.loads(mlp.provenance).get("algorithm", "")).split(" ")[0]
+        algorithm = str(json.loads(mlp.provenance).get("algorithm", "")).split(" (")[0].strip()
     except (ValueError, AttributeError):
         algorithm = ""
-    by = f"{algorithm}-learned" if algorithm else "learned"
+    by = f" by {algorithm}" if algorithm else ""
     if mlp.base == "pd":
-        return f"the PD plus a {by} correction, not learned from scratch"
-    return f"a policy {by} from scratch"
+        learned = f"a correction learned{by}" if algorithm else "a learned correction"
+        return f"the PD plus {learned}, not a policy learned from scratch"
+    return f"a policy learned from scratch{by}"
 
 
 def _policy_file(v: str) -> bool:
@@ -266,7 +268,7 @@ def _at_rest(yaw: float) -> np.ndarray:
 
 
 class Policy:
-    """A learned policy (numpy MLP, .npz; the shipped one: the PD plus a PPO-learned correction)."""
+    """A learned policy (numpy MLP, .npz; the shipped ppo: the PD plus a learned correction)."""
 
     Params = PolicyParams
 
