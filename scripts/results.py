@@ -1,6 +1,8 @@
 """The results table of README.md and of the site's results page (docs/results.md): the
-paper's scenarios flown with every built-in controller (each scenario's ``controllers``). The
-site's other generated blocks, which fly nothing, are scripts/docs.py's.
+paper's scenarios flown with every built-in controller (each scenario's ``controllers``) and
+the shipped learned policy (:data:`LEARNED`), with the sentence on what it buys against the
+iPD, computed from the table's flights. The site's other generated blocks, which fly nothing,
+are scripts/docs.py's.
 
     python scripts/results.py            # print them
     python scripts/results.py --write    # put them into README.md and docs/results.md
@@ -15,11 +17,15 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from quadmfc import scenario  # noqa: E402
+from quadmfc import controllers, scenario  # noqa: E402
+from quadmfc.controllers import policy  # noqa: E402
 from quadmfc.flight import sim  # noqa: E402
 from quadmfc.flight.flightlog import Status  # noqa: E402
 from quadmfc.outputs import metrics  # noqa: E402
+from quadmfc.studies import verdict  # noqa: E402
 from scripts import readme  # noqa: E402
+
+LEARNED = controllers.INSTANCE["policy"]  # the shipped policy, flown beside the defaults
 
 # (scenario, metric, axis, what the row says, paper figure)
 ROWS = [
@@ -76,14 +82,15 @@ def columns() -> list[str]:
     names: list[str] = []
     for name in dict.fromkeys(r[0] for r in ROWS):
         names = list(dict.fromkeys([*names, *scenario.load(name).controllers]))
-    return names
+    return [*names, LEARNED]
 
 
 def fly(name: str) -> dict[str, tuple[dict, Status]]:
-    """Scenario ``name`` flown by each of its controllers: their metrics and status."""
+    """Scenario ``name`` flown by each of its controllers and :data:`LEARNED`: their metrics
+    and status."""
     s = scenario.load(name)
     out = {}
-    for c in s.controllers:
+    for c in dict.fromkeys([*s.controllers, LEARNED]):
         log = sim.fly(s, c)
         out[c] = (metrics.compute(log), log.status[0])
     return out
@@ -140,6 +147,15 @@ def carry_over(cache: dict[str, dict[str, tuple[dict, Status]]]) -> str:
     return text + "."
 
 
+def learned(cache: dict[str, dict[str, tuple[dict, Status]]]) -> str:
+    """The sentence on :data:`LEARNED` against the iPD and the PD, from the table's RMSE rows
+    (:func:`quadmfc.studies.verdict.learned`)."""
+    rmse = {name: {c: {"rmse": [m["rmse"]["3d"] if st.completed else None],
+                       "status": [st.code]} for c, (m, st) in cache[name].items()}
+            for name, metric, _, _, _ in ROWS if metric == "rmse"}
+    return verdict.learned(rmse, LEARNED, policy.describe(policy.SHIPPED))
+
+
 def table() -> str:
     names = columns()
     cache = {name: fly(name) for name in dict.fromkeys(r[0] for r in ROWS)}
@@ -149,7 +165,7 @@ def table() -> str:
         out += lines(name, flown, names)
     if any(st.flagged for flown in cache.values() for _, st in flown.values()):
         out += ["", FLAGGED_NOTE]
-    out += ["", carry_over(cache)]
+    out += ["", carry_over(cache), "", learned(cache)]
     return "\n".join(out)
 
 

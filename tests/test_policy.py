@@ -194,8 +194,7 @@ def test_a_residual_policy_with_no_correction_flies_as_the_pd(tmp_path):
                                 kind="policy", file=str(path))
     pd, zero = quadmfc.fly(s, "pd"), quadmfc.fly(s, "zero")
     np.testing.assert_allclose(zero.pos, pd.pos, rtol=0, atol=1e-9)
-    assert policy.describe(str(path)) == ("the PD plus a learned correction, not a policy "
-                                          "learned from scratch")
+    assert policy.describe(str(path)) == "the PD plus a learned correction"
 
 
 def test_the_shipped_policy_tracks_the_square_better_than_the_pd():

@@ -6,7 +6,7 @@ import pytest
 
 from quadmfc.studies import verdict
 
-WHAT = "the PD plus a correction learned by PPO, not a policy learned from scratch"
+WHAT = "the PD plus a correction learned by PPO"
 
 
 def flown(**per):
@@ -26,10 +26,9 @@ NUMBERS = flown(
 
 def test_the_sentence_is_counted_from_the_numbers():
     text = verdict.learned(NUMBERS, "ppo", WHAT)
-    assert text.startswith("What learned model-free control buys against the algebraic one: "
-                           f"`ppo` ({WHAT})")
-    # lower than the iPD on hover only, of the 3 scenarios where both flew to the end
-    assert "lower RMSE than the ipd on 1 of 4 scenarios and than the pd on 3 of 4" in text
+    assert text.startswith(f"Learned against algebraic model-free control: `ppo` ({WHAT})")
+    # lower than the iPD on hover only (named), of the 3 scenarios where both flew to the end
+    assert "lower RMSE than the ipd on 1 of 4 scenarios (hover) and than the pd on 3 of 4" in text
     assert "it did not fly payload to the end" in text
     assert text.endswith("on square its RMSE is 4 times the ipd's and 0.5 times the pd's.")
     assert "\n" not in text

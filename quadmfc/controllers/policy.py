@@ -221,8 +221,8 @@ def provenance(file: str) -> dict:
 
 def describe(file: str) -> str:
     """What the policy of ``file`` is, in words: a correction on the PD learned by the
-    algorithm its provenance names (the words before any bracket), or a policy learned from
-    scratch."""
+    algorithm its provenance names (the words before any bracket: "the PD plus ..." is not a
+    policy learned from scratch, and says so), or a policy learned from scratch."""
     mlp = load(file)
     try:
         algorithm = str(json.loads(mlp.provenance).get("algorithm", "")).split(" (")[0].strip()
@@ -230,8 +230,8 @@ def describe(file: str) -> str:
         algorithm = ""
     by = f" by {algorithm}" if algorithm else ""
     if mlp.base == "pd":
-        learned = f"a correction learned{by}" if algorithm else "a learned correction"
-        return f"the PD plus {learned}, not a policy learned from scratch"
+        return f"the PD plus a correction learned{by}" if algorithm else \
+            "the PD plus a learned correction"
     return f"a policy learned from scratch{by}"
 
 

@@ -70,6 +70,7 @@ ROWS = (("rmse", "3d", "RMSE, m"), ("max_abs_error", "3d", "largest error after 
         ("control_effort", "3d", "control effort, m^2/s^3"))
 TUNING_SET = ("square", "payload")
 TUNED_AIRFRAME = "hummingbird"  # the tuning set's vehicle: its tuned gains fly only there
+LEARNED = controllers.INSTANCE["policy"]  # the shipped policy: flown as shipped, not tuned
 
 
 @dataclasses.dataclass(frozen=True)
@@ -379,7 +380,9 @@ def _scenario_section(page: Page, name: str, plan: Plan, tuned: dict[str, Any]) 
     if base.vehicle != TUNED_AIRFRAME:  # gains tuned on one airframe say nothing of another
         tuned = {}
     s = _with_tuned(base, tuned)
-    names = [*s.controllers, *tuned]
+    stated = list(dict.fromkeys([*s.controllers, *([LEARNED] if LEARNED in s.controller
+                                                   else [])]))
+    names = [*stated, *tuned]
     seeds = [s.seed + i for i in range(plan.scenario_seeds)]
     logs = [sim.fly(s, c, n=len(seeds), seeds=seeds) for c in names]
     ms = [[metrics.compute(log, i) for i in range(len(seeds))] for log in logs]
@@ -411,7 +414,7 @@ def _scenario_section(page: Page, name: str, plan: Plan, tuned: dict[str, Any]) 
                 f"stated gains (solid) and tuned (dashed), seed {s.seed}"
                 + (f" ({changed})" if changed else "") + ". Reproduce"
                 + (" (in this page's folder)" if changed else "") + f": quadmfc compare {source} "
-                + " ".join(f"--ctrl {c}" for c in s.controllers),
+                + " ".join(f"--ctrl {c}" for c in stated),
                 lambda path: reportfigures.errors(logs, path, [a for a, _ in shown],
                                                   "quick" if changed else ""))
     return {c: {"rmse": [m[i]["rmse"]["3d"] if log.status[i].completed else None
@@ -700,6 +703,7 @@ def _read_sweep(result: Any) -> None:
 
 def _verdict(page: Page, results: dict[str, Any], plan: Plan) -> None:
     """The verdict, the results table and the overview figure, from the sections' results."""
+    from quadmfc.controllers import policy
     from quadmfc.outputs import reportfigures
     from quadmfc.studies import verdict
 
@@ -723,7 +727,9 @@ def _verdict(page: Page, results: dict[str, Any], plan: Plan) -> None:
               "mean with a 95 % bootstrap interval over the seeds:")
     page.table(verdict.ratio_table(flown, [("pd", "ipd"), ("pd_tuned", "ipd_tuned")]))
     for sentence in (
-            verdict.robustness(hardest_, "pd", "ipd"), verdict.best_per_scenario(flown),
+            verdict.robustness(hardest_, "pd", "ipd"),
+            verdict.learned(flown, LEARNED, policy.describe(policy.SHIPPED)),
+            verdict.best_per_scenario(flown),
             verdict.carry_over(airframes),
             f"Airframes: {', '.join(airframes)} (the gains tuned on {TUNED_AIRFRAME}'s "
             f"{' and '.join(TUNING_SET)} fly only its scenarios); each scenario flown with "
@@ -790,12 +796,13 @@ def check(folder: Path, todo: Sequence[Section]) -> None:
 
 @functools.cache
 def _inputs_digest() -> str:
-    """A digest of the bundled scenario files and of quadmfc's own source: a section is taken
-    from an earlier run only if it was flown from the same (a checkout's edits do not change
-    the version)."""
+    """A digest of the bundled scenario files, of quadmfc's own source and of its data (the
+    shipped policy: a retrained one flies differently): a section is taken from an earlier
+    run only if it was flown from the same (a checkout's edits do not change the version)."""
     h = hashlib.sha256()
     package = Path(__file__).parents[1]  # quadmfc/, this file is in quadmfc/studies/
-    files = [*scenario.bundled().values(), *sorted(package.rglob("*.py"))]
+    files = [*scenario.bundled().values(), *sorted(package.rglob("*.py")),
+             *sorted((package / "data").rglob("*.npz"))]
     for path in files:
         h.update(str(path.name).encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()[:16]

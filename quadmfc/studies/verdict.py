@@ -230,21 +230,23 @@ def learned(results: Results, policy: str, what: str, on: str = "square", base: 
             algebraic: str = "ipd") -> str:
     """A sentence: what the learned ``policy`` (``what`` it is, e.g. a correction on ``base``)
     buys against the algebraic model-free control ``algebraic``: on how many scenarios it has
-    the lower RMSE than each (beyond the paired interval, flights ``ok`` only), on how many it
-    did not fly to the end, and its RMSE over theirs on scenario ``on``; empty if it was not
-    flown."""
+    the lower RMSE than each (beyond the paired interval, flights ``ok`` only; those against
+    ``algebraic`` named), where it did not fly to the end, and its RMSE over theirs on
+    scenario ``on``; empty if it was not flown."""
     if not any(policy in per for per in results.values()):
         return ""
 
-    def tally(a: str) -> str:
-        v = [_better(r) for r in ratios(results, a, policy).values()]
-        return f"{sum(x is True for x in v)} of {len(v)}"
+    def wins(a: str) -> tuple[list[str], int]:
+        rs = ratios(results, a, policy)
+        return [n for n, r in rs.items() if _better(r)], len(rs)
 
+    (won, n), (won_base, n_base) = wins(algebraic), wins(base)
     ended = [n for n, per in results.items() if policy in per
              and any(s not in ("ok", "oscillating") for s in per[policy]["status"])]
-    text = (f"What learned model-free control buys against the algebraic one: `{policy}` "
-            f"({what}) has a lower RMSE than the {algebraic} on {tally(algebraic)} scenarios "
-            f"and than the {base} on {tally(base)}")
+    text = (f"Learned against algebraic model-free control: `{policy}` ({what}) has a lower "
+            f"RMSE than the {algebraic} on {len(won)} of {n} scenarios"
+            + (f" ({', '.join(won)})" if won else "")
+            + f" and than the {base} on {len(won_base)} of {n_base}")
     if ended:
         text += f"; it did not fly {', '.join(ended)} to the end"
     times = [(c, ratios(results, policy, c).get(on)) for c in (algebraic, base)]
