@@ -263,7 +263,8 @@ def ars(args, base: dict, start: float) -> None:
          "iteration has bettered it yet")
     it = 0
     try:
-        while time.time() - start < 60 * args.minutes and steps < args.steps:
+        while (time.time() - start < 60 * args.minutes and steps < args.steps
+               and it < args.iterations):
             it += 1
             delta = rng.normal(size=(args.directions, d, 4))
             delta[..., 3] = 0.0  # no correction of the yaw: the PD's (the reference's) is kept
@@ -330,12 +331,15 @@ def main() -> None:
     p.add_argument("--top", type=int, default=8, help="ars: the best perturbations stepped on")
     p.add_argument("--noise", type=float, default=0.005, help="ars: the perturbations' size")
     p.add_argument("--step", type=float, default=0.005, help="ars: the step size")
+    p.add_argument("--iterations", type=int, default=10**9, help="ars: at most this many")
     args = p.parse_args()
     if not (args.minutes > 0 and args.steps > 0 and args.per_task > 0
             and args.critic_rollouts >= 0 and 0 < args.residual_scale <= 2
             and all(0 < h <= 4096 for h in args.hidden)
-            and 0 < args.top <= args.directions and args.noise > 0 and args.step > 0):
-        sys.exit("train_policy: --minutes, --steps, --per-task, --noise and --step must be > 0, "
+            and 0 < args.top <= args.directions and args.noise > 0 and args.step > 0
+            and args.iterations > 0):
+        sys.exit("train_policy: --minutes, --steps, --per-task, --noise, --step and "
+                 "--iterations must be > 0, "
                  "--critic-rollouts >= 0, --residual-scale in (0, 2], --hidden in [1, 4096], "
                  "--top in [1, --directions]")
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))

@@ -50,7 +50,7 @@ def test_a_short_random_search_exports_the_pd_alone_then_a_step(tmp_path):
     out = tmp_path / "a.npz"
     proc = subprocess.run([sys.executable, str(ROOT / "examples" / "train_policy.py"),
                            "--algorithm", "ars", "--directions", "1", "--top", "1",
-                           "--steps", "1", "--seed", "4", "--out", str(out)],
+                           "--iterations", "1", "--seed", "4", "--out", str(out)],
                           capture_output=True, text=True, cwd=tmp_path, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "the PD alone: training score" in proc.stdout and "iteration    1" in proc.stdout
