@@ -1,17 +1,20 @@
-"""Train a residual policy on top of the PD with stable-baselines3's PPO on randomised hover and
-square tasks, and export it as a numpy ``.npz`` that the controller kind ``policy`` flies
-(numpy only).
+"""Train a residual policy on top of the PD on randomised hover and square tasks, by
+stable-baselines3's PPO or by augmented random search (:func:`ars`, numpy only: the shipped
+``ppo``'s), and export it as a numpy ``.npz`` that the controller kind ``policy`` flies (numpy
+only).
 
-    pip install torch==2.13.0 && pip install ".[rl]"   # gymnasium, stable-baselines3, torch
-    nice -n 10 python examples/train_policy.py --minutes 25 --out ppo.npz
+    nice -n 10 python examples/train_policy.py --algorithm ars --minutes 16 --out ppo.npz
+    pip install torch==2.13.0 && pip install ".[rl]"   # for PPO: gymnasium, SB3, torch
+    nice -n 10 python examples/train_policy.py --minutes 25 --out mine.npz
     quadmfc compare square --ctrl ipd --ctrl pd --set controller.mine.kind=policy \
-        --set controller.mine.file=ppo.npz --ctrl mine
+        --set controller.mine.file=mine.npz --ctrl mine
 
 What is learned is a correction, not a controller from scratch: the action flown is the PD's law
 at its Table II gains (:func:`quadmfc.controllers.policy.pd_action`) plus ``--residual-scale``
-times the MLP's output, clipped to [-1, 1]; the MLP's last layer starts at zero, so the training
-starts from the PD exactly, and the file records the base and its gains. (PPO from scratch did
-not learn in this budget, and PPO warm-started by imitating the PD degraded its warm start.)
+times the correction's output, clipped to [-1, 1]; the correction starts at zero, so the
+training starts from the PD exactly, and the file records the base and its gains. (PPO from
+scratch did not learn in this budget, PPO warm-started by imitating the PD degraded its warm
+start, and PPO of this residual did not better the PD in eight runs: docs/learning.md.)
 
 The tasks (:data:`TASKS`): the bundled ``hover``, each flight in a steady wind of 0 or 1.5 m/s
 from one of four directions (``quadmfc sweep --random``'s syntax, drawn at every reset; zero on
