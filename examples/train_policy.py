@@ -1,9 +1,9 @@
 """Train a residual policy on top of the PD on randomised hover and square tasks, by
 stable-baselines3's PPO or by augmented random search (:func:`ars`, numpy only: the shipped
-``ppo``'s), and export it as a numpy ``.npz`` that the controller kind ``policy`` flies (numpy
+``ars``), and export it as a numpy ``.npz`` that the controller kind ``policy`` flies (numpy
 only).
 
-    nice -n 10 python examples/train_policy.py --algorithm ars --minutes 16 --out ppo.npz
+    nice -n 10 python examples/train_policy.py --algorithm ars --minutes 16 --out ars.npz
     pip install torch==2.13.0 && pip install ".[rl]"   # for PPO: gymnasium, SB3, torch
     nice -n 10 python examples/train_policy.py --minutes 25 --out mine.npz
     quadmfc compare square --ctrl ipd --ctrl pd --set controller.mine.kind=policy \
@@ -317,7 +317,7 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=20_000_000, help="at most this many steps")
     p.add_argument("--per-task", type=int, default=8, help="environments per task")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", type=Path, default=Path("ppo.npz"))
+    p.add_argument("--out", type=Path, default=Path("policy.npz"))
     p.add_argument("--critic-rollouts", type=int, default=10,
                    help="rollouts that train the value function alone, the policy held at the "
                    "PD (a random critic's first advantages would push it anywhere)")

@@ -40,7 +40,7 @@ def same_flights(a, b) -> None:
 
 
 @pytest.mark.parametrize("name", sorted(scenario.bundled()))
-@pytest.mark.parametrize("controller", [*COMPARED, "ppo"])
+@pytest.mark.parametrize("controller", [*COMPARED, "ars"])
 def test_the_callback_flies_the_numpy_flights(name, controller):
     s = scenario.load(name, SHORT)
     got, want = sim.fly(s, controller, engine=CALLBACK), sim.fly(s, controller, engine="numpy")

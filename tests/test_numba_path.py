@@ -39,7 +39,7 @@ def both(s, controller, **options):
 
 @pytest.mark.parametrize(("name", "controller"),
                          [(n, "ipd") for n in BUNDLED]
-                         + [("square", c) for c in (*COMPARED, "ppo") if c != "ipd"])
+                         + [("square", c) for c in (*COMPARED, "ars") if c != "ipd"])
 def test_compiled_path_flies_the_numpy_flights(name, controller):
     compiled, reference = both(scenario.load(name, SHORT), controller)
     same_flights(compiled, reference)

@@ -77,7 +77,7 @@ def test_the_action_maps_to_the_documented_command():
 def test_a_linear_pd_policy_obeys_the_whole_contract(pd_file, monkeypatch):
     import quadmfc.resources
 
-    # the default file ("ppo") is the PD policy here
+    # the default file ("ars") is the PD policy here
     monkeypatch.setattr(quadmfc.resources, "policy_path", lambda name: Path(pd_file))
     try:
         check_contract("policy")
@@ -202,21 +202,21 @@ def test_the_shipped_policy_tracks_the_square_better_than_the_pd():
     tracks it closer than the PD at its stated gains."""
     import quadmfc
 
-    assert policy.load("ppo").base == "pd"
-    assert policy.describe("ppo").startswith("the PD plus a correction learned by ")
-    assert "residual policy" in policy.provenance("ppo")["algorithm"]
+    assert policy.load("ars").base == "pd"
+    assert policy.describe("ars").startswith("the PD plus a correction learned by ")
+    assert "residual policy" in policy.provenance("ars")["algorithm"]
     s = quadmfc.load("square")
-    pd, ppo = quadmfc.fly(s, "pd"), quadmfc.fly(s, "ppo")
-    assert ppo.status[0].ok, ppo.status[0].message
-    assert quadmfc.evaluate(ppo)["rmse"]["3d"] < quadmfc.evaluate(pd)["rmse"]["3d"]
+    pd, ars = quadmfc.fly(s, "pd"), quadmfc.fly(s, "ars")
+    assert ars.status[0].ok, ars.status[0].message
+    assert quadmfc.evaluate(ars)["rmse"]["3d"] < quadmfc.evaluate(pd)["rmse"]["3d"]
 
 
 def test_policy_is_a_built_in_kind_whose_instance_is_ppo():
-    assert "policy" in controllers.BUILTIN and controllers.INSTANCE["policy"] == "ppo"
+    assert "policy" in controllers.BUILTIN and controllers.INSTANCE["policy"] == "ars"
 
 
 def test_the_shipped_policy_says_how_it_was_trained():
-    made = policy.provenance("ppo")
+    made = policy.provenance("ars")
     assert made["command"].startswith("python examples/train_policy.py")
     assert {"seed", "steps", "minutes", "selected", "tasks", "algorithm"} <= set(made)
     # random search is numpy only: no torch, no stable-baselines3 in its versions
@@ -229,5 +229,5 @@ def test_the_shipped_policy_says_how_it_was_trained():
 def test_the_shipped_policy_flies_the_scenarios_it_was_trained_on_to_their_end(name):
     import quadmfc
 
-    log = quadmfc.fly(quadmfc.load(name), "ppo", n=2, seeds=[0, 1])
+    log = quadmfc.fly(quadmfc.load(name), "ars", n=2, seeds=[0, 1])
     assert all(st.ok for st in log.status), [st.message for st in log.status]

@@ -17,16 +17,16 @@ def flown(**per):
 
 OK = ["ok"]
 NUMBERS = flown(
-    square=dict(pd=([0.08], OK), ipd=([0.01], OK), ppo=([0.04], OK)),
-    wind=dict(pd=([0.4], OK), ipd=([0.01], OK), ppo=([0.2], OK)),
-    payload=dict(pd=([1.0], OK), ipd=([0.4], OK), ppo=([None], ["crashed"])),
-    hover=dict(pd=([0.2], OK), ipd=([0.3], OK), ppo=([0.1], OK)),
+    square=dict(pd=([0.08], OK), ipd=([0.01], OK), ars=([0.04], OK)),
+    wind=dict(pd=([0.4], OK), ipd=([0.01], OK), ars=([0.2], OK)),
+    payload=dict(pd=([1.0], OK), ipd=([0.4], OK), ars=([None], ["crashed"])),
+    hover=dict(pd=([0.2], OK), ipd=([0.3], OK), ars=([0.1], OK)),
 )
 
 
 def test_the_sentence_is_counted_from_the_numbers():
-    text = verdict.learned(NUMBERS, "ppo", WHAT)
-    assert text.startswith(f"Learned against algebraic model-free control: `ppo` ({WHAT})")
+    text = verdict.learned(NUMBERS, "ars", WHAT)
+    assert text.startswith(f"Learned against algebraic model-free control: `ars` ({WHAT})")
     # lower than the iPD on hover only (named), of the 3 scenarios where both flew to the end
     assert "lower RMSE than the ipd on 1 of 4 scenarios (hover) and than the pd on 3 of 4" in text
     assert "it did not fly payload to the end" in text
@@ -36,13 +36,13 @@ def test_the_sentence_is_counted_from_the_numbers():
 
 @pytest.mark.parametrize("status", ["oscillating", "crashed"])
 def test_a_flagged_or_ended_flight_wins_nothing(status):
-    numbers = flown(square=dict(pd=([0.08], OK), ipd=([0.01], OK), ppo=([0.001], [status])))
-    text = verdict.learned(numbers, "ppo", WHAT)
+    numbers = flown(square=dict(pd=([0.08], OK), ipd=([0.01], OK), ars=([0.001], [status])))
+    text = verdict.learned(numbers, "ars", WHAT)
     assert "on 0 of 1 scenarios and than the pd on 0 of 1" in text
     assert "its RMSE is" not in text  # no clean number on the square to divide
     assert ("did not fly square to the end" in text) == (status == "crashed")
 
 
 def test_nothing_is_said_of_a_policy_not_flown():
-    assert verdict.learned(flown(square=dict(pd=([0.08], OK), ipd=([0.01], OK))), "ppo",
+    assert verdict.learned(flown(square=dict(pd=([0.08], OK), ipd=([0.01], OK))), "ars",
                            WHAT) == ""

@@ -67,9 +67,9 @@ def _builtin() -> Mapping[str, str]:
 BUILTIN: Mapping[str, str] = _builtin()
 """Built-in kind -> its import path."""
 
-INSTANCE: Mapping[str, str] = MappingProxyType({"policy": "ppo"})
+INSTANCE: Mapping[str, str] = MappingProxyType({"policy": "ars"})
 """The name of a built-in kind's default ``[controller.NAME]`` when it is not the kind's: the
-kind ``policy`` with its default parameters flies the shipped policy, named ``ppo``."""
+kind ``policy`` with its default parameters flies the shipped policy, named ``ars``."""
 
 COMPARED: tuple[str, ...] = ("pd", "ipd", "pid", "lee", "indi")
 """The controllers ``quadmfc compare`` and the report fly by default (a scenario's

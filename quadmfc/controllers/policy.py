@@ -35,7 +35,7 @@ from quadmfc.schema import ConfigError, param, positive
 LAYOUT_VERSION = 1
 BASE_SIZE = 19  # the observation's entries before the look-ahead points and the last action
 ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0), "identity": lambda x: x}
-SHIPPED = "ppo"  # the policy file that ships in the package: quadmfc/data/policies/ppo.npz
+SHIPPED = "ars"  # the policy file that ships in the package: quadmfc/data/policies/ars.npz
 BASES = ("", "pd")  # what a policy's output is added to: nothing, or the PD's law
 
 
@@ -139,7 +139,7 @@ class MLP:
 
 
 def path_of(file: str) -> Path:
-    """The file a ``file`` parameter names: ``ppo`` the shipped policy, else a path."""
+    """The file a ``file`` parameter names: ``ars`` the shipped policy, else a path."""
     if file == SHIPPED:
         from quadmfc.resources import policy_path
 
@@ -248,9 +248,9 @@ def _policy_file(v: str) -> bool:
 
 @dataclass(frozen=True)
 class PolicyParams:
-    file: str = param(SHIPPED, "the policy: a .npz path, or 'ppo' (the shipped one)",
+    file: str = param(SHIPPED, "the policy: a .npz path, or 'ars' (the shipped one)",
                       _policy_file, "a readable quadmfc-policy .npz (layout "
-                      f"{LAYOUT_VERSION}, mode attitude, no look-ahead) or 'ppo'",
+                      f"{LAYOUT_VERSION}, mode attitude, no look-ahead) or 'ars'",
                       per_flight=False)
     action_scale: float = param(1.0, "scales the policy's actions (a residual policy's "
                                 "learned correction) before their mapping to thrust and tilt "
@@ -268,7 +268,7 @@ def _at_rest(yaw: float) -> np.ndarray:
 
 
 class Policy:
-    """A learned policy (numpy MLP, .npz; the shipped ppo: the PD plus a learned correction)."""
+    """A learned policy (numpy MLP, .npz; the shipped ars: the PD plus a learned correction)."""
 
     Params = PolicyParams
 
