@@ -144,3 +144,16 @@ def vector_command(f: np.ndarray, meas: Measurement, ref: Reference, setup: Setu
     roll, pitch, yaw, u_xy = attitude_from_vector(f, ref.yaw, setup.tilt_max_rad)
     thrust = thrust_along_body(f, meas.quat, setup)
     return command(thrust, roll, pitch, yaw, u_xy, tilt_factor(meas), setup, diagnostics)
+
+
+def per_flight_rows(x, n: int, *shape: int) -> np.ndarray:
+    """A parameter (a number, (3,), or one per flight) as the contiguous (n, *shape) float
+    array a compiled kernel reads per row."""
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (n, *shape)))
+
+
+def setup_rows(setup: Setup) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The setup's tilt limit (rad), nominal mass (kg) and thrust limit (N), each (n,)."""
+    return tuple(per_flight_rows(x, setup.n) for x in (setup.tilt_max_rad,
+                                                       setup.nominal_mass_kg,
+                                                       setup.thrust_max_n))

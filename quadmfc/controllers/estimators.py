@@ -40,13 +40,32 @@ class Estimator(Protocol):
     def update(self, meas: Measurement, u_prev: np.ndarray) -> np.ndarray: ...
 
 
-class FiniteDifference:
+# what an estimator without such state hands the compiled iPD in its place
+_NO_VEL, _NO_WEIGHTS, _NO_RING = np.zeros((0, 3)), np.zeros(1), np.zeros((1, 1))
+
+
+class _KernelState:
+    """The compiled iPD's view of an estimator (:func:`quadmfc.controllers.kernels.ipd_update`):
+    ``kernel_state()`` its live state arrays (previous velocity; the algebraic weights and
+    ring buffers), ``advance()`` this tick's ring slot, counted as ``update`` counts it."""
+
+    def kernel_state(self) -> tuple:
+        return (_NO_VEL, _NO_WEIGHTS, _NO_WEIGHTS, _NO_RING, _NO_RING)
+
+    def advance(self) -> int:
+        return 0
+
+
+class FiniteDifference(_KernelState):
     def __init__(self, lam: np.ndarray, dt: float, n: int, window_s: float):
         self.lam, self.dt = lam, dt
         self._vel = np.zeros((n, 3))
 
     def reset(self, pos: np.ndarray, vel: np.ndarray, u: np.ndarray) -> None:
         self._vel[:] = vel
+
+    def kernel_state(self) -> tuple:
+        return (self._vel, _NO_WEIGHTS, _NO_WEIGHTS, _NO_RING, _NO_RING)
 
     def update(self, meas: Measurement, u_prev: np.ndarray) -> np.ndarray:
         acc = (meas.vel - self._vel) / self.dt
@@ -101,7 +120,7 @@ def algebraic_weights(samples: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
     return w_y, w_u
 
 
-class Algebraic:
+class Algebraic(_KernelState):
     def __init__(self, lam: np.ndarray, dt: float, n: int, window_s: float):
         self.lam = lam
         self.samples = algebraic_samples(window_s, dt)
@@ -123,6 +142,14 @@ class Algebraic:
         self._u[:] = u.reshape(1, -1)
         self._k = 0
 
+    def kernel_state(self) -> tuple:
+        return (_NO_VEL, self._wy, self._wu, self._y, self._u)
+
+    def advance(self) -> int:
+        r = self._k % self.samples
+        self._k += 1
+        return r
+
     def update(self, meas: Measurement, u_prev: np.ndarray) -> np.ndarray:
         m = self.samples
         r = self._k % m
@@ -137,7 +164,7 @@ class Algebraic:
         return y_part + self.lam * u_part
 
 
-class Accelerometer:
+class Accelerometer(_KernelState):
     def __init__(self, lam: np.ndarray, dt: float, n: int, window_s: float):
         self.lam = lam
 

@@ -15,7 +15,15 @@ from typing import Any
 import numpy as np
 
 from quadmfc.contracts import Command, Measurement, Reference, Setup
-from quadmfc.controllers.common import command, errors, tilt_factor, tilt_from_acceleration
+from quadmfc.controllers.common import (
+    command,
+    errors,
+    measured_acceleration,
+    per_flight_rows,
+    setup_rows,
+    tilt_factor,
+    tilt_from_acceleration,
+)
 from quadmfc.controllers.estimators import NAMES, make, memory_bytes
 from quadmfc.flight.signals import XYZ, Signal
 from quadmfc.schema import Vec3, all_non_negative, all_positive, param, positive
@@ -80,6 +88,11 @@ class IPD:
                               params.window_s)
         self._u = np.zeros((setup.n, 3))
 
+    @classmethod
+    def compiled_twin(cls) -> type:
+        """:class:`CompiledIPD` for the iPD itself, a subclass itself (see PD's)."""
+        return CompiledIPD if cls is IPD else cls
+
     def reset(self, pos: np.ndarray, vel: np.ndarray, thrust: np.ndarray) -> None:
         self._u[:] = 0.0
         self._u[:, 2] = thrust
@@ -96,3 +109,33 @@ class IPD:
         self._u = np.column_stack([u_xy, thrust])
         return command(thrust, roll, pitch, ref.yaw, u_xy, tilt_factor(meas), s,
                        {"f_hat": f_hat, "f_input": f_input})
+
+
+class CompiledIPD(IPD):
+    """:class:`IPD` with ``update`` and its estimator's compiled in one call
+    (:func:`quadmfc.controllers.kernels.ipd_update`): the same commands and estimator state,
+    bit for bit (the numpy state arrays, written in place)."""
+
+    def __init__(self, params: IPDParams, setup: Setup):
+        super().__init__(params, setup)
+        from quadmfc.controllers import kernels
+
+        self._kernel = kernels.ipd_update
+        n = setup.n
+        self._gains = tuple(per_flight_rows(x, n, 3) for x in (self.kp, self.kd, self.lam))
+        self._limits = setup_rows(setup)
+        self._code = NAMES.index(params.estimator)
+        self._accelerometer = params.estimator == "accelerometer"
+        self._state = self.estimator.kernel_state()
+
+    def update(self, meas: Measurement, ref: Reference) -> Command:
+        n = self.setup.n
+        thrust, attitude, accel = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
+        f_hat, f_input = np.empty((n, 3)), np.empty((n, 3))
+        acc = measured_acceleration(meas) if self._accelerometer else meas.vel
+        slot = self.estimator.advance()
+        self._kernel(meas.pos, meas.vel, meas.euler, acc, ref.pos, ref.vel, ref.acc,
+                     float(ref.yaw), *self._gains, *self._limits, self._u, self._code,
+                     self.setup.position_dt, *self._state, slot, thrust, attitude, accel,
+                     f_hat, f_input)
+        return Command(thrust, attitude, accel, {"f_hat": f_hat, "f_input": f_input})

@@ -15,6 +15,8 @@ from quadmfc.contracts import Command, Measurement, Reference, Setup
 from quadmfc.controllers.common import (
     command,
     errors,
+    per_flight_rows,
+    setup_rows,
     thrust_for,
     tilt_factor,
     tilt_from_acceleration,
@@ -40,6 +42,12 @@ class PD:
         self.kd = np.array(params.kd)
         self.setup = setup
 
+    @classmethod
+    def compiled_twin(cls) -> type:
+        """The class the compiled engines fly for this one: :class:`CompiledPD` for the PD
+        itself, a subclass itself (PID has its own twin; a user's keeps its own update)."""
+        return CompiledPD if cls is PD else cls
+
     def reset(self, pos: np.ndarray, vel: np.ndarray, thrust: np.ndarray) -> None:
         pass
 
@@ -59,3 +67,23 @@ class PD:
         tilt = tilt_factor(meas)
         thrust = thrust_for(u[:, 2], tilt, s)
         return command(thrust, roll, pitch, ref.yaw, u_xy, tilt, s, diagnostics)
+
+
+class CompiledPD(PD):
+    """:class:`PD` with ``update`` compiled (:func:`quadmfc.controllers.kernels.pd_update`):
+    the same commands, bit for bit."""
+
+    def __init__(self, params: PDParams, setup: Setup):
+        super().__init__(params, setup)
+        from quadmfc.controllers import kernels
+
+        self._kernel = kernels.pd_update
+        self._rows = (per_flight_rows(self.kp, setup.n, 3), per_flight_rows(self.kd, setup.n, 3),
+                      *setup_rows(setup))
+
+    def update(self, meas: Measurement, ref: Reference) -> Command:
+        n = self.setup.n
+        thrust, attitude, accel = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
+        self._kernel(meas.pos, meas.vel, meas.euler, ref.pos, ref.vel, float(ref.yaw),
+                     *self._rows, thrust, attitude, accel)
+        return Command(thrust, attitude, accel)

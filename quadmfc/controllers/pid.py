@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadmfc.contracts import Command, Measurement, Reference, Setup
-from quadmfc.controllers.common import errors
+from quadmfc.controllers.common import errors, per_flight_rows, setup_rows
 from quadmfc.controllers.pd import PD, PDParams
 from quadmfc.flight.signals import XYZ, Signal
 from quadmfc.flight.vehicle import G
@@ -74,6 +74,11 @@ class PID(PD):
         self._limit = np.array(params.integral_limit_mps2)
         self._integral = np.zeros((setup.n, 3))
 
+    @classmethod
+    def compiled_twin(cls) -> type:
+        """:class:`CompiledPID` for the PID itself, a subclass itself (see PD's)."""
+        return CompiledPID if cls is PID else cls
+
     def reset(self, pos: np.ndarray, vel: np.ndarray, thrust: np.ndarray) -> None:
         self._integral[:] = 0.0
 
@@ -92,3 +97,25 @@ class PID(PD):
             cmd = self.command_for(pd - self._integral, meas, ref)
         return Command(cmd.thrust, cmd.attitude, cmd.acceleration,
                        {"integral": self._integral.copy()})
+
+
+class CompiledPID(PID):
+    """:class:`PID` with ``update`` compiled (:func:`quadmfc.controllers.kernels.pid_update`):
+    the same commands and integral, bit for bit (the integral advanced in place)."""
+
+    def __init__(self, params: PIDParams, setup: Setup):
+        super().__init__(params, setup)
+        from quadmfc.controllers import kernels
+
+        self._kernel = kernels.pid_update
+        n = setup.n
+        self._gains = tuple(per_flight_rows(x, n, 3)
+                            for x in (self.kp, self.kd, self._ki_dt, self._limit))
+        self._limits = setup_rows(setup)
+
+    def update(self, meas: Measurement, ref: Reference) -> Command:
+        n = self.setup.n
+        thrust, attitude, accel = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
+        self._kernel(meas.pos, meas.vel, meas.euler, ref.pos, ref.vel, float(ref.yaw),
+                     *self._gains, self._integral, *self._limits, thrust, attitude, accel)
+        return Command(thrust, attitude, accel, {"integral": self._integral.copy()})

@@ -51,6 +51,11 @@ def _clip(x, lo, hi):
     return _hi(_lo(x, lo), hi)
 
 
+# public names of the three above, for the position controllers' kernels
+# (quadmfc.controllers.kernels)
+maximum, minimum, clip = _lo, _hi, _clip
+
+
 @numba.njit(**_JIT, inline="always")
 def _error_quaternion(target, quat, i, out):
     """``out`` (4,) = conj(q_d) (x) q of row ``i``: quadmfc.flight.attitude.error_quaternion."""

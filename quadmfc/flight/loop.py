@@ -195,6 +195,8 @@ class Loop:
         entry = s.controller[controller]
         masses = np.array([f.payload.mass_kg for f in flights])
         cls = controllers.resolve(entry.kind)
+        if compiled and cls.__module__.startswith("quadmfc.") and hasattr(cls, "compiled_twin"):
+            cls = cls.compiled_twin()  # a built-in's compiled twin: the same commands
         if contract and entry.kind not in controllers.BUILTIN:
             ensure_contract(entry.kind)
         if contract:
