@@ -34,6 +34,9 @@ class Stages:
                          (plant.Plant, "step", PLANT), (controller_cls, "update", CONTROLLER),
                          (monitor.Monitor, "check", MONITOR), (loop_mod.Loop, "_sense", SENSE),
                          (loop_mod.Loop, "_command", TICK)]
+        twin = getattr(controller_cls, "compiled_twin", None)  # what the numba engines fly
+        if twin is not None and twin() is not controller_cls:
+            self._patches.append((twin(), "update", CONTROLLER))
         self._patches += [(c, "update", ATTITUDE)
                           for c in (AttitudeController, CompiledAttitudeController)]
         self._patches += [(c, "mix", ATTITUDE) for c in (Mixer, CompiledMixer)]

@@ -20,8 +20,15 @@ from quadmfc.contracts import Measurement, Reference, Setup  # noqa: E402
 from quadmfc.controllers.ipd import IPD, CompiledIPD, IPDParams  # noqa: E402
 from quadmfc.controllers.pd import PD, CompiledPD, PDParams  # noqa: E402
 from quadmfc.controllers.pid import PID, CompiledPID, PIDParams  # noqa: E402
-from quadmfc.flight import sim  # noqa: E402
-from quadmfc.flight.attitude import euler_from_quat  # noqa: E402
+from quadmfc.flight import (
+    kernels,  # noqa: E402
+    sim,  # noqa: E402
+)
+from quadmfc.flight.attitude import (  # noqa: E402
+    conjugate_product_matrix,
+    euler_from_quat,
+    quat_from_euler,
+)
 from quadmfc.flight.loop import Loop  # noqa: E402
 
 
@@ -130,3 +137,15 @@ def test_each_path_flies_its_class_and_a_subclass_its_own(engine, cls):
     assert type(loop._ctrl) is cls
     assert Mine.compiled_twin() is Mine
     assert PID.compiled_twin() is CompiledPID and CompiledPD.compiled_twin() is CompiledPD
+
+
+@pytest.mark.parametrize("n", [1, 37])
+def test_target_from_euler_is_the_numpy_target(n):
+    # the attitude loops' set_target on the compiled path (quadmfc.flight.kernels)
+    rng = np.random.default_rng(n)
+    euler = rng.uniform(-4.0, 4.0, (n, 3))
+    euler[0, 1] = np.nan if n > 1 else euler[0, 1]
+    want = conjugate_product_matrix(quat_from_euler(euler))
+    got = np.empty((n, 4, 4))
+    kernels.target_from_euler(euler, got)
+    assert close(got, want), "within 1e-15 but not bit for bit"

@@ -98,8 +98,13 @@ class CompiledLeeAttitude(LeeAttitude):
         from quadmfc.flight import kernels
 
         self._kernel = kernels.lee_torque
+        self._target_kernel = kernels.target_from_euler
+        self._target = np.ascontiguousarray(self._target)
         self._rows = tuple(np.ascontiguousarray(np.broadcast_to(x, (n, 3)), dtype=float)
                            for x in (self._minus_k_r, self._k_w, self._inertia))
+
+    def set_target(self, cmd: Command) -> None:
+        self._target_kernel(np.asarray(cmd.attitude, dtype=float), self._target)
 
     def update(self, quat: np.ndarray, rates: np.ndarray) -> np.ndarray:
         out = np.empty((len(quat), 3))

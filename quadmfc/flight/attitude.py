@@ -174,6 +174,7 @@ class CompiledAttitudeController(AttitudeController):
         from quadmfc.flight import kernels
 
         self._kernel = kernels.attitude_torque
+        self._target_kernel = kernels.target_from_euler
         self._target = np.ascontiguousarray(self._target)
         # the gains per flight, (n, 3) and (n,), as the kernel reads them
         self._rows = tuple(np.ascontiguousarray(np.broadcast_to(x, (n, *np.shape(x))),
@@ -184,7 +185,7 @@ class CompiledAttitudeController(AttitudeController):
 
     def set_target(self, cmd) -> None:
         # in place: :attr:`kernel_args` hands the kernel this very array
-        self._target[:] = conjugate_product_matrix(quat_from_euler(cmd.attitude))
+        self._target_kernel(np.asarray(cmd.attitude, dtype=float), self._target)
 
     @property
     def kernel_args(self) -> tuple:

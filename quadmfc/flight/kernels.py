@@ -9,7 +9,8 @@ compiled ``atan2`` differs from numpy's by an ulp now and then. No ``fastmath``:
 reorder the additions. Division follows numpy (``error_model='numpy'``: 0/0 is NaN, no raise).
 
 The twins: :func:`attitude_torque` is :meth:`quadmfc.flight.attitude.AttitudeController.update`,
-:func:`lee_torque` :meth:`quadmfc.controllers.lee.LeeAttitude.update`, :func:`mix` is
+:func:`lee_torque` :meth:`quadmfc.controllers.lee.LeeAttitude.update`,
+:func:`target_from_euler` their ``set_target``, :func:`mix` is
 :meth:`quadmfc.flight.mixer.Mixer.mix`, :func:`lag_constants` the motor lag's
 up/down choice of :meth:`quadmfc.flight.plant.Plant.step`, :func:`rotor_wrench`
 :meth:`quadmfc.world.forces.aero.AirDrag.rotor_wrench`; :func:`attitude_tick` is the two
@@ -64,6 +65,37 @@ def _error_quaternion(target, quat, i, out):
         for c in range(1, 4):
             acc += target[i, r, c] * quat[i, c]
         out[r] = acc
+
+
+_HALF_SIN = -0.5 * math.pi  # quat_from_euler's shift: cos(x - pi/2) stands for sin(x)
+# quat_from_euler's q = P[a] + sign P[b] over the products P[4 r + 2 p + y] of the half-angle
+# cosines and sines (0 cos, 1 sin); conjugate_product_matrix's M[i, j] = sign q[index]
+_P_A, _P_B, _P_SIGN = (0, 4, 2, 1), (7, 3, 5, 6), (1.0, -1.0, 1.0, -1.0)
+_CONJ_INDEX = ((0, 1, 2, 3), (1, 0, 3, 2), (2, 3, 0, 1), (3, 2, 1, 0))
+_CONJ_SIGN = ((1.0, 1.0, 1.0, 1.0), (-1.0, 1.0, 1.0, -1.0), (-1.0, -1.0, 1.0, 1.0),
+              (-1.0, 1.0, -1.0, 1.0))
+
+
+@numba.njit(**_JIT)
+def target_from_euler(euler, out):
+    """``out`` (n, 4, 4) = conjugate_product_matrix(quat_from_euler(``euler``)) of the desired
+    ZYX angles (n, 3) rad (quadmfc.flight.attitude: the attitude loops' ``set_target``)."""
+    half = np.empty(6)
+    prod = np.empty(8)
+    q = np.empty(4)
+    for i in range(euler.shape[0]):
+        for a in range(3):
+            half[2 * a] = math.cos(0.5 * euler[i, a] + 0.0)
+            half[2 * a + 1] = math.cos(0.5 * euler[i, a] + _HALF_SIN)
+        for r in range(2):
+            for p in range(2):
+                for y in range(2):
+                    prod[4 * r + 2 * p + y] = half[r] * half[2 + p] * half[4 + y]
+        for c in range(4):
+            q[c] = prod[_P_A[c]] + prod[_P_B[c]] * _P_SIGN[c]
+        for r in range(4):
+            for c in range(4):
+                out[i, r, c] = q[_CONJ_INDEX[r][c]] * _CONJ_SIGN[r][c]
 
 
 @numba.njit(**_JIT)
