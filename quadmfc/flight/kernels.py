@@ -52,6 +52,40 @@ def _clip(x, lo, hi):
     return _hi(_lo(x, lo), hi)
 
 
+@numba.njit(**_JIT)
+def log_state(k, qpos, qvel, qacc, rotor, force, pos, vel, quat, omega, acc, rotor_log,
+              force_log):
+    """Tick ``k``'s truth into the flight log's (n, K, ...) arrays, as Loop._sense copies it:
+    position, velocity (m, m/s world), quaternion (w x y z) and body rates (rad/s) from the
+    batch's ``qpos`` (n, 7) and ``qvel`` (n, 6), acceleration from ``qacc``, the rotor thrusts
+    ``rotor`` (n, 4) N and the specific ``force`` (n, 3) m/s^2 body."""
+    for i in range(qpos.shape[0]):
+        for c in range(3):
+            pos[i, k, c] = qpos[i, c]
+            vel[i, k, c] = qvel[i, c]
+            omega[i, k, c] = qvel[i, 3 + c]
+            acc[i, k, c] = qacc[i, c]
+            force_log[i, k, c] = force[i, c]
+        for c in range(4):
+            quat[i, k, c] = qpos[i, 3 + c]
+            rotor_log[i, k, c] = rotor[i, c]
+
+
+@numba.njit(**_JIT)
+def log_measured(k, pos, vel, quat, euler, omega, force, pos_log, vel_log, quat_log,
+                 euler_log, omega_log, force_log):
+    """Tick ``k``'s measurement (each (n, 3), ``quat`` (n, 4)) into the log's meas_* arrays."""
+    for i in range(pos.shape[0]):
+        for c in range(3):
+            pos_log[i, k, c] = pos[i, c]
+            vel_log[i, k, c] = vel[i, c]
+            euler_log[i, k, c] = euler[i, c]
+            omega_log[i, k, c] = omega[i, c]
+            force_log[i, k, c] = force[i, c]
+        for c in range(4):
+            quat_log[i, k, c] = quat[i, c]
+
+
 # public names of the three above, for the position controllers' kernels
 # (quadmfc.controllers.kernels)
 maximum, minimum, clip = _lo, _hi, _clip

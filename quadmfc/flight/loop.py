@@ -286,6 +286,15 @@ class Loop:
         self._samplers = [m for m in plant.forces if signals_of(type(m))]
         self._effect_samplers = [e for e in (*self._effects, *self._att_effects)
                                  if signals_of(type(e))]
+        self._log_copies = None  # _sense's copies into the log, compiled on the numba engines
+        if compiled:
+            from quadmfc.flight import kernels
+
+            self._log_copies = (
+                kernels.log_state, tuple(d[name] for name in (
+                    "pos", "vel", "quat", "omega", "acc", "rotor_thrust", "specific_force")),
+                kernels.log_measured, tuple(d[f"meas_{name}"] for name in (
+                    "pos", "vel", "quat", "euler", "omega", "specific_force")))
         self._sat_now = np.zeros(n, dtype=bool)
         self._ids = None  # all flights, until some end
         self._k, self._j = 0, 0  # the position tick flown next, the attitude tick in it
@@ -432,13 +441,17 @@ class Loop:
         """Stages 1 and 2 of tick k: the truth at t_k into the log, and what the controllers
         measure (the attitude-rate sample of t_k, then the rest)."""
         k, d, plant, qpos, qvel = self._k, self._d, self._plant, self._qpos, self._qvel
-        d["pos"][:, k], d["vel"][:, k] = qpos[:, 0:3], qvel[:, 0:3]
-        quat_log = d["quat"]
-        quat_log[:, k], d["omega"][:, k] = qpos[:, 3:7], qvel[:, 3:6]
+        quat_log, copies = d["quat"], self._log_copies
+        if copies is not None:  # the numba engines: one compiled call for the copies
+            copies[0](k, qpos, qvel, plant.qacc, plant.rotor_thrust(), plant.specific_force,
+                      *copies[1])
+        else:
+            d["pos"][:, k], d["vel"][:, k] = qpos[:, 0:3], qvel[:, 0:3]
+            quat_log[:, k], d["omega"][:, k] = qpos[:, 3:7], qvel[:, 3:6]
+            d["acc"][:, k] = plant.qacc[:, 0:3]
+            d["rotor_thrust"][:, k] = plant.rotor_thrust()
+            d["specific_force"][:, k] = plant.specific_force
         d["euler"][:, k] = euler_from_quat(quat_log[:, k])
-        d["acc"][:, k] = plant.qacc[:, 0:3]
-        d["rotor_thrust"][:, k] = plant.rotor_thrust()
-        d["specific_force"][:, k] = plant.specific_force
         ro_pos, ro_vel, ro_quat, ro_euler, ro_omega, ro_force = self._ro
         quat, rates = ro_quat[:, k], ro_omega[:, k]
         att_effects = self._att_effects
@@ -450,14 +463,20 @@ class Loop:
             meas_euler = ro_euler[:, k]
         meas = controllers.Measurement(float(self._time[k]), ro_pos[:, k], ro_vel[:, k],
                                        meas_euler, quat, rates, ro_force)
+        logged = False
         if self._effects or att_effects:
             for effect in self._effects:
                 meas = effect.apply(k, meas)
             meas = _frozen(meas)
-        d["meas_pos"][:, k], d["meas_vel"][:, k] = meas.pos, meas.vel
-        d["meas_quat"][:, k], d["meas_euler"][:, k] = meas.quat, meas.euler
-        d["meas_omega"][:, k] = meas.omega
-        d["meas_specific_force"][:, k] = meas.specific_force
+        elif copies is not None:  # the log's own arrays, of known shapes
+            copies[2](k, meas.pos, meas.vel, meas.quat, meas.euler, meas.omega,
+                      meas.specific_force, *copies[3])
+            logged = True
+        if not logged:
+            d["meas_pos"][:, k], d["meas_vel"][:, k] = meas.pos, meas.vel
+            d["meas_quat"][:, k], d["meas_euler"][:, k] = meas.quat, meas.euler
+            d["meas_omega"][:, k] = meas.omega
+            d["meas_specific_force"][:, k] = meas.specific_force
         for effect in self._effect_samplers:
             for name, value in effect.sample(float(self._time[k])).items():
                 d[name][:, k] = value
