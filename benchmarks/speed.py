@@ -21,6 +21,12 @@ drag costs.
    of the same model, batch size and steps measured in the same run.
 4. Scaling: closed-loop drone-seconds per second against the batch size (1 to 10000) and the
    number of threads, on 2 s ``hover`` flights.
+The bare references start in the air (the hover keyframe); each figure also has a bare
+reference that starts as our flights do (``bare from the floor``: the same settle of
+``plant.SETTLE_S`` on the floor, rotors off, then a take-off at 1.05x the hover thrust), whose
+contacts cost about twice a free step while the vehicle sits, and the hover batch says what
+building the loop (that settle included) costs. Then floor contacts switched off in the air
+(issue 16's cheap physics option): its saving, and whether the states stay bit for bit.
 Both also say how much of the closed loop's own wall time was spent inside ``Batch.step``
 (physics of exactly the states flown, take-off contacts included): the rest is quadmfc's
 Python.
@@ -37,6 +43,7 @@ empty numba cache; the last lines compare each ratio with the issue's target.
 
 import argparse
 import contextlib
+import copy
 import dataclasses
 import io
 import os
@@ -49,13 +56,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
 import stages  # noqa: E402
 from mujoco import batch as mjbatch  # noqa: E402
 
 from quadmfc import scenario  # noqa: E402
 from quadmfc.flight import sim  # noqa: E402
 from quadmfc.flight.engine import CALLBACK, ENGINES  # noqa: E402
-from quadmfc.flight.vehicle import build_model  # noqa: E402
+from quadmfc.flight.loop import Loop  # noqa: E402
+from quadmfc.flight.plant import SETTLE_S  # noqa: E402
+from quadmfc.flight.vehicle import G, Vehicle, build_model  # noqa: E402
 from scripts import readme  # noqa: E402
 
 NO_DRAG = "aero.rotor_drag=false"
@@ -122,12 +132,22 @@ def single(quick: bool, repeat: int) -> None:
         mujoco.mj_resetDataKeyframe(model, d, key)
         mujoco.mj_step(model, d, nstep=steps)
 
+    def bare_floor() -> None:
+        d = mujoco.MjData(model)
+        mujoco.mj_resetData(model, d)
+        mujoco.mj_step(model, d, nstep=settle_steps(model))
+        d.ctrl[:] = TAKE_OFF * hover_thrust(model)
+        mujoco.mj_step(model, d, nstep=steps)
+
     dry = scenario.load("square", [*(["duration_s=10"] if quick else []), NO_DRAG])
-    py, c = medians([bare_python, bare_c], repeat)
+    py, c, floor = medians([bare_python, bare_c, bare_floor], repeat)
     print(f"square, iPD, 1 flight, {s.duration_s:g} s = {steps} physics steps, no recording; "
           f"CPU times, medians of {repeat} rounds")
     print(f"  bare mj_step, Python {py * 1e3:8.1f} ms   ({py / steps * 1e6:.2f} us/step)")
     print(f"  bare mj_step, C      {c * 1e3:8.1f} ms   ({c / steps * 1e6:.2f} us/step)")
+    print(f"  bare from the floor  {floor * 1e3:8.1f} ms   (C, our start: {SETTLE_S:g} s on the "
+          f"floor rotors off, then {TAKE_OFF:g}x the hover thrust; ratio to bare C "
+          f"{floor / c:.2f})")
     for engine in PATHS:
         flew = sim.fly(s, "ipd", engine=engine).engine
         assert flew == engine, f"square asked {engine}, flew {flew}"  # no silent fallback
@@ -140,6 +160,8 @@ def single(quick: bool, repeat: int) -> None:
               f"{no_drag / bare_dry:5.2f}   drag costs "
               f"{fly / bare - no_drag / bare_dry:+.2f} x bare")
         TARGETS.append((f"square, iPD, {engine}: flight / bare mj_step", fly / bare, 3.0))
+        TARGETS.append((f"square, iPD, {engine}: flight / bare from the floor",
+                        fly / bare * c / floor, 3.0))
         if engine != "numpy":
             TARGETS.append((f"square, iPD, {engine}: drag's share of the flight",
                             fly / bare / (no_drag / bare_dry) - 1, 0.05))
@@ -154,6 +176,26 @@ def single(quick: bool, repeat: int) -> None:
         if engine != "numpy":
             TARGETS.append((f"square, iPD, {engine}: monitor + log copies, share of the flight",
                             share[stages.MONITOR] + share[stages.SENSE], 0.10))
+
+
+TAKE_OFF = 1.05  # the bare take-off's rotor thrust, times the hover thrust
+
+
+def hover_thrust(model) -> float:
+    """The rotor thrust (N) that holds the bare vehicle's weight."""
+    return Vehicle.from_model(model).mass_kg * G / 4.0
+
+
+def settle_steps(model) -> int:
+    """Physics steps of the settle our floor starts make (quadmfc.flight.plant: on the floor,
+    rotors off: what a reset MjData is at)."""
+    return int(round(SETTLE_S / model.opt.timestep))
+
+
+def cpu(fn) -> float:
+    t0 = time.process_time()
+    fn()
+    return time.process_time() - t0
 
 
 def medians(fns, repeat: int) -> list[float]:
@@ -211,15 +253,30 @@ def batch(quick: bool, repeat: int, n: int) -> None:
         for _ in range(steps // nstep):
             b.step(nstep=nstep)
 
+    def bare_floor() -> None:
+        # like ours: the floor start settled, then a take-off
+        b = mjbatch.Batch(model, n, nthread=threads)
+        b.reset()
+        b.step(nstep=settle_steps(model))
+        b.bind("ctrl")[:] = TAKE_OFF * hover_thrust(model)
+        b.step(nstep=steps)
+
     dry = dataclasses.replace(scenario.load("hover", [*(["duration_s=2"] if quick else []),
                                                       NO_DRAG]), disturbance=())
     drone_s = n * s.duration_s
     print(f"hover, iPD, {n} flights in one Batch on {threads} threads, {s.duration_s:g} s each;"
           f" CPU times, medians of {repeat} rounds")
-    one, sub = medians([lambda: bare(steps), lambda: bare(s.rates.substeps)], repeat)
+    one, sub, floor = medians([lambda: bare(steps), lambda: bare(s.rates.substeps),
+                               bare_floor], repeat)
     print(f"  bare Batch, 1 call   {one:8.2f} s   {drone_s / one:9.0f} drone-s/s")
     print(f"  bare Batch, {s.rates.substeps} steps/call {sub:6.2f} s   "
           f"{drone_s / sub:9.0f} drone-s/s")
+    print(f"  bare from the floor  {floor:8.2f} s   (1 call after the settle, our start; "
+          f"ratio to bare 1 call {floor / one:.2f})")
+    build = statistics.median(cpu(lambda: Loop(s, "ipd", n=n, nthread=threads))
+                              for _ in range(repeat))
+    print(f"  building the loop    {build:8.2f} s   (its {SETTLE_S:g} s settle on the floor "
+          "included; part of every closed-loop figure below)")
     for engine in PATHS:
         flew = sim.fly(s, "ipd", n=2, engine=engine).engine
         assert flew == engine, f"hover asked {engine}, flew {flew}"
@@ -233,12 +290,46 @@ def batch(quick: bool, repeat: int, n: int) -> None:
               f"   drag costs {fly / bare_one - no_drag / bare_dry:+.2f} x bare")
         TARGETS.append((f"hover x {n}, iPD, {engine}: batch / bare Batch.step",
                         fly / bare_one, 1.15))
+        TARGETS.append((f"hover x {n}, iPD, {engine}: batch / bare from the floor",
+                        fly / bare_one * one / floor, 1.15))
         if engine != "numpy":
             TARGETS.append((f"hover x {n}, {engine}: drag's share",
                             fly / bare_one / (no_drag / bare_dry) - 1, 0.05))
     total, stepping = inside_step(lambda: sim.fly(s, "ipd", n=n))
     print(f"  of the closed loop's {total:.2f} s, {stepping:.2f} s inside Batch.step:"
           f" loop / stepping = {total / stepping:.2f}")
+
+
+def contacts(repeat: int, n: int) -> None:
+    """Issue 16's cheap physics option: floor contacts off once every flight is in the air, far
+    from the floor. A Batch copies its model (setting ``b.model.opt`` afterwards changes
+    nothing), so the option needs a model built without contacts; measured here in the air,
+    where no contact is active, with the states compared bit for bit."""
+    model = build_model(scenario.load("hover").rates.sim_dt)
+    off = copy.deepcopy(model)
+    off.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    key, steps, threads = model.key("hover").id, 2000, os.cpu_count() or 1
+    states = {}
+
+    def one(m) -> None:
+        d = mujoco.MjData(m)
+        mujoco.mj_resetDataKeyframe(m, d, key)
+        mujoco.mj_step(m, d, nstep=steps)
+        states[id(m), 1] = np.concatenate([d.qpos, d.qvel])
+
+    def many(m) -> None:
+        b = mjbatch.Batch(m, n, nthread=threads)
+        b.reset(keyframe=key)
+        b.step(nstep=steps)
+        states[id(m), n] = np.concatenate([b.bind("qpos"), b.bind("qvel")], axis=1)
+
+    on1, off1, on_n, off_n = medians([lambda: one(model), lambda: one(off),
+                                      lambda: many(model), lambda: many(off)], repeat)
+    same = all(np.array_equal(states[id(model), k], states[id(off), k]) for k in (1, n))
+    print(f"floor contacts off in the air ({steps} steps from the hover keyframe; states "
+          f"{'bit for bit the same' if same else 'DIFFERENT'}): one mj_step "
+          f"{on1 / steps * 1e6:.2f} -> {off1 / steps * 1e6:.2f} us/step, a Batch of {n} "
+          f"{on_n:.2f} -> {off_n:.2f} s")
 
 
 def sweep_figures(flights: int) -> None:
@@ -320,6 +411,7 @@ def main() -> None:
             compile_cost()
         single(a.quick, a.repeat)
         batch(a.quick, a.repeat if a.quick else 1, a.flights)
+        contacts(a.repeat, a.flights)
         flights = a.sweep_flights if a.sweep_flights is not None else (
             100 if a.quick else 10000)
         if flights:
