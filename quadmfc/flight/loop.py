@@ -195,8 +195,10 @@ class Loop:
         entry = s.controller[controller]
         masses = np.array([f.payload.mass_kg for f in flights])
         cls = controllers.resolve(entry.kind)
+        twin = cls
         if compiled and cls.__module__.startswith("quadmfc.") and hasattr(cls, "compiled_twin"):
-            cls = cls.compiled_twin()  # a built-in's compiled twin: the same commands
+            twin = cls.compiled_twin()  # a built-in's compiled twin: the same commands
+        cls, shaped = twin, twin is not cls
         if contract and entry.kind not in controllers.BUILTIN:
             ensure_contract(entry.kind)
         if contract:
@@ -280,6 +282,9 @@ class Loop:
                           for a in (traj.pos, traj.vel, traj.acc, traj.jerk, traj.snap))
         diagnostics = getattr(ctrl, "DIAGNOSTICS", ())
         self._check = controllers.CommandCheck(n, diagnostics)
+        # a built-in's compiled twin allocates its command's arrays in their shapes itself:
+        # only their finiteness is checked per tick
+        self._shaped = shaped
         self._given_check = controllers.CommandCheck(n)
         self._diagnostics = [sig.name for sig in diagnostics]
         # what declares signals gives them (sample(t)); the effects' once the tick is measured
@@ -558,7 +563,7 @@ class Loop:
             check = self._check
             try:
                 cmd = self._ctrl.update(meas, self._reference_at(k))
-                problem = check.shape(cmd)
+                problem = None if self._shaped else check.shape(cmd)
             except controllers.CONTAINED as err:
                 problem = f"{controllers.error_summary(err)} in update"
             if problem is not None:
