@@ -27,7 +27,8 @@ from quadmfc.outputs import metrics  # noqa: E402
 from quadmfc.schema import ConfigError  # noqa: E402
 
 SHORT = ["duration_s=0.6"]
-# what the callback cannot fly: Lee's own attitude law, a wind, prescribed pulses, rotor faults
+# what the callback cannot fly: a wind, prescribed pulses, rotor faults (Lee's own attitude law
+# it flies)
 NOT_IN_CALLBACK = {"gust", "wind", "hover", "motor-fault", "crazyflie-hover",
                    "crazyflie-motor-fault"}
 
@@ -44,7 +45,7 @@ def same_flights(a, b) -> None:
 def test_the_callback_flies_the_numpy_flights(name, controller):
     s = scenario.load(name, SHORT)
     got, want = sim.fly(s, controller, engine=CALLBACK), sim.fly(s, controller, engine="numpy")
-    flew = "numba" if controller == "lee" or name in NOT_IN_CALLBACK else CALLBACK
+    flew = "numba" if name in NOT_IN_CALLBACK else CALLBACK
     assert got.engine == flew
     same_flights(got, want)
     assert str(metrics.compute(got, 0)) == str(metrics.compute(want, 0))

@@ -103,6 +103,12 @@ class CompiledLeeAttitude(LeeAttitude):
         self._rows = tuple(np.ascontiguousarray(np.broadcast_to(x, (n, 3)), dtype=float)
                            for x in (self._minus_k_r, self._k_w, self._inertia))
 
+    @property
+    def kernel_args(self) -> tuple:
+        """What :func:`quadmfc.flight.kernels.lee_torque` reads after quat and rates: the
+        target (written in place by ``set_target``) and the gains per flight."""
+        return (self._target, *self._rows)
+
     def set_target(self, cmd: Command) -> None:
         self._target_kernel(np.asarray(cmd.attitude, dtype=float), self._target)
 

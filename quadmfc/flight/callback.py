@@ -1,7 +1,8 @@
 """The attitude period inside MuJoCo's step: the compiled attitude tick as ``mjcb_control``.
 
 ``QUADMFC_ENGINE=numba-callback`` (or ``engine="numba-callback"``) asks for it; a loop flies it
-when every per-attitude-tick stage is a compiled built-in: the built-in attitude loop and mixer
+when every per-attitude-tick stage is a compiled built-in: the built-in attitude loop (or Lee's
+own law, :func:`~quadmfc.flight.kernels.lee_tick`) and the mixer
 (:func:`quadmfc.flight.engine.attitude_tick`), the motor lag's up/down choice, nominal rotors (no
 ``[[motor_fault]]``, no gain other than 1), no attitude-rate sensor effect and, as the only force
 model, the scenario's RotorS rotor drag in still air without body drag. Otherwise it flies the
@@ -13,10 +14,11 @@ this batch's slot, sets each flight's step counter to 0 and calls ``Batch.step(i
 ``nstep`` = physics steps per position period. MuJoCo calls the callback at each physics step
 (before the actuation stage, on the Batch's worker threads, without the GIL); at every
 ``substeps``-th step it runs, for that flight's row only, the very kernels of the ``numba`` path:
-:func:`~quadmfc.flight.kernels.attitude_tick` (its thrusts written into ``ctrl``, its saturation
-or-ed into the slot's buffer), the lag's constants written into the flight's expanded
-``actuator_dynprm``, and (every ``hold`` ticks) :func:`~quadmfc.flight.kernels.rotor_wrench`
-into ``xfrc_applied``, its force added to the plant's N s sum as :meth:`Plant.step` adds it. So
+:func:`~quadmfc.flight.kernels.attitude_tick` or ``lee_tick`` (its thrusts written into
+``ctrl``, its saturation or-ed into the slot's buffer), the lag's constants written into the
+flight's expanded ``actuator_dynprm``, and (every ``hold`` ticks)
+:func:`~quadmfc.flight.kernels.rotor_wrench` into ``xfrc_applied``, its force added to the
+plant's N s sum as :meth:`Plant.step` adds it. So
 the same numbers are computed from the same state in the same order: the flights are those of
 the ``numba`` path (hence of ``numpy``) bit for bit (``tests/test_numba_callback.py``).
 
@@ -45,9 +47,11 @@ import numpy as np
 from numba import types
 from numba.extending import intrinsic
 
+from quadmfc.controllers.lee import CompiledLeeAttitude
 from quadmfc.flight import kernels
 from quadmfc.flight.engine import CALLBACK as NAME
 from quadmfc.flight.engine import CALLBACK_USERDATA
+from quadmfc.flight.mixer import CompiledMixer
 
 NUSERDATA = CALLBACK_USERDATA  # key, slot, row, step counter in the period (-1: idle)
 MAX_SLOTS = 256  # loops flying on this path at once in one process
@@ -55,9 +59,10 @@ MAX_SLOTS = 256  # loops flying on this path at once in one process
 # the slot table: per slot, the addresses of its arrays and its sizes (int64), and its floats
 (I_TARGET, I_KRATE, I_MKANGLE, I_MAXRATE, I_KIDT, I_ILIMIT, I_INTEGRAL, I_COLL, I_TORQ, I_TMAX,
  I_TAUUP, I_TAUDN, I_THRUST, I_SAT, I_MAP, I_FSUM, I_HELD, I_N, I_SUB, I_TOTAL, I_USEINT,
- I_DRAG, I_HOLD, I_BODY) = range(24)
+ I_DRAG, I_HOLD, I_BODY, I_LEE, I_LEE_KR, I_LEE_KW, I_LEE_J) = range(28)
+NINTS = 28  # I_LEE: Lee's own attitude law (its -k_R, k_w, inertia) instead of the PID
 F_KEY, F_TK, F_CTRLDT, F_TICKS, F_DTTICK = range(5)
-_INTS = np.zeros((MAX_SLOTS, 24), dtype=np.int64)
+_INTS = np.zeros((MAX_SLOTS, NINTS), dtype=np.int64)
 _FLOATS = np.zeros((MAX_SLOTS, 5))
 _free = list(range(MAX_SLOTS))[::-1]
 _lock = threading.Lock()
@@ -145,7 +150,8 @@ def _compile(off: dict[str, int]):
     nslot, ndyn = MAX_SLOTS, mujoco.mjNDYN
     from quadmfc.world.forces.aero import QUAT_TO_R
     quat_to_r = np.ascontiguousarray(QUAT_TO_R)
-    attitude_tick, rotor_wrench = kernels.attitude_tick, kernels.rotor_wrench
+    attitude_tick, lee_tick = kernels.attitude_tick, kernels.lee_tick
+    rotor_wrench = kernels.rotor_wrench
 
     @numba.cfunc(types.void(types.intp, types.intp), nopython=True, error_model="numpy")
     def control(m, d):
@@ -159,7 +165,7 @@ def _compile(off: dict[str, int]):
         floats = numba.carray(_f64(floats_at), (nslot, 5))
         if user[0] == 0.0 or floats[slot, F_KEY] != user[0]:  # a free slot's key is 0
             return
-        t = numba.carray(_i64(ints_at), (nslot, 24))[slot]
+        t = numba.carray(_i64(ints_at), (nslot, NINTS))[slot]
         count, n, sub = int(user[3]), t[I_N], t[I_SUB]
         user[3] = count + 1.0 if count + 1 < t[I_TOTAL] else -1.0
         if count % sub:
@@ -171,19 +177,26 @@ def _compile(off: dict[str, int]):
         ctrl = numba.carray(_f64(words[o_ctrl]), (1, 4))
         quat, rates = qpos[:, 3:7], qvel[:, 3:6]
         r = slice(row, row + 1)
-        attitude_tick(
-            quat, rates, numba.carray(_f64(t[I_THRUST]), (n,))[r],
-            numba.carray(_u8(t[I_SAT]), (n,))[r], ctrl,
-            numba.carray(_f64(t[I_TARGET]), (n, 4, 4))[r],
-            numba.carray(_f64(t[I_KRATE]), (n, 3))[r],
-            numba.carray(_f64(t[I_MKANGLE]), (n, 3))[r],
-            numba.carray(_f64(t[I_MAXRATE]), (n,))[r],
-            numba.carray(_f64(t[I_KIDT]), (n, 3))[r],
-            numba.carray(_f64(t[I_ILIMIT]), (n, 3))[r],
-            numba.carray(_f64(t[I_INTEGRAL]), (n, 3))[r], t[I_USEINT] != 0,
-            numba.carray(_f64(t[I_COLL]), (n, 4))[r],
-            numba.carray(_f64(t[I_TORQ]), (n, 3, 4))[r],
-            numba.carray(_f64(t[I_TMAX]), (n, 4))[r])
+        thrust = numba.carray(_f64(t[I_THRUST]), (n,))[r]
+        sat = numba.carray(_u8(t[I_SAT]), (n,))[r]
+        target = numba.carray(_f64(t[I_TARGET]), (n, 4, 4))[r]
+        coll = numba.carray(_f64(t[I_COLL]), (n, 4))[r]
+        torq = numba.carray(_f64(t[I_TORQ]), (n, 3, 4))[r]
+        tmax = numba.carray(_f64(t[I_TMAX]), (n, 4))[r]
+        if t[I_LEE]:
+            lee_tick(quat, rates, thrust, sat, ctrl, target,
+                     numba.carray(_f64(t[I_LEE_KR]), (n, 3))[r],
+                     numba.carray(_f64(t[I_LEE_KW]), (n, 3))[r],
+                     numba.carray(_f64(t[I_LEE_J]), (n, 3))[r], coll, torq, tmax)
+        else:
+            attitude_tick(quat, rates, thrust, sat, ctrl, target,
+                          numba.carray(_f64(t[I_KRATE]), (n, 3))[r],
+                          numba.carray(_f64(t[I_MKANGLE]), (n, 3))[r],
+                          numba.carray(_f64(t[I_MAXRATE]), (n,))[r],
+                          numba.carray(_f64(t[I_KIDT]), (n, 3))[r],
+                          numba.carray(_f64(t[I_ILIMIT]), (n, 3))[r],
+                          numba.carray(_f64(t[I_INTEGRAL]), (n, 3))[r], t[I_USEINT] != 0,
+                          coll, torq, tmax)
         # the motor lag's constant per rotor, chosen at the tick's start as Plant.step does
         dyn = numba.carray(_f64(numba.carray(_i64(m), (o_dyn + 1,))[o_dyn]), (4 * ndyn,))
         up = numba.carray(_f64(t[I_TAUUP]), (n, 4))
@@ -246,15 +259,20 @@ class Period:
         self.thrust = np.zeros(n)  # the period's command thrust, N
         self.saturated = np.zeros(n, dtype=np.uint8)  # a tick of the period saturated
         self._held = np.zeros((n, 2, 3))  # the drag's held force and torque, world
-        target, k_rate, minus_k_angle, max_rate, ki_dt, i_limit, integral, use_integral = (
-            att.kernel_args)
         collective, torques, tmax = mixer.kernel_args
         tau_up, tau_down = plant.lag_constants
-        arrays = {I_TARGET: target, I_KRATE: k_rate, I_MKANGLE: minus_k_angle,
-                  I_MAXRATE: max_rate, I_KIDT: ki_dt, I_ILIMIT: i_limit, I_INTEGRAL: integral,
-                  I_COLL: collective, I_TORQ: torques, I_TMAX: tmax, I_TAUUP: tau_up,
+        arrays = {I_COLL: collective, I_TORQ: torques, I_TMAX: tmax, I_TAUUP: tau_up,
                   I_TAUDN: tau_down, I_THRUST: self.thrust, I_SAT: self.saturated,
                   I_FSUM: plant.force_sum, I_HELD: self._held}
+        lee = type(att) is CompiledLeeAttitude
+        use_integral = False
+        if lee:  # Lee's own law: its target and gains (CompiledLeeAttitude.kernel_args)
+            arrays.update(zip((I_TARGET, I_LEE_KR, I_LEE_KW, I_LEE_J), att.kernel_args,
+                              strict=True))
+        else:
+            *pid, use_integral = att.kernel_args
+            arrays.update(zip((I_TARGET, I_KRATE, I_MKANGLE, I_MAXRATE, I_KIDT, I_ILIMIT,
+                               I_INTEGRAL), pid, strict=True))
         if drag is not None:
             arrays[I_MAP] = drag.drag_map
         for a in arrays.values():  # the callback reads them as C arrays of float64 rows
@@ -272,6 +290,7 @@ class Period:
         ints[I_N], ints[I_SUB], ints[I_TOTAL] = n, plant.substeps, steps_per_period
         ints[I_USEINT], ints[I_DRAG] = int(bool(use_integral)), drag is not None
         ints[I_HOLD] = 1 if drag is None else drag.hold
+        ints[I_LEE] = lee
         ints[I_BODY] = plant.body_id
         floats[F_CTRLDT] = ctrl_dt
         floats[F_TICKS] = ctrl_dt if drag is None else drag.tick_s
@@ -318,7 +337,8 @@ def attach(plant, att, mixer, fused, att_effects, steps_per_period: int,
     is not a compiled built-in (the numba path then flies) or the hook cannot be installed."""
     from quadmfc.world.forces.aero import AirDrag
 
-    if fused is None or att_effects or not plant.rotors.nominal_gain:
+    own = type(att) is CompiledLeeAttitude and isinstance(mixer, CompiledMixer)
+    if (fused is None and not own) or att_effects or not plant.rotors.nominal_gain:
         return None
     if plant.batch.model.nuserdata != NUSERDATA:
         return None

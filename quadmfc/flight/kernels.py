@@ -286,18 +286,34 @@ def rotor_wrench(act, quat, air, rates, drag_map, quat_to_r, out):
 
 
 
+@numba.njit(**_JIT, inline="always")
+def _mix_into(thrust, torque, collective, torques, tmax, thrusts, saturated):
+    """:func:`mix` into ``thrusts``, ``saturated`` (n,) or-ed with the rows it limited."""
+    n = thrust.shape[0]
+    sat = np.empty(n, dtype=np.bool_)
+    anysat = mix(thrust, torque, collective, torques, tmax, thrusts, sat)
+    for i in range(n):
+        saturated[i] = saturated[i] or sat[i]
+    return anysat
+
+
 @numba.njit(**_JIT)
 def attitude_tick(quat, rates, thrust, saturated, thrusts, target, k_rate, minus_k_angle,
                   max_rate, ki_dt, i_limit, integral, use_integral, collective, torques, tmax):
     """One attitude tick, compiled: :func:`attitude_torque` then :func:`mix` into ``thrusts``
     (n, 4) N (what the plant's step is then given); ``saturated`` (n,) is or-ed with the rows
     the mixer limited. Returns whether any was."""
-    n = quat.shape[0]
-    torque = np.empty((n, 3))
+    torque = np.empty((quat.shape[0], 3))
     attitude_torque(target, quat, rates, k_rate, minus_k_angle, max_rate, ki_dt, i_limit,
                     integral, use_integral, torque)
-    sat = np.empty(n, dtype=np.bool_)
-    anysat = mix(thrust, torque, collective, torques, tmax, thrusts, sat)
-    for i in range(n):
-        saturated[i] = saturated[i] or sat[i]
-    return anysat
+    return _mix_into(thrust, torque, collective, torques, tmax, thrusts, saturated)
+
+
+@numba.njit(**_JIT)
+def lee_tick(quat, rates, thrust, saturated, thrusts, target, minus_k_r, k_w, inertia,
+             collective, torques, tmax):
+    """One attitude tick of Lee's own law, compiled: :func:`lee_torque` then :func:`mix`, as
+    :func:`attitude_tick` (the control callback's tick for Lee's controller)."""
+    torque = np.empty((quat.shape[0], 3))
+    lee_torque(target, quat, rates, minus_k_r, k_w, inertia, torque)
+    return _mix_into(thrust, torque, collective, torques, tmax, thrusts, saturated)
