@@ -3,7 +3,9 @@ numpy updates on random inputs: within 1e-15 of the twin and in fact bit for bit
 the diagnostics and the state they carry to the next tick, over a few ticks; batches of 1 and of
 37 flights with per-flight gains and limits, saturating and NaN rows included. Then whole short
 flights on the numba path with the estimators no bundled scenario flies (the bundled ones are
-tests/test_numba_path.py's), and which class each path flies."""
+tests/test_numba_path.py's), and which class each path flies. Last, the two attitude-rate
+kernels added with them (quadmfc.flight.kernels): the attitude loops' set_target and the
+callback's tick of Lee's own law."""
 
 from dataclasses import replace
 
@@ -16,8 +18,9 @@ from test_numba_kernels import close, quats  # noqa: E402
 from test_numba_path import same_flights  # noqa: E402
 
 from quadmfc import scenario  # noqa: E402
-from quadmfc.contracts import Measurement, Reference, Setup  # noqa: E402
+from quadmfc.contracts import Command, Measurement, Reference, Setup  # noqa: E402
 from quadmfc.controllers.ipd import IPD, CompiledIPD, IPDParams  # noqa: E402
+from quadmfc.controllers.lee import CompiledLeeAttitude, LeeAttitude  # noqa: E402
 from quadmfc.controllers.pd import PD, CompiledPD, PDParams  # noqa: E402
 from quadmfc.controllers.pid import PID, CompiledPID, PIDParams  # noqa: E402
 from quadmfc.flight import (
@@ -30,6 +33,8 @@ from quadmfc.flight.attitude import (  # noqa: E402
     quat_from_euler,
 )
 from quadmfc.flight.loop import Loop  # noqa: E402
+from quadmfc.flight.mixer import CompiledMixer, Mixer  # noqa: E402
+from quadmfc.flight.vehicle import default  # noqa: E402
 
 
 def setup(n, rng):
@@ -149,3 +154,25 @@ def test_target_from_euler_is_the_numpy_target(n):
     got = np.empty((n, 4, 4))
     kernels.target_from_euler(euler, got)
     assert close(got, want), "within 1e-15 but not bit for bit"
+
+
+@pytest.mark.parametrize("n", [1, 37])
+def test_lee_tick_is_lees_law_then_the_mixer(n):
+    # the callback's tick for Lee's controller against the numpy law and mixer in turn, on
+    # random states with large torques (some rows saturate)
+    rng = np.random.default_rng(n + 8)
+    v = default()
+    k_r, k_w, inertia = (0.8, 0.8, 0.025), (0.2, 0.2, 0.01), np.array(v.inertia_kgm2)
+    ref, att = LeeAttitude(k_r, k_w, inertia, n), CompiledLeeAttitude(k_r, k_w, inertia, n)
+    mixer, cmixer = Mixer(v.geometry), CompiledMixer(v.geometry, n)
+    for _ in range(5):
+        cmd = Command(np.zeros(n), rng.uniform(-1.5, 1.5, (n, 3)), np.zeros((n, 3)))
+        ref.set_target(cmd)
+        att.set_target(cmd)
+        quat, rates, thrust = quats(rng, n), rng.uniform(-30, 30, (n, 3)), rng.uniform(0, 30, n)
+        sat, thrusts = np.zeros(n, dtype=bool), np.empty((n, 4))
+        anysat = kernels.lee_tick(quat, rates, thrust, sat, thrusts, *att.kernel_args,
+                                  *cmixer.kernel_args)
+        assert close(thrusts, mixer.mix(thrust, ref.update(quat, rates)))
+        assert np.array_equal(sat, mixer.saturated) and anysat == mixer.any_saturated
+    assert anysat or n == 1
