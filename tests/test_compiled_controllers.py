@@ -176,3 +176,32 @@ def test_lee_tick_is_lees_law_then_the_mixer(n):
         assert close(thrusts, mixer.mix(thrust, ref.update(quat, rates)))
         assert np.array_equal(sat, mixer.saturated) and anysat == mixer.any_saturated
     assert anysat or n == 1
+
+
+@pytest.mark.parametrize(("numpy_cls", "compiled_cls", "params", "varied"), CASES,
+                         ids=["pd", "pid", "ipd-fd", "ipd-algebraic", "ipd-accelerometer"])
+@pytest.mark.parametrize("bad", ["short", "float32", "list"])
+def test_a_measurement_a_kernel_cannot_read_gets_the_numpy_answer(numpy_cls, compiled_cls,
+                                                                  params, varied, bad):
+    # a user's sensor effect may hand the controller arrays of another shape or type: the
+    # compiled twin must never read past them, but answer (or raise) as the numpy update does
+    rng = np.random.default_rng(3)
+    s = setup(4, rng)
+    twins = numpy_cls(params, s), compiled_cls(params, s)
+    meas, ref = measurement(rng, 4, 0), reference(rng)
+    pos = {"short": meas.pos[:3], "float32": meas.pos.astype(np.float32),
+           "list": meas.pos.tolist()}[bad]
+    meas = replace(meas, pos=pos)
+    outcomes = []
+    for c in twins:
+        c.reset(np.zeros((4, 3)), np.zeros((4, 3)), np.full(4, 7.0))
+        try:
+            outcomes.append(c.update(meas, ref))
+        except (ValueError, TypeError, IndexError, AttributeError) as err:
+            outcomes.append(type(err))
+    want, got = outcomes
+    if isinstance(want, type):
+        assert got is want
+    else:
+        assert np.array_equal(got.thrust, want.thrust, equal_nan=True)
+        assert np.array_equal(got.attitude, want.attitude, equal_nan=True)

@@ -152,6 +152,21 @@ def per_flight_rows(x, n: int, *shape: int) -> np.ndarray:
     return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (n, *shape)))
 
 
+_F64 = np.dtype(np.float64)
+
+
+def kernel_fits(meas: Measurement, ref: Reference, n: int) -> bool:
+    """The measurement's position, velocity and Euler angles (n, 3) and the reference's
+    position, velocity and acceleration (3,) are float64 arrays of those shapes: what a
+    compiled controller may read without bounds checks. Otherwise (a user's sensor effect, a
+    direct call) the numpy update runs, and says what is wrong as the numpy path does."""
+    for a, shape in ((meas.pos, (n, 3)), (meas.vel, (n, 3)), (meas.euler, (n, 3)),
+                     (ref.pos, (3,)), (ref.vel, (3,)), (ref.acc, (3,))):
+        if type(a) is not np.ndarray or a.dtype is not _F64 or a.shape != shape:
+            return False
+    return True
+
+
 def setup_rows(setup: Setup) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The setup's tilt limit (rad), nominal mass (kg) and thrust limit (N), each (n,)."""
     return tuple(per_flight_rows(x, setup.n) for x in (setup.tilt_max_rad,

@@ -18,6 +18,7 @@ from quadmfc.contracts import Command, Measurement, Reference, Setup
 from quadmfc.controllers.common import (
     command,
     errors,
+    kernel_fits,
     measured_acceleration,
     per_flight_rows,
     setup_rows,
@@ -130,9 +131,11 @@ class CompiledIPD(IPD):
 
     def update(self, meas: Measurement, ref: Reference) -> Command:
         n = self.setup.n
+        acc = measured_acceleration(meas) if self._accelerometer else meas.vel
+        if not (kernel_fits(meas, ref, n) and acc.shape == (n, 3) and acc.dtype == float):
+            return super().update(meas, ref)
         thrust, attitude, accel = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
         f_hat, f_input = np.empty((n, 3)), np.empty((n, 3))
-        acc = measured_acceleration(meas) if self._accelerometer else meas.vel
         slot = self.estimator.advance()
         self._kernel(meas.pos, meas.vel, meas.euler, acc, ref.pos, ref.vel, ref.acc,
                      float(ref.yaw), *self._gains, *self._limits, self._u, self._code,

@@ -15,6 +15,7 @@ from quadmfc.contracts import Command, Measurement, Reference, Setup
 from quadmfc.controllers.common import (
     command,
     errors,
+    kernel_fits,
     per_flight_rows,
     setup_rows,
     thrust_for,
@@ -83,6 +84,8 @@ class CompiledPD(PD):
 
     def update(self, meas: Measurement, ref: Reference) -> Command:
         n = self.setup.n
+        if not kernel_fits(meas, ref, n):
+            return super().update(meas, ref)
         thrust, attitude, accel = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
         self._kernel(meas.pos, meas.vel, meas.euler, ref.pos, ref.vel, float(ref.yaw),
                      *self._rows, thrust, attitude, accel)

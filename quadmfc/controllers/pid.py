@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadmfc.contracts import Command, Measurement, Reference, Setup
-from quadmfc.controllers.common import errors, per_flight_rows, setup_rows
+from quadmfc.controllers.common import errors, kernel_fits, per_flight_rows, setup_rows
 from quadmfc.controllers.pd import PD, PDParams
 from quadmfc.flight.signals import XYZ, Signal
 from quadmfc.flight.vehicle import G
@@ -115,6 +115,8 @@ class CompiledPID(PID):
 
     def update(self, meas: Measurement, ref: Reference) -> Command:
         n = self.setup.n
+        if not kernel_fits(meas, ref, n):
+            return super().update(meas, ref)
         thrust, attitude, accel = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
         self._kernel(meas.pos, meas.vel, meas.euler, ref.pos, ref.vel, float(ref.yaw),
                      *self._gains, self._integral, *self._limits, thrust, attitude, accel)
