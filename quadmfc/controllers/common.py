@@ -167,6 +167,19 @@ def kernel_fits(meas: Measurement, ref: Reference, n: int) -> bool:
     return True
 
 
+def run_kernel(kernel, meas: Measurement, ref: Reference, n: int, *args
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The command's thrust (n,) N, attitude (n, 3) rad and acceleration (n, 3) m/s^2 from a
+    compiled PD-like ``kernel`` called on the measured position, velocity and Euler angles, the
+    reference's position, velocity and yaw, then ``args``; None when :func:`kernel_fits` says
+    no (the caller's numpy update then answers)."""
+    if not kernel_fits(meas, ref, n):
+        return None
+    out = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
+    kernel(meas.pos, meas.vel, meas.euler, ref.pos, ref.vel, float(ref.yaw), *args, *out)
+    return out
+
+
 def setup_rows(setup: Setup) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The setup's tilt limit (rad), nominal mass (kg) and thrust limit (N), each (n,)."""
     return tuple(per_flight_rows(x, setup.n) for x in (setup.tilt_max_rad,

@@ -15,8 +15,8 @@ from quadmfc.contracts import Command, Measurement, Reference, Setup
 from quadmfc.controllers.common import (
     command,
     errors,
-    kernel_fits,
     per_flight_rows,
+    run_kernel,
     setup_rows,
     thrust_for,
     tilt_factor,
@@ -83,10 +83,5 @@ class CompiledPD(PD):
                       *setup_rows(setup))
 
     def update(self, meas: Measurement, ref: Reference) -> Command:
-        n = self.setup.n
-        if not kernel_fits(meas, ref, n):
-            return super().update(meas, ref)
-        thrust, attitude, accel = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
-        self._kernel(meas.pos, meas.vel, meas.euler, ref.pos, ref.vel, float(ref.yaw),
-                     *self._rows, thrust, attitude, accel)
-        return Command(thrust, attitude, accel)
+        out = run_kernel(self._kernel, meas, ref, self.setup.n, *self._rows)
+        return super().update(meas, ref) if out is None else Command(*out)

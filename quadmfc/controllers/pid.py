@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadmfc.contracts import Command, Measurement, Reference, Setup
-from quadmfc.controllers.common import errors, kernel_fits, per_flight_rows, setup_rows
+from quadmfc.controllers.common import errors, per_flight_rows, run_kernel, setup_rows
 from quadmfc.controllers.pd import PD, PDParams
 from quadmfc.flight.signals import XYZ, Signal
 from quadmfc.flight.vehicle import G
@@ -114,10 +114,8 @@ class CompiledPID(PID):
         self._limits = setup_rows(setup)
 
     def update(self, meas: Measurement, ref: Reference) -> Command:
-        n = self.setup.n
-        if not kernel_fits(meas, ref, n):
+        out = run_kernel(self._kernel, meas, ref, self.setup.n, *self._gains, self._integral,
+                         *self._limits)
+        if out is None:
             return super().update(meas, ref)
-        thrust, attitude, accel = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
-        self._kernel(meas.pos, meas.vel, meas.euler, ref.pos, ref.vel, float(ref.yaw),
-                     *self._gains, self._integral, *self._limits, thrust, attitude, accel)
-        return Command(thrust, attitude, accel, {"integral": self._integral.copy()})
+        return Command(*out, {"integral": self._integral.copy()})
