@@ -127,7 +127,6 @@ class CompiledIPD(IPD):
         self._limits = setup_rows(setup)
         self._code = NAMES.index(params.estimator)
         self._accelerometer = params.estimator == "accelerometer"
-        self._state = self.estimator.kernel_state()
 
     def update(self, meas: Measurement, ref: Reference) -> Command:
         n = self.setup.n
@@ -139,6 +138,6 @@ class CompiledIPD(IPD):
         slot = self.estimator.advance()
         self._kernel(meas.pos, meas.vel, meas.euler, acc, ref.pos, ref.vel, ref.acc,
                      float(ref.yaw), *self._gains, *self._limits, self._u, self._code,
-                     self.setup.position_dt, *self._state, slot, thrust, attitude, accel,
-                     f_hat, f_input)
+                     self.setup.position_dt, *self.estimator.kernel_state(), slot, thrust,
+                     attitude, accel, f_hat, f_input)
         return Command(thrust, attitude, accel, {"f_hat": f_hat, "f_input": f_input})
