@@ -144,3 +144,44 @@ def vector_command(f: np.ndarray, meas: Measurement, ref: Reference, setup: Setu
     roll, pitch, yaw, u_xy = attitude_from_vector(f, ref.yaw, setup.tilt_max_rad)
     thrust = thrust_along_body(f, meas.quat, setup)
     return command(thrust, roll, pitch, yaw, u_xy, tilt_factor(meas), setup, diagnostics)
+
+
+def per_flight_rows(x, n: int, *shape: int) -> np.ndarray:
+    """A parameter (a number, (3,), or one per flight) as the contiguous (n, *shape) float
+    array a compiled kernel reads per row."""
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (n, *shape)))
+
+
+_F64 = np.dtype(np.float64)
+
+
+def kernel_fits(meas: Measurement, ref: Reference, n: int) -> bool:
+    """The measurement's position, velocity and Euler angles (n, 3) and the reference's
+    position, velocity and acceleration (3,) are float64 arrays of those shapes: what a
+    compiled controller may read without bounds checks. Otherwise (a user's sensor effect, a
+    direct call) the numpy update runs, and says what is wrong as the numpy path does."""
+    for a, shape in ((meas.pos, (n, 3)), (meas.vel, (n, 3)), (meas.euler, (n, 3)),
+                     (ref.pos, (3,)), (ref.vel, (3,)), (ref.acc, (3,))):
+        if type(a) is not np.ndarray or a.dtype is not _F64 or a.shape != shape:
+            return False
+    return True
+
+
+def run_kernel(kernel, meas: Measurement, ref: Reference, n: int, *args
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The command's thrust (n,) N, attitude (n, 3) rad and acceleration (n, 3) m/s^2 from a
+    compiled PD-like ``kernel`` called on the measured position, velocity and Euler angles, the
+    reference's position, velocity and yaw, then ``args``; None when :func:`kernel_fits` says
+    no (the caller's numpy update then answers)."""
+    if not kernel_fits(meas, ref, n):
+        return None
+    out = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
+    kernel(meas.pos, meas.vel, meas.euler, ref.pos, ref.vel, float(ref.yaw), *args, *out)
+    return out
+
+
+def setup_rows(setup: Setup) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The setup's tilt limit (rad), nominal mass (kg) and thrust limit (N), each (n,)."""
+    return tuple(per_flight_rows(x, setup.n) for x in (setup.tilt_max_rad,
+                                                       setup.nominal_mass_kg,
+                                                       setup.thrust_max_n))

@@ -9,7 +9,8 @@ compiled ``atan2`` differs from numpy's by an ulp now and then. No ``fastmath``:
 reorder the additions. Division follows numpy (``error_model='numpy'``: 0/0 is NaN, no raise).
 
 The twins: :func:`attitude_torque` is :meth:`quadmfc.flight.attitude.AttitudeController.update`,
-:func:`lee_torque` :meth:`quadmfc.controllers.lee.LeeAttitude.update`, :func:`mix` is
+:func:`lee_torque` :meth:`quadmfc.controllers.lee.LeeAttitude.update`,
+:func:`target_from_euler` their ``set_target``, :func:`mix` is
 :meth:`quadmfc.flight.mixer.Mixer.mix`, :func:`lag_constants` the motor lag's
 up/down choice of :meth:`quadmfc.flight.plant.Plant.step`, :func:`rotor_wrench`
 :meth:`quadmfc.world.forces.aero.AirDrag.rotor_wrench`; :func:`attitude_tick` is the two
@@ -51,6 +52,45 @@ def _clip(x, lo, hi):
     return _hi(_lo(x, lo), hi)
 
 
+@numba.njit(**_JIT)
+def log_state(k, qpos, qvel, qacc, rotor, force, pos, vel, quat, omega, acc, rotor_log,
+              force_log):
+    """Tick ``k``'s truth into the flight log's (n, K, ...) arrays, as Loop._sense copies it:
+    position, velocity (m, m/s world), quaternion (w x y z) and body rates (rad/s) from the
+    batch's ``qpos`` (n, 7) and ``qvel`` (n, 6), acceleration from ``qacc``, the rotor thrusts
+    ``rotor`` (n, 4) N and the specific ``force`` (n, 3) m/s^2 body."""
+    for i in range(qpos.shape[0]):
+        for c in range(3):
+            pos[i, k, c] = qpos[i, c]
+            vel[i, k, c] = qvel[i, c]
+            omega[i, k, c] = qvel[i, 3 + c]
+            acc[i, k, c] = qacc[i, c]
+            force_log[i, k, c] = force[i, c]
+        for c in range(4):
+            quat[i, k, c] = qpos[i, 3 + c]
+            rotor_log[i, k, c] = rotor[i, c]
+
+
+@numba.njit(**_JIT)
+def log_measured(k, pos, vel, quat, euler, omega, force, pos_log, vel_log, quat_log,
+                 euler_log, omega_log, force_log):
+    """Tick ``k``'s measurement (each (n, 3), ``quat`` (n, 4)) into the log's meas_* arrays."""
+    for i in range(pos.shape[0]):
+        for c in range(3):
+            pos_log[i, k, c] = pos[i, c]
+            vel_log[i, k, c] = vel[i, c]
+            euler_log[i, k, c] = euler[i, c]
+            omega_log[i, k, c] = omega[i, c]
+            force_log[i, k, c] = force[i, c]
+        for c in range(4):
+            quat_log[i, k, c] = quat[i, c]
+
+
+# public names of the three above, for the position controllers' kernels
+# (quadmfc.controllers.kernels)
+maximum, minimum, clip = _lo, _hi, _clip
+
+
 @numba.njit(**_JIT, inline="always")
 def _error_quaternion(target, quat, i, out):
     """``out`` (4,) = conj(q_d) (x) q of row ``i``: quadmfc.flight.attitude.error_quaternion."""
@@ -59,6 +99,37 @@ def _error_quaternion(target, quat, i, out):
         for c in range(1, 4):
             acc += target[i, r, c] * quat[i, c]
         out[r] = acc
+
+
+_HALF_SIN = -0.5 * math.pi  # quat_from_euler's shift: cos(x - pi/2) stands for sin(x)
+# quat_from_euler's q = P[a] + sign P[b] over the products P[4 r + 2 p + y] of the half-angle
+# cosines and sines (0 cos, 1 sin); conjugate_product_matrix's M[i, j] = sign q[index]
+_P_A, _P_B, _P_SIGN = (0, 4, 2, 1), (7, 3, 5, 6), (1.0, -1.0, 1.0, -1.0)
+_CONJ_INDEX = ((0, 1, 2, 3), (1, 0, 3, 2), (2, 3, 0, 1), (3, 2, 1, 0))
+_CONJ_SIGN = ((1.0, 1.0, 1.0, 1.0), (-1.0, 1.0, 1.0, -1.0), (-1.0, -1.0, 1.0, 1.0),
+              (-1.0, 1.0, -1.0, 1.0))
+
+
+@numba.njit(**_JIT)
+def target_from_euler(euler, out):
+    """``out`` (n, 4, 4) = conjugate_product_matrix(quat_from_euler(``euler``)) of the desired
+    ZYX angles (n, 3) rad (quadmfc.flight.attitude: the attitude loops' ``set_target``)."""
+    half = np.empty(6)
+    prod = np.empty(8)
+    q = np.empty(4)
+    for i in range(euler.shape[0]):
+        for a in range(3):
+            half[2 * a] = math.cos(0.5 * euler[i, a] + 0.0)
+            half[2 * a + 1] = math.cos(0.5 * euler[i, a] + _HALF_SIN)
+        for r in range(2):
+            for p in range(2):
+                for y in range(2):
+                    prod[4 * r + 2 * p + y] = half[r] * half[2 + p] * half[4 + y]
+        for c in range(4):
+            q[c] = prod[_P_A[c]] + prod[_P_B[c]] * _P_SIGN[c]
+        for r in range(4):
+            for c in range(4):
+                out[i, r, c] = q[_CONJ_INDEX[r][c]] * _CONJ_SIGN[r][c]
 
 
 @numba.njit(**_JIT)
@@ -215,18 +286,34 @@ def rotor_wrench(act, quat, air, rates, drag_map, quat_to_r, out):
 
 
 
+@numba.njit(**_JIT, inline="always")
+def _mix_into(thrust, torque, collective, torques, tmax, thrusts, saturated):
+    """:func:`mix` into ``thrusts``, ``saturated`` (n,) or-ed with the rows it limited."""
+    n = thrust.shape[0]
+    sat = np.empty(n, dtype=np.bool_)
+    anysat = mix(thrust, torque, collective, torques, tmax, thrusts, sat)
+    for i in range(n):
+        saturated[i] = saturated[i] or sat[i]
+    return anysat
+
+
 @numba.njit(**_JIT)
 def attitude_tick(quat, rates, thrust, saturated, thrusts, target, k_rate, minus_k_angle,
                   max_rate, ki_dt, i_limit, integral, use_integral, collective, torques, tmax):
     """One attitude tick, compiled: :func:`attitude_torque` then :func:`mix` into ``thrusts``
     (n, 4) N (what the plant's step is then given); ``saturated`` (n,) is or-ed with the rows
     the mixer limited. Returns whether any was."""
-    n = quat.shape[0]
-    torque = np.empty((n, 3))
+    torque = np.empty((quat.shape[0], 3))
     attitude_torque(target, quat, rates, k_rate, minus_k_angle, max_rate, ki_dt, i_limit,
                     integral, use_integral, torque)
-    sat = np.empty(n, dtype=np.bool_)
-    anysat = mix(thrust, torque, collective, torques, tmax, thrusts, sat)
-    for i in range(n):
-        saturated[i] = saturated[i] or sat[i]
-    return anysat
+    return _mix_into(thrust, torque, collective, torques, tmax, thrusts, saturated)
+
+
+@numba.njit(**_JIT)
+def lee_tick(quat, rates, thrust, saturated, thrusts, target, minus_k_r, k_w, inertia,
+             collective, torques, tmax):
+    """One attitude tick of Lee's own law, compiled: :func:`lee_torque` then :func:`mix`, as
+    :func:`attitude_tick` (the control callback's tick for Lee's controller)."""
+    torque = np.empty((quat.shape[0], 3))
+    lee_torque(target, quat, rates, minus_k_r, k_w, inertia, torque)
+    return _mix_into(thrust, torque, collective, torques, tmax, thrusts, saturated)
