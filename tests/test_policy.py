@@ -211,7 +211,7 @@ def test_the_shipped_policy_tracks_the_square_better_than_the_pd():
     assert quadmfc.evaluate(ars)["rmse"]["3d"] < quadmfc.evaluate(pd)["rmse"]["3d"]
 
 
-def test_policy_is_a_built_in_kind_whose_instance_is_ppo():
+def test_policy_is_a_built_in_kind_whose_instance_is_ars():
     assert "policy" in controllers.BUILTIN and controllers.INSTANCE["policy"] == "ars"
 
 
