@@ -99,13 +99,22 @@ def _periodic(spec: ReferenceSpec, start: np.ndarray, t: np.ndarray) -> np.ndarr
 def _minsnap(spec: ReferenceSpec, start: np.ndarray, t: np.ndarray) -> np.ndarray:
     points = np.vstack([start, np.array(spec.waypoints_m, dtype=float)])
     if spec.times_s:
-        times = np.concatenate([[0.0], spec.times_s])
+        times, key = np.concatenate([[0.0], spec.times_s]), "times_s"
     else:
         # each segment's time its length at the mean speed (1 cm at least: a waypoint where
         # the vehicle already is still takes a moment)
         lengths = np.maximum(np.linalg.norm(np.diff(points, axis=0), axis=1), 0.01)
         times = np.concatenate([[0.0], np.cumsum(lengths / spec.mean_speed_mps)])
-    return tr.minimum_snap(points, times)(t)
+        key = "mean_speed_mps"
+    try:
+        return tr.minimum_snap(points, times)(t)
+    except np.linalg.LinAlgError as err:
+        # the segment time from the start depends on the start: known here, not at load
+        durations = np.diff(times)
+        raise ConfigError("reference", key, f"got {getattr(spec, key)}: segments of "
+                          f"{durations.min():.3g} to {durations.max():.3g} s, which the "
+                          f"minimum-snap solve cannot meet ({err}); expected times of a "
+                          "similar scale, well above 1e-77 s") from None
 
 
 def _csv(spec: ReferenceSpec, t: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:

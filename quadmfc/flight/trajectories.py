@@ -36,6 +36,7 @@ from quadmfc.schema import ConfigError
 DEGREE = 7  # minimum snap: degree 7 per segment (8 coefficients)
 N_COEF = DEGREE + 1
 MIN_CSV_ROWS = 6
+WAYPOINT_TOLERANCE_M = 1e-6  # how far a minimum-snap path may pass from its waypoints
 # Gauss-Legendre on [0, 1], 4 nodes: exact for the square of a cubic (a degree-7 snap's)
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(4)
 _GL_X, _GL_W = (_GL_X + 1) / 2, _GL_W / 2
@@ -136,7 +137,8 @@ def _row(tau, m: int, duration):
     N_COEF) for arrays tau and duration (K,)."""
     tau, duration = np.asarray(tau, dtype=float), np.asarray(duration, dtype=float)
     powers = np.where(m <= _K, tau[..., None] ** np.maximum(_K - m, 0), 0.0)
-    return _FALL[m] * powers / duration[..., None] ** m
+    with np.errstate(over="ignore"):  # T^m overflows for T ~ 1e300 s: its 1 / T^m is 0
+        return _FALL[m] * powers / duration[..., None] ** m
 
 
 def _snap_rows(durations: np.ndarray) -> np.ndarray:
@@ -163,7 +165,12 @@ def _continuity(durations: np.ndarray, orders: range) -> np.ndarray:
 
 def constrained_lstsq(a: np.ndarray, b: np.ndarray, lhs: np.ndarray, rhs: np.ndarray
                       ) -> np.ndarray:
-    """argmin |lhs c - rhs|^2 subject to a c = b, by least squares on a's null space."""
+    """argmin |lhs c - rhs|^2 subject to a c = b, by least squares on a's null space. Each
+    constraint row is scaled to a largest entry of 1 (the same constraint): a derivative row
+    of order m carries 1 / T^m, and unscaled, 10 ms segments put the position rows below the
+    rank cut (the path missed its waypoints by 0.5 m)."""
+    scale = np.abs(a).max(axis=1, keepdims=True)
+    a, b = a / np.where(scale > 0, scale, 1.0), b / np.where(scale > 0, scale, 1.0)
     c0 = np.linalg.lstsq(a, b, rcond=None)[0]
     _, sv, vt = np.linalg.svd(a)
     rank = int(np.sum(sv > sv[0] * 1e-12)) if len(sv) else 0
@@ -203,9 +210,12 @@ class Piecewise:
 def minimum_snap(points: np.ndarray, times: np.ndarray, stop: bool = False) -> Piecewise:
     """The minimum-snap piecewise polynomial through ``points`` (M+1, 3) m at ``times`` (M+1,)
     s: see the module's doc. ``stop``: also at rest at every interior waypoint (each segment then
-    its own rest-to-rest polynomial), for comparison."""
+    its own rest-to-rest polynomial), for comparison. Raises ``numpy.linalg.LinAlgError`` for
+    times it cannot solve for (segments below ~1e-77 s, or of very unequal times)."""
     points, times = np.asarray(points, dtype=float), np.asarray(times, dtype=float)
     durations = np.diff(times)
+    if not durations.min() > 1e-77:  # 1 / T^4 overflows below: refused before LAPACK sees inf
+        raise np.linalg.LinAlgError(f"segment times down to {durations.min():.3g} s overflow")
     n = len(durations)
     rows, rhs = [], []
 
@@ -231,8 +241,15 @@ def minimum_snap(points: np.ndarray, times: np.ndarray, stop: bool = False) -> P
         cont = _continuity(durations, range(1, 5))
         a, b = np.vstack([a, cont]), np.vstack([b, np.zeros((len(cont), 3))])
     lhs = _snap_rows(durations)
+    lhs = lhs / max(float(np.abs(lhs).max()), np.finfo(float).tiny)  # the same argmin
     coef = constrained_lstsq(a, b, lhs, np.zeros((len(lhs), 3)))
-    return Piecewise(times, coef.reshape(n, N_COEF, 3))
+    path = Piecewise(times, coef.reshape(n, N_COEF, 3))
+    # segments of very unequal times (a ratio past ~1e6) leave the constraints ill-conditioned:
+    # a path that misses its own waypoints is refused rather than flown
+    miss = float(np.abs(path(times)[0] - points).max())
+    if not miss <= WAYPOINT_TOLERANCE_M:
+        raise np.linalg.LinAlgError(f"the path misses a waypoint by {miss:.3g} m")
+    return path
 
 
 def _bspline5(u: np.ndarray, m: int) -> np.ndarray:
