@@ -22,6 +22,7 @@ whose rounding depends on the batch): a flight in a batch is the same flight alo
 
 import functools
 import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -155,7 +156,7 @@ def load(file: str) -> MLP:
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError) as err:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:  # truncated: BadZipFile
         raise ConfigError(where, "file", f"cannot read it: {err}") from None
     try:
         if str(data["format"]) != "quadmfc-policy":
@@ -165,7 +166,20 @@ def load(file: str) -> MLP:
         if version != LAYOUT_VERSION:
             raise ConfigError(where, "layout_version", f"got {version}, expected "
                               f"{LAYOUT_VERSION} (this quadmfc's observation layout)")
+        if data["n_layers"].dtype.kind not in "iu" or data["n_layers"].shape:
+            raise ConfigError(where, "n_layers", f"got {data['n_layers']!r}, not of its "
+                              "type: expected an integer")
         n_layers = int(data["n_layers"])
+        if not 1 <= n_layers <= len(data):  # W0, b0 ... each a field of the file
+            raise ConfigError(where, "n_layers", f"got {n_layers}, expected 1 or more layers, "
+                              "each with its W and b in the file")
+        numbers = ["obs_mean", "obs_var", "obs_clip", "obs_eps",
+                   *(f"{x}{i}" for i in range(n_layers) for x in "Wb"),
+                   *(k for k in ("base_kp", "base_kd", "residual_scale") if k in data)]
+        for name in numbers:  # a complex weight would lose its imaginary part unsaid
+            if data[name].dtype.kind not in "iuf":
+                raise ConfigError(where, name, f"got dtype {data[name].dtype}, not of its "
+                                  "type: expected real numbers")
         weights = tuple(np.asarray(data[f"W{i}"], dtype=float) for i in range(n_layers))
         biases = tuple(np.asarray(data[f"b{i}"], dtype=float) for i in range(n_layers))
         mlp = MLP(weights, biases, tuple(str(a) for a in data["activations"]),
@@ -176,6 +190,8 @@ def load(file: str) -> MLP:
                   np.asarray(data.get("base_kp", np.zeros(3)), dtype=float),
                   np.asarray(data.get("base_kd", np.zeros(3)), dtype=float),
                   float(data.get("residual_scale", 1.0)))
+    except ConfigError:
+        raise
     except KeyError as err:
         raise ConfigError(where, str(err.args[0]), "missing from the file") from None
     except (TypeError, ValueError) as err:  # a string where a number should be, say
@@ -198,6 +214,13 @@ def load(file: str) -> MLP:
     if not all(np.isfinite(a).all() for a in arrays) or (mlp.obs_var < 0).any():
         raise ConfigError(where, "W0", "the file holds numbers that are not finite (or a "
                           "negative variance)")
+    # the clip and epsilon: a NaN, or a negative one, made every command NaN (a controller_error
+    # blamed on the flight) or clipped to nothing
+    if not 0 < mlp.obs_clip < float("inf"):
+        raise ConfigError(where, "obs_clip", f"got {mlp.obs_clip}, expected a finite number > 0")
+    if not 0 <= mlp.obs_eps < float("inf") or not (mlp.obs_var + mlp.obs_eps > 0).all():
+        raise ConfigError(where, "obs_eps", f"got {mlp.obs_eps}, expected a finite number >= 0 "
+                          "with obs_var + obs_eps > 0")
     if mlp.base not in BASES:
         raise ConfigError(where, "base", f"got {mlp.base!r}, expected one of "
                           + ", ".join(repr(b) for b in BASES))
@@ -207,6 +230,15 @@ def load(file: str) -> MLP:
     if not 0 < mlp.residual_scale < float("inf"):
         raise ConfigError(where, "residual_scale", f"got {mlp.residual_scale}, expected a "
                           "finite number > 0")
+    if mlp.base:  # gains left to their zero default: a residual on no PD at all
+        for name in ("base_kp", "base_kd"):
+            if name not in data:
+                raise ConfigError(where, name, f"missing from the file, expected with base = "
+                                  f"{mlp.base!r}")
+        if not (mlp.base_kp > 0).all():
+            raise ConfigError(where, "base_kp", f"got {mlp.base_kp.tolist()}, expected 3 "
+                              "numbers > 0 with base = 'pd' (a zero gain leaves its axis to "
+                              "the correction alone)")
     if mlp.mode != "attitude" or mlp.lookahead:
         raise ConfigError(where, "mode", f"got mode {mlp.mode!r} with {mlp.lookahead} "
                           "look-ahead points: a controller flies mode 'attitude' without "
