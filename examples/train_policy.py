@@ -1,7 +1,7 @@
 """Train a residual policy on top of the PD on randomised hover and square tasks, by
-stable-baselines3's PPO or by augmented random search (:func:`ars`, numpy only: the shipped
-``ars``), and export it as a numpy ``.npz`` that the controller kind ``policy`` flies (numpy
-only).
+stable-baselines3's PPO or by augmented random search (:func:`ars`, numpy and gymnasium, no
+torch: the shipped ``ars``), and export it as a numpy ``.npz`` that the controller kind
+``policy`` flies (numpy only).
 
     nice -n 10 python examples/train_policy.py --algorithm ars --minutes 16 --out ars.npz
     pip install torch==2.13.0 && pip install ".[rl]"   # for PPO: gymnasium, SB3, torch
@@ -194,7 +194,7 @@ def write(out: Path, layers: list, mean: np.ndarray, var: np.ndarray, clip: floa
 
 def ars(args, base: dict, start: float) -> None:
     """Augmented random search (Mania, Guy and Recht 2018, "V2-t") of a linear correction on the
-    PD, numpy only: each iteration flies every task with ``--directions`` random perturbations
+    PD, no torch: each iteration flies every task with ``--directions`` random perturbations
     of the weights, each both ways (the two flights of a pair share their seed, so their
     difference is the perturbation's), and steps along the ``--top`` best pairs' differences
     over their returns' standard deviation. The observation normalisation is that of the PD's
@@ -329,7 +329,7 @@ def main() -> None:
                    "the limit)")
     p.add_argument("--algorithm", choices=("ppo", "ars"), default="ppo",
                    help="ppo: stable-baselines3's PPO; ars: augmented random search of a linear "
-                   "correction (numpy only)")
+                   "correction (no torch: numpy and gymnasium)")
     p.add_argument("--directions", type=int, default=16, help="ars: perturbations an iteration")
     p.add_argument("--top", type=int, default=8, help="ars: the best perturbations stepped on")
     p.add_argument("--noise", type=float, default=0.005, help="ars: the perturbations' size")
