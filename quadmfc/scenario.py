@@ -665,6 +665,9 @@ def check(s: Scenario, source: str) -> None:
     if s.duration_s < r.position_dt:
         raise ConfigError(source, "duration_s",
                           f"got {s.duration_s}, expected at least one position period")
+    if not s.duration_s * r.position_hz <= MAX_TICKS:  # 1e308 s: its tick count overflowed
+        raise ConfigError(source, "duration_s", f"got {s.duration_s:g}, expected at most "
+                          f"{MAX_TICKS / r.position_hz:g} s ({MAX_TICKS:g} position ticks)")
     if not s.start.on_floor and s.start.position_m[2] < REST_HEIGHT_M:
         raise ConfigError(source, "start.position_m",
                           f"got z = {s.start.position_m[2]}, expected z >= {REST_HEIGHT_M} (the "
@@ -695,6 +698,8 @@ def check(s: Scenario, source: str) -> None:
 
 
 MAX_MINSNAP_WAYPOINTS = 100
+# far past any memory (the flight's memory check then names what it would take), within int64
+MAX_TICKS = 1e12
 
 
 def _check_lap(ref: ReferenceSpec, r: Any, source: str) -> None:
