@@ -3,6 +3,7 @@ whatever the batch; a linear policy that encodes the PD law obeys the whole cont
 and flies as that law predicts; a bad file is one line naming it (exit 2 from the CLI)."""
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -44,7 +45,6 @@ def pd_policy(path: Path) -> Path:
 
 @pytest.fixture
 def pd_file(tmp_path):
-    policy.load.cache_clear()
     return str(pd_policy(tmp_path / "pd.npz"))
 
 
@@ -79,10 +79,7 @@ def test_a_linear_pd_policy_obeys_the_whole_contract(pd_file, monkeypatch):
 
     # the default file ("ars") is the PD policy here
     monkeypatch.setattr(quadmfc.resources, "policy_path", lambda name: Path(pd_file))
-    try:
-        check_contract("policy")
-    finally:
-        policy.load.cache_clear()
+    check_contract("policy")
 
 
 def test_a_linear_pd_policy_holds_its_set_point_where_theory_says(pd_file):
@@ -129,7 +126,6 @@ BAD_FILES = [
 
 @pytest.mark.parametrize(("change", "named"), BAD_FILES)
 def test_a_bad_policy_file_is_one_line_naming_it(tmp_path, change, named):
-    policy.load.cache_clear()
     path = write(tmp_path / "bad.npz", [(np.zeros((D, 4)), np.zeros(4))], ["identity"],
                  **change)
     with pytest.raises(ConfigError) as err:
@@ -187,7 +183,6 @@ def test_a_residual_policy_with_no_correction_flies_as_the_pd(tmp_path):
     """Zero weights on the PD's law at its gains: the PD's flight, to round-off."""
     import quadmfc
 
-    policy.load.cache_clear()
     path = write(tmp_path / "zero.npz", [(np.zeros((D, 4)), np.zeros(4))], ["identity"],
                  base="pd", base_kp=KP, base_kd=KD, residual_scale=0.25)
     s = quadmfc.with_controller(quadmfc.load("square", ["duration_s=8"]), "zero",
@@ -231,3 +226,12 @@ def test_the_shipped_policy_flies_the_scenarios_it_was_trained_on_to_their_end(n
 
     log = quadmfc.fly(quadmfc.load(name), "ars", n=2, seeds=[0, 1])
     assert all(st.ok for st in log.status), [st.message for st in log.status]
+
+
+def test_a_policy_file_rewritten_in_place_is_read_again(tmp_path):
+    """load caches a file per version: the same name with new weights flies the new ones."""
+    path = tmp_path / "p.npz"
+    for value in (0.0, 0.5):
+        write(path, [(np.full((D, 4), value), np.zeros(4))], ["identity"])
+        os.utime(path, ns=(1, int(1e9 * (1 + value))))  # a new version even within one tick
+        assert policy.load(str(path)).weights[0][0, 0] == value

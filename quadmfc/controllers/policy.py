@@ -148,10 +148,21 @@ def path_of(file: str) -> Path:
     return Path(file)
 
 
-@functools.lru_cache(maxsize=8)
 def load(file: str) -> MLP:
-    """The policy of ``file`` (see :func:`path_of`); ConfigError naming what is wrong."""
+    """The policy of ``file`` (see :func:`path_of`); ConfigError naming what is wrong. Read
+    again when the file changed (its modification time or size): a policy retrained in place
+    within one process is the new one, never the one read before."""
     path = path_of(file)
+    try:
+        st = path.stat()
+    except OSError:
+        return _read(path, 0, 0)  # _read says why it cannot be read
+    return _read(path, st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=8)
+def _read(path: Path, mtime_ns: int, size: int) -> MLP:
+    """:func:`load`'s reading of ``path``, cached per version of the file."""
     where = f"policy {path}"
     try:
         with np.load(path, allow_pickle=False) as z:
