@@ -26,6 +26,7 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
+from mujoco.batch import MODEL_FIELDS
 
 from quadmfc.flight.attitude import quat_from_euler
 from quadmfc.flight.vehicle import BODY, PAYLOAD, G, Vehicle, build_model
@@ -52,6 +53,29 @@ def threads_available() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
         return os.cpu_count() or 1
+
+
+def settle(b: mjbatch.Batch, steps: int) -> None:
+    """Step the batch ``b`` ``steps`` physics steps, with each group of alike flights stepped
+    once: flights whose state rows and per-flight model fields (every field the batch expanded,
+    payload masses and what ``set_const`` derived from them, rotor gains and lags) are the same
+    bytes are the same simulation, so one of each group is stepped and its state and warning
+    counts copied to the others (MuJoCo is deterministic per flight, on any thread: the copies
+    are what stepping each would give, bit for bit; ``tests/test_settle.py``)."""
+    n = b.nsim
+    parts = [b.state] + [x.reshape(n, -1) for x in (b.expanded(f) for f in MODEL_FIELDS)
+                         if x is not None]
+    rows = np.ascontiguousarray(np.concatenate([p.view(np.uint8).reshape(n, -1) for p in parts],
+                                               axis=1))
+    # compared as bytes: -0.0 and 0.0 (or two NaNs' payloads) are not taken for the same
+    keys = rows.view(np.dtype((np.void, rows.shape[1]))).ravel()
+    _, first, group = np.unique(keys, return_index=True, return_inverse=True)
+    ids = None if first.size == n else np.sort(first).astype(np.int32)
+    for done in range(0, steps, SETTLE_CHUNK):
+        b.step(ids, nstep=min(SETTLE_CHUNK, steps - done))
+    if ids is not None:
+        b.state[:] = b.state[first[group]]
+        b.warning[:] = b.warning[first[group]]
 
 
 class Plant:
@@ -129,9 +153,7 @@ class Plant:
         self.ctrl[:] = self.act
         if s.start.on_floor:
             # settle onto the soft floor contacts first, so that t = 0 is truly at rest
-            steps = int(round(SETTLE_S / r.sim_dt))
-            for done in range(0, steps, SETTLE_CHUNK):
-                b.step(nstep=min(SETTLE_CHUNK, steps - done))
+            settle(b, int(round(SETTLE_S / r.sim_dt)))
             self.qvel[:] = 0.0
         b.forward()
 
