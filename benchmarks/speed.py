@@ -232,9 +232,11 @@ def compile_cost() -> None:
     print(f"first flight in a fresh process: numba cold cache {cold:.2f} s, cached "
           f"{warm:.2f} s, numpy {numpy_path:.2f} s: the JIT compile costs "
           f"{cold - warm:.2f} s once, loading its cache {warm - numpy_path:+.2f} s a process")
-    hooked = first(CALLBACK)  # its cfunc is compiled in every process (not cached)
-    print(f"  {CALLBACK}: {hooked:.2f} s, its callback's compile {hooked - warm:+.2f} s a "
-          "process")
+    # its cfunc compiles into the same cache in the first process, then loads from it
+    hooked, hooked_warm = first(CALLBACK), first(CALLBACK)
+    print(f"  {CALLBACK}: first process {hooked:.2f} s (its callback's compile "
+          f"{hooked - warm:+.2f} s once), cached {hooked_warm:.2f} s ({hooked_warm - warm:+.2f} s "
+          "over numba's cached start)")
 
 
 def batch(quick: bool, repeat: int, n: int) -> None:

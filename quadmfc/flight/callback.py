@@ -32,8 +32,12 @@ once per process on a probe model and verified on a second one of other sizes; i
 verified, or another ``mjcb_control`` is installed, the ``numba`` path flies and a warning says
 so once.
 
-The callback is compiled once per process (about a second; it bakes in the offsets and the
-slot table's address, so it is not cached on disk); the kernels it calls are numba's cached ones.
+The callback is compiled once, after an install, into numba's on-disk cache (``cache=True``):
+what it must know at run time (the verified offsets, the slot table's addresses, MuJoCo's
+``mjNDYN``) it reads from a small C block of this process's (``_CONFIG``), not from constants
+baked into its machine code, so the cached code serves every process. (numba's cache does not
+see edits of the kernels it calls, in ``flight/kernels.py``: after editing only those in a
+development tree, delete the ``*.nbi`` files; an install rewrites both files.)
 """
 
 import ctypes
@@ -41,10 +45,13 @@ import threading
 import warnings
 import weakref
 
+import llvmlite.binding as llvm
 import mujoco
 import numba
 import numpy as np
+from llvmlite import ir
 from numba import types
+from numba.core import cgutils
 from numba.extending import intrinsic
 
 from quadmfc.controllers.lee import CompiledLeeAttitude
@@ -140,86 +147,121 @@ _f64, _i64, _i32, _u8 = (_pointer(t) for t in (types.float64, types.int64, types
                                                  types.uint8))
 
 
+# The callback's run-time constants, read by the compiled callback at every call rather than
+# baked into it, so that numba caches it on disk (cache=True): the verified struct offsets, the
+# slot table's addresses and MuJoCo's mjNDYN. The block is a C global the cached machine code
+# refers to by name (llvmlite's add_symbol resolves it when the code is loaded in a process).
+(C_QPOS, C_QVEL, C_ACT, C_CTRL, C_XFRC, C_USER, C_DYN, C_NUSER, C_TOP, C_INTS, C_FLOATS, C_NDYN,
+ C_QUAT_TO_R) = range(13)
+NCONFIG = 13
+_CONFIG_SYMBOL = "quadmfc_callback_config"
+_CONFIG = (ctypes.c_int64 * NCONFIG)()
+llvm.add_symbol(_CONFIG_SYMBOL, ctypes.addressof(_CONFIG))
+
+
+@intrinsic
+def _config(typingctx):
+    """A pointer to the run-time constants' block (``_CONFIG``), by its symbol."""
+    sig = types.CPointer(types.int64)()
+
+    def codegen(context, builder, signature, args):
+        block = cgutils.add_global_variable(builder.module, ir.ArrayType(ir.IntType(64), NCONFIG),
+                                            _CONFIG_SYMBOL)
+        block.linkage = "external"
+        return builder.bitcast(block, context.get_value_type(types.CPointer(types.int64)))
+
+    return sig, codegen
+
+
+def _control(m, d):
+    """mjcb_control: the attitude tick of the flight ``d`` (an ``mjData*``) of ``m`` (an
+    ``mjModel*``), when it is a live slot's flight at an attitude tick of its period."""
+    c = numba.carray(_config(), (NCONFIG,))
+    o_nuser = c[C_NUSER]
+    if numba.carray(_i32(m), (o_nuser + 1,))[o_nuser] != NUSERDATA:
+        return
+    words = numba.carray(_i64(d), (c[C_TOP],))
+    user = numba.carray(_f64(words[c[C_USER]]), (NUSERDATA,))
+    if not (user[1] >= 0.0 and user[1] < MAX_SLOTS and user[3] >= 0.0):
+        return
+    slot = int(user[1])
+    floats = numba.carray(_f64(c[C_FLOATS]), (MAX_SLOTS, 5))
+    if user[0] == 0.0 or floats[slot, F_KEY] != user[0]:  # a free slot's key is 0
+        return
+    t = numba.carray(_i64(c[C_INTS]), (MAX_SLOTS, NINTS))[slot]
+    count, n, sub = int(user[3]), t[I_N], t[I_SUB]
+    user[3] = count + 1.0 if count + 1 < t[I_TOTAL] else -1.0
+    if count % sub:
+        return
+    row, j = int(user[2]), count // sub
+    qpos = numba.carray(_f64(words[c[C_QPOS]]), (1, 7))
+    qvel = numba.carray(_f64(words[c[C_QVEL]]), (1, 6))
+    act = numba.carray(_f64(words[c[C_ACT]]), (1, 4))
+    ctrl = numba.carray(_f64(words[c[C_CTRL]]), (1, 4))
+    quat, rates = qpos[:, 3:7], qvel[:, 3:6]
+    r = slice(row, row + 1)
+    thrust = numba.carray(_f64(t[I_THRUST]), (n,))[r]
+    sat = numba.carray(_u8(t[I_SAT]), (n,))[r]
+    target = numba.carray(_f64(t[I_TARGET]), (n, 4, 4))[r]
+    coll = numba.carray(_f64(t[I_COLL]), (n, 4))[r]
+    torq = numba.carray(_f64(t[I_TORQ]), (n, 3, 4))[r]
+    tmax = numba.carray(_f64(t[I_TMAX]), (n, 4))[r]
+    if t[I_LEE]:
+        kernels.lee_tick(quat, rates, thrust, sat, ctrl, target,
+                         numba.carray(_f64(t[I_LEE_KR]), (n, 3))[r],
+                         numba.carray(_f64(t[I_LEE_KW]), (n, 3))[r],
+                         numba.carray(_f64(t[I_LEE_J]), (n, 3))[r], coll, torq, tmax)
+    else:
+        kernels.attitude_tick(quat, rates, thrust, sat, ctrl, target,
+                              numba.carray(_f64(t[I_KRATE]), (n, 3))[r],
+                              numba.carray(_f64(t[I_MKANGLE]), (n, 3))[r],
+                              numba.carray(_f64(t[I_MAXRATE]), (n,))[r],
+                              numba.carray(_f64(t[I_KIDT]), (n, 3))[r],
+                              numba.carray(_f64(t[I_ILIMIT]), (n, 3))[r],
+                              numba.carray(_f64(t[I_INTEGRAL]), (n, 3))[r], t[I_USEINT] != 0,
+                              coll, torq, tmax)
+    # the motor lag's constant per rotor, chosen at the tick's start as Plant.step does
+    ndyn, o_dyn = c[C_NDYN], c[C_DYN]
+    dyn = numba.carray(_f64(numba.carray(_i64(m), (o_dyn + 1,))[o_dyn]), (4 * ndyn,))
+    up = numba.carray(_f64(t[I_TAUUP]), (n, 4))
+    down = numba.carray(_f64(t[I_TAUDN]), (n, 4))
+    for k in range(4):
+        dyn[k * ndyn] = up[row, k] if ctrl[0, k] > act[0, k] else down[row, k]
+    if not t[I_DRAG]:
+        return
+    held = numba.carray(_f64(t[I_HELD]), (n, 2, 3))
+    tick_t = floats[slot, F_TK] + j * floats[slot, F_CTRLDT]
+    if int(round(tick_t / floats[slot, F_TICKS])) % t[I_HOLD] == 0:
+        kernels.rotor_wrench(act, quat, qvel[:, 0:3], rates,
+                             numba.carray(_f64(t[I_MAP]), (n, 24, 6))[r],
+                             numba.carray(_f64(c[C_QUAT_TO_R]), (16, 9)), held[r])
+        xfrc = numba.carray(_f64(words[c[C_XFRC]]), (t[I_BODY] + 1, 6))
+        for k in range(3):
+            xfrc[t[I_BODY], k] = held[row, 0, k]
+            xfrc[t[I_BODY], 3 + k] = held[row, 1, k]
+    fsum = numba.carray(_f64(t[I_FSUM]), (n, 3))
+    dt = floats[slot, F_DTTICK]
+    for k in range(3):
+        fsum[row, k] += held[row, 0, k] * dt
+
+
 def _compile(off: dict[str, int]):
-    """The control callback for these offsets and this process's slot table."""
-    o_qpos, o_qvel, o_act, o_ctrl = off["qpos"], off["qvel"], off["act"], off["ctrl"]
-    o_xfrc, o_user, o_dyn, o_nuser = off["xfrc_applied"], off["userdata"], off["dynprm"], \
-        off["nuserdata"]
-    top = max(o_qpos, o_qvel, o_act, o_ctrl, o_xfrc, o_user) + 1
-    ints_at, floats_at = _INTS.ctypes.data, _FLOATS.ctypes.data
-    nslot, ndyn = MAX_SLOTS, mujoco.mjNDYN
+    """The control callback (numba's cached machine code after the first process), its
+    run-time constants set for these offsets and this process's slot table."""
     from quadmfc.world.forces.aero import QUAT_TO_R
-    quat_to_r = np.ascontiguousarray(QUAT_TO_R)
-    attitude_tick, lee_tick = kernels.attitude_tick, kernels.lee_tick
-    rotor_wrench = kernels.rotor_wrench
 
-    @numba.cfunc(types.void(types.intp, types.intp), nopython=True, error_model="numpy")
-    def control(m, d):
-        if numba.carray(_i32(m), (o_nuser + 1,))[o_nuser] != NUSERDATA:
-            return
-        words = numba.carray(_i64(d), (top,))
-        user = numba.carray(_f64(words[o_user]), (NUSERDATA,))
-        if not (user[1] >= 0.0 and user[1] < nslot and user[3] >= 0.0):
-            return
-        slot = int(user[1])
-        floats = numba.carray(_f64(floats_at), (nslot, 5))
-        if user[0] == 0.0 or floats[slot, F_KEY] != user[0]:  # a free slot's key is 0
-            return
-        t = numba.carray(_i64(ints_at), (nslot, NINTS))[slot]
-        count, n, sub = int(user[3]), t[I_N], t[I_SUB]
-        user[3] = count + 1.0 if count + 1 < t[I_TOTAL] else -1.0
-        if count % sub:
-            return
-        row, j = int(user[2]), count // sub
-        qpos = numba.carray(_f64(words[o_qpos]), (1, 7))
-        qvel = numba.carray(_f64(words[o_qvel]), (1, 6))
-        act = numba.carray(_f64(words[o_act]), (1, 4))
-        ctrl = numba.carray(_f64(words[o_ctrl]), (1, 4))
-        quat, rates = qpos[:, 3:7], qvel[:, 3:6]
-        r = slice(row, row + 1)
-        thrust = numba.carray(_f64(t[I_THRUST]), (n,))[r]
-        sat = numba.carray(_u8(t[I_SAT]), (n,))[r]
-        target = numba.carray(_f64(t[I_TARGET]), (n, 4, 4))[r]
-        coll = numba.carray(_f64(t[I_COLL]), (n, 4))[r]
-        torq = numba.carray(_f64(t[I_TORQ]), (n, 3, 4))[r]
-        tmax = numba.carray(_f64(t[I_TMAX]), (n, 4))[r]
-        if t[I_LEE]:
-            lee_tick(quat, rates, thrust, sat, ctrl, target,
-                     numba.carray(_f64(t[I_LEE_KR]), (n, 3))[r],
-                     numba.carray(_f64(t[I_LEE_KW]), (n, 3))[r],
-                     numba.carray(_f64(t[I_LEE_J]), (n, 3))[r], coll, torq, tmax)
-        else:
-            attitude_tick(quat, rates, thrust, sat, ctrl, target,
-                          numba.carray(_f64(t[I_KRATE]), (n, 3))[r],
-                          numba.carray(_f64(t[I_MKANGLE]), (n, 3))[r],
-                          numba.carray(_f64(t[I_MAXRATE]), (n,))[r],
-                          numba.carray(_f64(t[I_KIDT]), (n, 3))[r],
-                          numba.carray(_f64(t[I_ILIMIT]), (n, 3))[r],
-                          numba.carray(_f64(t[I_INTEGRAL]), (n, 3))[r], t[I_USEINT] != 0,
-                          coll, torq, tmax)
-        # the motor lag's constant per rotor, chosen at the tick's start as Plant.step does
-        dyn = numba.carray(_f64(numba.carray(_i64(m), (o_dyn + 1,))[o_dyn]), (4 * ndyn,))
-        up = numba.carray(_f64(t[I_TAUUP]), (n, 4))
-        down = numba.carray(_f64(t[I_TAUDN]), (n, 4))
-        for c in range(4):
-            dyn[c * ndyn] = up[row, c] if ctrl[0, c] > act[0, c] else down[row, c]
-        if not t[I_DRAG]:
-            return
-        held = numba.carray(_f64(t[I_HELD]), (n, 2, 3))
-        tick_t = floats[slot, F_TK] + j * floats[slot, F_CTRLDT]
-        if int(round(tick_t / floats[slot, F_TICKS])) % t[I_HOLD] == 0:
-            rotor_wrench(act, quat, qvel[:, 0:3], rates,
-                         numba.carray(_f64(t[I_MAP]), (n, 24, 6))[r], quat_to_r, held[r])
-            xfrc = numba.carray(_f64(words[o_xfrc]), (t[I_BODY] + 1, 6))
-            for c in range(3):
-                xfrc[t[I_BODY], c] = held[row, 0, c]
-                xfrc[t[I_BODY], 3 + c] = held[row, 1, c]
-        fsum = numba.carray(_f64(t[I_FSUM]), (n, 3))
-        dt = floats[slot, F_DTTICK]
-        for c in range(3):
-            fsum[row, c] += held[row, 0, c] * dt
-
-    return control
+    quat_to_r = np.ascontiguousarray(QUAT_TO_R, dtype=float)
+    _state["quat_to_r"] = quat_to_r  # kept alive: the callback reads it by address
+    top = max(off[k] for k in _DATA_FIELDS) + 1
+    for i, v in ((C_QPOS, off["qpos"]), (C_QVEL, off["qvel"]), (C_ACT, off["act"]),
+                 (C_CTRL, off["ctrl"]), (C_XFRC, off["xfrc_applied"]),
+                 (C_USER, off["userdata"]), (C_DYN, off["dynprm"]),
+                 (C_NUSER, off["nuserdata"]), (C_TOP, top), (C_INTS, _INTS.ctypes.data),
+                 (C_FLOATS, _FLOATS.ctypes.data), (C_NDYN, mujoco.mjNDYN),
+                 (C_QUAT_TO_R, quat_to_r.ctypes.data)):
+        _CONFIG[i] = v
+    return numba.cfunc(types.void(types.intp, types.intp), nopython=True, error_model="numpy",
+                       cache=True)(_control)
 
 
 def _hook():
