@@ -23,7 +23,8 @@ drag costs.
    number of threads, on 2 s ``hover`` flights.
 The bare references start in the air (the hover keyframe); each figure also has a bare
 reference that starts as our flights do (``bare from the floor``: the same settle of
-``plant.SETTLE_S`` on the floor, rotors off, then a take-off at 1.05x the hover thrust), whose
+``plant.SETTLE_S`` on the floor, rotors off, alike flights settled once and their state copied as
+``plant.settle`` does, then a take-off at 1.05x the hover thrust), whose
 contacts cost about twice a free step while the vehicle sits, and the hover batch says what
 building the loop (that settle included) costs. Then floor contacts switched off in the air
 (issue 16's cheap physics option): its saving, and whether the states stay bit for bit.
@@ -64,7 +65,7 @@ from quadmfc import scenario  # noqa: E402
 from quadmfc.flight import sim  # noqa: E402
 from quadmfc.flight.engine import CALLBACK, ENGINES  # noqa: E402
 from quadmfc.flight.loop import Loop  # noqa: E402
-from quadmfc.flight.plant import SETTLE_S  # noqa: E402
+from quadmfc.flight.plant import SETTLE_S, settle  # noqa: E402
 from quadmfc.flight.vehicle import G, Vehicle, build_model  # noqa: E402
 from scripts import readme  # noqa: E402
 
@@ -256,10 +257,11 @@ def batch(quick: bool, repeat: int, n: int) -> None:
             b.step(nstep=nstep)
 
     def bare_floor() -> None:
-        # like ours: the floor start settled, then a take-off
+        # like ours: the floor start settled (alike flights once, their state copied, as
+        # quadmfc.flight.plant.settle does), then a take-off
         b = mjbatch.Batch(model, n, nthread=threads)
         b.reset()
-        b.step(nstep=settle_steps(model))
+        settle(b, settle_steps(model))
         b.bind("ctrl")[:] = TAKE_OFF * hover_thrust(model)
         b.step(nstep=steps)
 
@@ -273,7 +275,7 @@ def batch(quick: bool, repeat: int, n: int) -> None:
     print(f"  bare Batch, 1 call   {one:8.2f} s   {drone_s / one:9.0f} drone-s/s")
     print(f"  bare Batch, {s.rates.substeps} steps/call {sub:6.2f} s   "
           f"{drone_s / sub:9.0f} drone-s/s")
-    print(f"  bare from the floor  {floor:8.2f} s   (1 call after the settle, our start; "
+    print(f"  bare from the floor  {floor:8.2f} s   (1 call after the settle of one, our start; "
           f"ratio to bare 1 call {floor / one:.2f})")
     build = statistics.median(cpu(lambda: Loop(s, "ipd", n=n, nthread=threads))
                               for _ in range(repeat))
