@@ -226,3 +226,17 @@ def test_a_whole_reset_after_partial_ones_is_one_batch_again():
     for name in want.data:
         np.testing.assert_array_equal(log.data[name], want.data[name], err_msg=name)
     assert log.status == want.status and log.events == want.events
+
+
+def test_a_partial_reset_whose_part_flew_another_path_says_both(monkeypatch):
+    """The joined log's engine names every path its flights flew, never the first part's alone
+    (a part falls back to numba when the callback cannot take it)."""
+    from quadmfc.flight import callback
+
+    loop = Loop(quadmfc.load("square", [SHORT]), "pd", n=2, engine="numba-callback")
+    loop.step()
+    assert loop.log().engine == "numba-callback"
+    monkeypatch.setattr(callback, "attach", lambda *args, **kwargs: None)
+    loop.reset(flights=np.array([True, False]))
+    loop.step()
+    assert loop.log().engine == "numba+numba-callback"

@@ -81,7 +81,9 @@ class FlightLog:
     data: Mapping[str, np.ndarray]
     status: tuple[Status, ...]
     events: tuple[Event, ...]
-    engine: str = "numpy"  # the path that flew: "numba" or "numpy" (quadmfc.flight.engine)
+    # the path that flew: "numba", "numba-callback" or "numpy" (quadmfc.flight.engine); after a
+    # partial Loop.reset whose parts flew different paths, those joined by "+"
+    engine: str = "numpy"
 
     def __getattr__(self, name: str) -> Any:
         data = self.__dict__.get("data")

@@ -624,8 +624,12 @@ class Loop:
                     alike.setdefault(e, []).extend(to_row.values())
         for e, rows in alike.items():  # one for all if every row has it, else one per row
             events += [e] if len(rows) == self._n else [replace(e, flight=i) for i in rows]
+        # a part may have flown another path (the callback's slots all taken): never one label
+        # for flights it does not describe
+        engine = "+".join(sorted({lg.engine for lg in logs.values()}))
         return replace(first, flights=tuple(self._current), data=MappingProxyType(data),
-                       status=tuple(status), events=tuple(sorted(events, key=lambda e: e.t_s)))
+                       status=tuple(status), events=tuple(sorted(events, key=lambda e: e.t_s)),
+                       engine=engine)
 
     # -- the stages ---------------------------------------------------------------------------
 
