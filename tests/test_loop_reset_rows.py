@@ -152,7 +152,7 @@ def test_ctrl_c_after_a_partial_reset_keeps_every_rows_flight(monkeypatch):
     loop.step()
     loop.reset(flights=[True, False])
     loop.step()
-    part = loop._parts[0]
+    part = next(owner for owner, _, _ in loop._groups if owner is not loop)
 
     def interrupted(given):
         raise KeyboardInterrupt
@@ -196,7 +196,7 @@ def test_bad_masks_and_seeds_are_one_line_naming_them_and_change_nothing(call, n
     with pytest.raises(ConfigError) as info:
         call(loop)
     assert name in str(info.value) and "\n" not in str(info.value)
-    assert not loop._parts and loop.t.tolist() == [pytest.approx(0.01)] * 3
+    assert not loop._groups and loop.t.tolist() == [pytest.approx(0.01)] * 3
 
 
 def test_a_partial_reset_of_given_objects_or_an_unbuilt_loop_is_refused_naming_flights():
@@ -217,7 +217,7 @@ def test_a_whole_reset_after_partial_ones_is_one_batch_again():
     loop.reset(seeds=[8], flights=[True, False])
     loop.step()
     loop.reset()  # every flight, each with its seed now: 8 and 2
-    assert not loop._parts and loop.t.tolist() == [0.0, 0.0]
+    assert not loop._groups and loop.t.tolist() == [0.0, 0.0]
     while not loop.done.all():
         loop.step()
     log = loop.log()

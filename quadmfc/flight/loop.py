@@ -73,7 +73,7 @@ def run_to_end(loop: "Loop") -> FlightLog:
     """``loop`` stepped until every flight is done, then its log (what :func:`fly` returns);
     Ctrl-C raises FlightInterrupted (from the step, or between two)."""
     try:
-        while not loop._over or (loop._parts and not loop.done.all()):
+        while not loop._over or (loop._groups and not loop.done.all()):
             loop.step()
     except FlightInterrupted:
         raise
@@ -311,8 +311,8 @@ class Loop:
         self._cmd: controllers.Command | None = None  # held for the period
         self._over = not mon.alive.any() or n_ticks == 0
         self._final: FlightLog | None = None
-        # after a partial reset: each row's owner (this Loop or a part) and its row there
-        self._parts: list[Loop] = []
+        # after a partial reset (empty before): each owner (this Loop or a part), the rows it
+        # flies and their rows there
         self._groups: list[tuple[Loop, np.ndarray, np.ndarray]] = []
         self._current = list(flights)
 
@@ -326,13 +326,13 @@ class Loop:
     @property
     def flights(self) -> tuple[Scenario, ...]:
         """Each flight's scenario (seed and payload included): since its last reset."""
-        return tuple(self._current) if self._parts else self._flights
+        return tuple(self._current) if self._groups else self._flights
 
     @property
     def done(self) -> np.ndarray:
         """(n,) bool: the flight has ended (monitor, controller's fault, duration flown or
         Ctrl-C): ``step`` no longer flies it."""
-        if self._parts:
+        if self._groups:
             return self._gathered(Loop._own_done)
         return self._own_done()
 
@@ -345,7 +345,7 @@ class Loop:
     def t(self) -> np.ndarray:
         """(n,) s: each flight's time since its reset, at the tick the next step flies (its
         duration once flown)."""
-        if self._parts:
+        if self._groups:
             return self._gathered(Loop._own_t)
         return self._own_t()
 
@@ -362,7 +362,7 @@ class Loop:
         duration was flown or nothing flew (there is no tick left to measure). After a partial
         reset the rows are at their own ticks: ``t`` is then each row's time (n,) s, and a row
         with no tick left to measure is NaN (the RuntimeError only when no row has one)."""
-        if self._parts:
+        if self._groups:
             return self._joined_measurement()
         return self._own_measurement()
 
@@ -382,7 +382,7 @@ class Loop:
         acceleration (3,) m/s^2, jerk and snap (or None) (world ENU, read-only) and yaw (rad).
         After a partial reset, each row's at its own tick: (n, 3) arrays (jerk and snap None
         unless every row has them), yaw a number if the rows' agree, else (n,) rad."""
-        if self._parts:
+        if self._groups:
             return self._joined_reference()
         return self._own_reference()
 
@@ -410,7 +410,7 @@ class Loop:
             thrusts = self._given_thrusts(thrusts)
         elif command is not None:
             command = self._given_command(command)
-        owners = self._groups if self._parts else ((self, None, None),)
+        owners = self._groups or ((self, None, None),)
         for loop, rows, _ in owners:  # what a part still flying refuses, before any flies
             if rows is None or not loop._over:
                 loop._steppable(thrusts is not None)
@@ -503,7 +503,7 @@ class Loop:
         if given["rotors"] is not None:
             options["rotors"] = given["rotors"].rows(rows)
         part = Loop.from_flights(flights, **options)
-        if not self._parts:  # every row its own here
+        if not self._groups:  # every row its own here
             self._owner = [self] * self._n
             self._local = np.arange(self._n)
         for j, i in enumerate(rows):
@@ -515,7 +515,6 @@ class Loop:
             groups.setdefault(id(owner), (owner, []))[1].append(i)
         self._groups = [(owner, np.array(members), self._local[members])
                         for owner, members in groups.values()]
-        self._parts = [owner for owner, _, _ in self._groups if owner is not self] or [part]
 
     def _retire(self, row: int) -> None:
         """Row ``row`` of this batch flies no more (it was reset into another part): it is
@@ -578,7 +577,7 @@ class Loop:
         partial reset each row holds its own flight from its reset: its samples from its own
         time zero (``t`` and the reference are the scenario's, the same for every row), its
         status and events; ``flights`` the scenarios flown (their seeds)."""
-        if self._parts:
+        if self._groups:
             return self._joined_log()
         return self._own_log()
 
@@ -821,7 +820,7 @@ class Loop:
     def _interrupt(self) -> None:
         """Ctrl-C: the flights still flying end ``interrupted`` at the tick being flown (each
         part's at its own)."""
-        for loop in (self, *self._parts):
+        for loop in (self, *(owner for owner, _, _ in self._groups if owner is not self)):
             if not loop._over:
                 loop._mon.interrupt(float(loop._time[min(loop._k, loop._n_ticks - 1)]))
                 loop._over = True
