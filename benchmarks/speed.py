@@ -305,10 +305,10 @@ def batch(quick: bool, repeat: int, n: int) -> None:
 
 
 def contacts(repeat: int, n: int) -> None:
-    """Issue 16's cheap physics option: floor contacts off once every flight is in the air, far
-    from the floor. A Batch copies its model (setting ``b.model.opt`` afterwards changes
-    nothing), so the option needs a model built without contacts; measured here in the air,
-    where no contact is active, with the states compared bit for bit."""
+    """Issue 16's cheap physics option: floor contacts off for a flight in the air, far from
+    the floor (what ``Plant.air_contacts`` does per flight, through the Batch's per-flight
+    ``opt.disableflags``); measured here as its ceiling, every flight in the air from the hover
+    keyframe with a model built without contacts, the states compared bit for bit."""
     model = build_model(scenario.load("hover").rates.sim_dt)
     off = copy.deepcopy(model)
     off.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)

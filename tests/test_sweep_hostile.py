@@ -294,8 +294,10 @@ def test_the_memory_of_a_batch_is_what_it_allocates():
     for noise in ("0", "0.01"):
         s = scenario.load("hover", [*(a for a in QUIET if "=" in a), "duration_s=2",
                                     f"noise.position_std_m={noise}"])
-        sim.fly(s, "pd")  # what a first flight imports and caches is not the batch's
         for n in (4, 12):
+            # what a first flight of n imports and compiles (numba's kernels for its array
+            # shapes, once a process) is not the batch's: the test run alone measured it
+            sim.fly(s, "pd", n=n)
             tracemalloc.start()
             log = sim.fly(s, "pd", n=n, seeds=range(n))
             for i in range(n):

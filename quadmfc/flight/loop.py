@@ -695,6 +695,7 @@ class Loop:
             return
         quat, rates = self._meas.quat, self._meas.omega
         fused, thrust, n = self._fused, np.asarray(cmd.thrust, dtype=float), self._n
+        plant.air_contacts(self._pos_dt)
         if self._period is not None:  # the whole period inside one Batch.step
             self._period.fly(tk, thrust, ids, sat_now)
             self._end_period(tk)
@@ -731,6 +732,7 @@ class Loop:
             if not self._command(held, None, self._meas.euler):
                 return
             self._sat_now[:] = False
+            self._plant.air_contacts(self._pos_dt)
         tk = float(self._time[self._k])
         clipped = np.clip(thrusts, 0.0, self._thrust_max)
         self._sat_now |= (clipped != thrusts).any(axis=1)

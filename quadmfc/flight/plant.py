@@ -18,6 +18,10 @@ External wrenches: each force model (:mod:`quadmfc.world.forces`) is asked once 
 and its wrench is held for the tick's physics steps, unless it returns a schedule of runs within the
 tick (a prescribed pulse of one physics step is applied exactly). Forces and torques act at the
 body's centre of mass in the world frame (MuJoCo's ``xfrc_applied``).
+
+Floor contacts: a flight far above the floor flies its position period with MuJoCo's contacts
+off (:meth:`Plant.air_contacts`, per flight through the Batch's ``opt.disableflags``): no contact
+can arise there, so the numbers are the same, and a physics step in the air is 12 % cheaper.
 """
 
 import os
@@ -45,6 +49,13 @@ SETTLE_CHUNK = 50  # physics steps per call while settling: Ctrl-C is answered b
 # 102 us of CPU on two threads against 22 us on one; 16 flights 247 against 164), more than
 # the physics of a few flights. Results are bit-identical on any number of threads.
 THREADED_FROM = 16
+# A flight whose lowest collidable point is this far above the floor, more than it can fall in
+# the coming position period at its vertical speed, flies that period with MuJoCo's contacts
+# off: no contact can arise there, so the numbers are the same bit for bit (the collision pass
+# is 12 % of a physics step in the air: benchmarks/speed.py). 0.2 m covers, beyond the speed
+# term, a downward acceleration of 4000 m/s^2 over a 10 ms period.
+FLOOR_CLEARANCE_M = 0.2
+CONTACT_OFF = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
 
 
 def threads_available() -> int:
@@ -76,6 +87,31 @@ def settle(b: mjbatch.Batch, steps: int) -> None:
     if ids is not None:
         b.state[:] = b.state[first[group]]
         b.warning[:] = b.warning[first[group]]
+
+
+def floor_reach(model: mujoco.MjModel) -> tuple[float, float] | None:
+    """``(floor height, reach)`` in m: the highest of the world's collidable planes (each
+    horizontal, facing up) and how far below its free joint's origin any collidable geom of the
+    vehicle can reach in any attitude (centre distance plus bounding radius, plus the largest
+    contact margin); None when the model holds anything else that collides (explicit pairs, a
+    world geom other than a flat floor, a second joint), where contacts stay on throughout."""
+    if model.npair or model.njnt != 1 or model.jnt_type[0] != mujoco.mjtJoint.mjJNT_FREE:
+        return None
+    collides = (model.geom_contype != 0) | (model.geom_conaffinity != 0)
+    world = collides & (model.geom_bodyid == 0)
+    up = np.array([1.0, 0.0, 0.0, 0.0])
+    if not all(model.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE
+               and np.array_equal(model.geom_quat[g], up) for g in np.flatnonzero(world)):
+        return None
+    moving = np.flatnonzero(collides & (model.geom_bodyid != 0))
+    if not world.any() or not moving.size:
+        return None
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    root = data.xpos[model.jnt_bodyid[0]]
+    reach = max(float(np.linalg.norm(data.geom_xpos[g] - root)) + float(model.geom_rbound[g])
+                for g in moving)
+    return float(model.geom_pos[world, 2].max()), reach + float(model.geom_margin.max())
 
 
 class Plant:
@@ -156,6 +192,22 @@ class Plant:
             settle(b, int(round(SETTLE_S / r.sim_dt)))
             self.qvel[:] = 0.0
         b.forward()
+        floor = floor_reach(self.model)
+        # each flight's MuJoCo options (contacts on or off: air_contacts), None: always on
+        self._flags = b.expand("opt.disableflags") if floor is not None else None
+        if floor is not None:
+            self._contact_top = floor[0] + floor[1] + FLOOR_CLEARANCE_M
+            self._flags_on = int(self.model.opt.disableflags)
+
+    def air_contacts(self, period_s: float) -> None:
+        """Before a position period of ``period_s`` s: MuJoCo's contacts off for the flights
+        that cannot reach the floor within it (:data:`FLOOR_CLEARANCE_M`), on for the others."""
+        if self._flags is None:
+            return
+        drop = np.maximum(-self.qvel[:, 2], 0.0)
+        drop *= period_s
+        air = self.qpos[:, 2] - drop > self._contact_top
+        self._flags[:] = np.where(air, self._flags_on | CONTACT_OFF, self._flags_on)
 
     @property
     def lag_constants(self) -> tuple[np.ndarray, np.ndarray]:
