@@ -21,7 +21,7 @@ body z); controllers that read the accelerometer share :func:`measured_accelerat
 import numpy as np
 
 from quadmfc.contracts import Command, Measurement, Reference, Setup
-from quadmfc.flight.attitude import rotate
+from quadmfc.flight.attitude import cross, rotate
 from quadmfc.flight.vehicle import G
 
 E3 = np.array([0.0, 0.0, 1.0])
@@ -110,7 +110,7 @@ def attitude_from_vector(
     c, s = np.cos(yaw), np.sin(yaw)
     b2 = np.column_stack([-b3[:, 2] * s, b3[:, 2] * c, b3[:, 0] * s - b3[:, 1] * c])
     b2 = b2 / np.sqrt((b2 * b2).sum(axis=1))[:, None]
-    b1 = np.cross(b2, b3)
+    b1 = cross(b2, b3)
     roll = np.arctan2(b2[:, 2], b3[:, 2])
     pitch = np.arcsin(np.minimum(np.maximum(-b1[:, 2], -1.0), 1.0))
     yaw_d = np.arctan2(b1[:, 1], b1[:, 0])

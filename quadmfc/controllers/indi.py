@@ -103,8 +103,11 @@ class Butterworth2:
     def update(self, x: np.ndarray) -> np.ndarray:
         (x1, x2), (y1, y2) = self._x, self._y
         y = self.b0 * (x + 2.0 * x1 + x2) - self.a1 * y1 - self.a2 * y2
-        self._x = np.stack([x, x1])
-        self._y = np.stack([y, y1])
+        # shifted in place (x_{k-2} <- x_{k-1} first): no new (2, n, 3) arrays a tick
+        x2[:] = x1
+        x1[:] = x
+        y2[:] = y1
+        y1[:] = y
         return y
 
 

@@ -45,7 +45,12 @@ import numpy as np
 
 from quadmfc.contracts import Command, Measurement, Reference, Setup
 from quadmfc.controllers.common import E3, column, errors, vector_command
-from quadmfc.flight.attitude import conjugate_product_matrix, error_quaternion, quat_from_euler
+from quadmfc.flight.attitude import (
+    conjugate_product_matrix,
+    cross,
+    error_quaternion,
+    quat_from_euler,
+)
 from quadmfc.flight.vehicle import G
 from quadmfc.schema import Vec3, all_non_negative, param
 
@@ -85,7 +90,7 @@ class LeeAttitude:
         return CompiledLeeAttitude(-self._minus_k_r, self._k_w, self._inertia, len(self._target))
 
     def update(self, quat: np.ndarray, rates: np.ndarray) -> np.ndarray:
-        gyro = np.cross(rates, self._inertia * rates)
+        gyro = cross(rates, self._inertia * rates)
         return self._minus_k_r * self.attitude_error(quat) - self._k_w * rates + gyro
 
 

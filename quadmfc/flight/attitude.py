@@ -86,12 +86,26 @@ def quat_from_euler(euler: np.ndarray) -> np.ndarray:
     return prod[:, _P_A] + prod[:, _P_B] * _P_SIGN
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b per row, for (n,3) and (n,3) or (3,) float arrays: ``np.cross``'s arithmetic
+    (each component a1 b2 - a2 b1, ... of two rounded products, in its order: the same bits)
+    without its axis handling, which costs more than the products for a batch (about 20 us a
+    call at n = 100)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape), np.result_type(a, b))
+    np.subtract(a1 * b2, a2 * b1, out=out[..., 0])
+    np.subtract(a2 * b0, a0 * b2, out=out[..., 1])
+    np.subtract(a0 * b1, a1 * b0, out=out[..., 2])
+    return out
+
+
 def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Body-frame vectors v (n,3) in the world frame, for quaternions q (n,4) w x y z:
     v + 2 w (r x v) + 2 r x (r x v), r the vector part."""
     w, r = q[:, :1], q[:, 1:]
-    c = np.cross(r, v)
-    return v + 2.0 * (w * c + np.cross(r, c))
+    c = cross(r, v)
+    return v + 2.0 * (w * c + cross(r, c))
 
 
 # conj(q) (x) p = M(q) p with M(q)[i, j] = sign[i, j] * q[index[i, j]] (Hamilton product)
