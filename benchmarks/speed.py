@@ -75,33 +75,34 @@ PATHS = (*ENGINES, CALLBACK)
 TARGETS: list[tuple[str, float, float]] = []  # (what, value, at most; negative: at least)
 
 
-class StepTimer:
-    """Accumulates the wall time spent inside ``Batch.step`` while installed."""
+class Timed:
+    """Accumulates the time (``clock``: CPU time of this process, all threads, by default) of
+    the calls of ``owner.name`` while installed: ``Timed(mjbatch.Batch, "step")``."""
 
-    def __init__(self) -> None:
-        self.seconds = 0.0
-        self._step = mjbatch.Batch.step
+    def __init__(self, owner, name: str, clock=time.process_time) -> None:
+        self.seconds, self._owner, self._name, self._clock = 0.0, owner, name, clock
+        self._fn = getattr(owner, name)
 
-    def __enter__(self) -> "StepTimer":
-        step, timer = self._step, self
+    def __enter__(self) -> "Timed":
+        fn, timer, clock = self._fn, self, self._clock
 
-        def timed(batch, *args, **kwargs):
-            t0 = time.perf_counter()
+        def timed(*args, **kwargs):
+            t0 = clock()
             try:
-                return step(batch, *args, **kwargs)
+                return fn(*args, **kwargs)
             finally:
-                timer.seconds += time.perf_counter() - t0
+                timer.seconds += clock() - t0
 
-        mjbatch.Batch.step = timed
+        setattr(self._owner, self._name, timed)
         return self
 
     def __exit__(self, *exc) -> None:
-        mjbatch.Batch.step = self._step
+        setattr(self._owner, self._name, self._fn)
 
 
 def inside_step(fn) -> tuple[float, float]:
     """(wall time of ``fn``, of which inside Batch.step), one run."""
-    with StepTimer() as timer:
+    with Timed(mjbatch.Batch, "step", time.perf_counter) as timer:
         t0 = time.perf_counter()
         fn()
         return time.perf_counter() - t0, timer.seconds
@@ -337,10 +338,19 @@ def contacts(repeat: int, n: int) -> None:
 
 
 def sweep_figures(flights: int) -> None:
+    """The sweep's CPU time per batch, split into Batch.step, the rest of the flight loop (the
+    Python per tick, building the loop), the metrics, and the rows and writing; against bare
+    ``Batch.step`` over the same batches (each chunk's size, threads and persistence as
+    quadmfc.flight.plant chooses them) and the same steps in the loop's own call pattern
+    (``substeps`` physics steps a call), from the hover keyframe and from the floor as our
+    flights start. CPU times, one run: on a shared machine the wall clock of a threaded
+    Batch.step mostly measures the others' load."""
     import resource
     import tempfile
 
     from quadmfc.controllers import COMPARED
+    from quadmfc.flight.plant import PERSISTENT_UP_TO, THREADED_FROM, threads_available
+    from quadmfc.outputs import metrics
     from quadmfc.resources import scenarios_dir
     from quadmfc.studies import sweep
 
@@ -354,31 +364,54 @@ def sweep_figures(flights: int) -> None:
     all_chunks = sweep.plan_chunks(d, sweep.DEFAULT_MEMORY_BYTES)
     lock = sweep.prepare(d, out, all_chunks)
     n = sum(len(c.flights) for c in all_chunks)
-    total, stepping = inside_step(lambda: sweep.run_local(d, out, all_chunks, all_chunks, None))
+    s = scenario.load("hover")
+    print(f"sweep of hover, {n} flights of {s.duration_s:g} s ({len(COMPARED)} controllers, "
+          f"batches of up to {max(len(c.flights) for c in all_chunks)}, {len(all_chunks)} "
+          "batches); CPU times (this process's, all threads), one run")
+    total = stepping = 0.0
+    for c in all_chunks:
+        with (Timed(mjbatch.Batch, "step") as step, Timed(sim, "fly_flights") as flying,
+              Timed(metrics, "compute") as metric):
+            spent = cpu(lambda c=c: sweep.run_local(d, out, all_chunks, [c], None))
+        total, stepping = total + spent, stepping + step.seconds
+        print(f"  {c.controller:6s} {len(c.flights):5d} flights {spent:7.2f} s: Batch.step "
+              f"{step.seconds:6.2f}, the flight loop's Python {flying.seconds - step.seconds:5.2f}"
+              f", metrics {metric.seconds:5.2f}, rows and writing "
+              f"{spent - flying.seconds - metric.seconds:5.2f}")
     sweep.finish(d, out, all_chunks)
     lock.release()
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
-    size = max(len(c.flights) for c in all_chunks)
-    s = scenario.load("hover")
     steps = int(round(s.duration_s * s.rates.physics_hz))
     model = build_model(s.rates.sim_dt)
 
-    def bare() -> None:
-        b = mjbatch.Batch(model, size, nthread=os.cpu_count() or 1)
-        b.reset(keyframe=model.key("hover").id)
+    def bare(size: int, floor: bool) -> None:
+        threads = 1 if size < THREADED_FROM else min(size, threads_available())
+        b = mjbatch.Batch(model, size, nthread=threads, persistent=size <= PERSISTENT_UP_TO)
+        if floor:  # as our flights start: settled on the floor (alike flights once), take-off
+            b.reset()
+            settle(b, settle_steps(model))
+            b.bind("ctrl")[:] = TAKE_OFF * hover_thrust(model)
+        else:
+            b.reset(keyframe=model.key("hover").id)
         for _ in range(steps // s.rates.substeps):
             b.step(nstep=s.rates.substeps)
 
-    t_bare = best(bare, 1) * n / size
-    print(f"sweep of hover, {n} flights of {s.duration_s:g} s ({len(COMPARED)} controllers, "
-          f"batches of up to {size}, {len(all_chunks)} batches)")
+    sizes = [len(c.flights) for c in all_chunks]
+    bare_cpu = {floor: sum(cpu(lambda k=k, f=floor: bare(k, f)) for k in sizes)
+                for floor in (False, True)}
     print(f"  sweep                {total:8.1f} s   {n / total * 60:9.0f} flights/min"
           f"   {n * s.duration_s / total:6.0f} drone-s/s   peak RSS {rss:.2f} GB")
-    print(f"  bare Batch.step      {t_bare:8.1f} s   (same batch size and steps, from hover)"
-          f"   throughput ratio {t_bare / total:5.2f}")
-    TARGETS.append(("sweep: throughput / bare Batch.step's (at least)", t_bare / total, -0.9))
+    for floor, what in ((False, "from hover"), (True, "from the floor, our start")):
+        print(f"  bare Batch.step      {bare_cpu[floor]:8.1f} s   (the same batches and steps, "
+              f"{s.rates.substeps} steps/call, {what})   throughput ratio "
+              f"{bare_cpu[floor] / total:5.2f}")
+    TARGETS.append(("sweep: throughput / bare Batch.step's (at least)",
+                    bare_cpu[False] / total, -0.9))
+    TARGETS.append(("sweep: throughput / bare from the floor's (at least)",
+                    bare_cpu[True] / total, -0.9))
     print(f"  of the sweep's {total:.1f} s, {stepping:.1f} s inside Batch.step: "
-          f"physics / sweep = {stepping / total:.2f}")
+          f"physics / sweep = {stepping / total:.2f}; without any Python the ratio would be "
+          f"{bare_cpu[True] / stepping:.2f} (bare from the floor / our Batch.step)")
 
 
 def scaling() -> None:
