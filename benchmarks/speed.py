@@ -257,27 +257,32 @@ def batch(quick: bool, repeat: int, n: int) -> None:
         for _ in range(steps // nstep):
             b.step(nstep=nstep)
 
-    def bare_floor() -> None:
+    def bare_floor(nstep: int) -> None:
         # like ours: the floor start settled (alike flights once, their state copied, as
         # quadmfc.flight.plant.settle does), then a take-off
         b = mjbatch.Batch(model, n, nthread=threads)
         b.reset()
         settle(b, settle_steps(model))
         b.bind("ctrl")[:] = TAKE_OFF * hover_thrust(model)
-        b.step(nstep=steps)
+        for _ in range(steps // nstep):
+            b.step(nstep=nstep)
 
     dry = dataclasses.replace(scenario.load("hover", [*(["duration_s=2"] if quick else []),
                                                       NO_DRAG]), disturbance=())
     drone_s = n * s.duration_s
     print(f"hover, iPD, {n} flights in one Batch on {threads} threads, {s.duration_s:g} s each;"
           f" CPU times, medians of {repeat} rounds")
-    one, sub, floor = medians([lambda: bare(steps), lambda: bare(s.rates.substeps),
-                               bare_floor], repeat)
+    one, sub, floor, floor_sub = medians([lambda: bare(steps), lambda: bare(s.rates.substeps),
+                                          lambda: bare_floor(steps),
+                                          lambda: bare_floor(s.rates.substeps)], repeat)
     print(f"  bare Batch, 1 call   {one:8.2f} s   {drone_s / one:9.0f} drone-s/s")
     print(f"  bare Batch, {s.rates.substeps} steps/call {sub:6.2f} s   "
           f"{drone_s / sub:9.0f} drone-s/s")
     print(f"  bare from the floor  {floor:8.2f} s   (1 call after the settle of one, our start; "
           f"ratio to bare 1 call {floor / one:.2f})")
+    # the numba path steps every attitude tick: no closed loop of it can cost less than this
+    print(f"  bare from the floor, {s.rates.substeps} steps/call {floor_sub:5.2f} s   (the numba "
+          f"path's calls; ratio to bare 1 call {floor_sub / one:.2f})")
     build = statistics.median(cpu(lambda: Loop(s, "ipd", n=n, nthread=threads))
                               for _ in range(repeat))
     print(f"  building the loop    {build:8.2f} s   (its {SETTLE_S:g} s settle on the floor "
