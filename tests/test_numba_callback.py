@@ -1,10 +1,11 @@
 """The attitude period inside MuJoCo's step (engine ``numba-callback``, quadmfc.flight.callback):
-every bundled scenario with every built-in controller flies the numpy path's flights bit for bit
-(every logged signal); the flights whose per-tick work is not all compiled built-ins fly the
-``numba`` path and say so; a batch flight is the flight alone (a persistent batch and one of
-shared MjDatas); the process-wide hook dispatches by each flight's own tag (loops interleaved,
-batches in threads, a model quadmfc did not build untouched) and falls back, said once, when it
-cannot be installed or its offsets not verified.
+every bundled scenario with every built-in controller flies, by default (no engine asked), the
+path :data:`DEFAULT_PATH` lists for it (the table of docs/speed.md) and the numpy path's flights
+bit for bit (every logged signal): the callback, or ``numba`` for the flights whose per-tick work
+is not all compiled built-ins, and the log says which; a batch flight is the flight alone (a
+persistent batch and one of shared MjDatas); the process-wide hook dispatches by each flight's
+own tag (loops interleaved, batches in threads, a model quadmfc did not build untouched) and
+falls back, said once, when it cannot be installed or its offsets not verified.
 """
 
 import ctypes
@@ -20,17 +21,23 @@ pytest.importorskip("numba")
 from quadmfc import scenario  # noqa: E402
 from quadmfc.controllers import COMPARED  # noqa: E402
 from quadmfc.flight import callback, sim  # noqa: E402
-from quadmfc.flight.engine import CALLBACK  # noqa: E402
+from quadmfc.flight.engine import CALLBACK, ENV  # noqa: E402
 from quadmfc.flight.loop import Loop  # noqa: E402
 from quadmfc.flight.plant import PERSISTENT_UP_TO  # noqa: E402
 from quadmfc.outputs import metrics  # noqa: E402
 from quadmfc.schema import ConfigError  # noqa: E402
 
 SHORT = ["duration_s=0.6"]
-# what the callback cannot fly: a wind, prescribed pulses, rotor faults (Lee's own attitude law
-# it flies)
-NOT_IN_CALLBACK = {"gust", "wind", "hover", "motor-fault", "crazyflie-hover",
-                   "crazyflie-motor-fault"}
+# the path each bundled scenario flies by default, with every built-in controller (Lee's own
+# attitude law the callback flies too): numba where the callback cannot fly a stage, a wind
+# (gust, wind), prescribed pulses (hover, crazyflie-hover), rotor faults (motor-fault,
+# crazyflie-motor-fault); docs/speed.md lists the same (test_engine_default.py checks it)
+DEFAULT_PATH = {
+    "circle": CALLBACK, "crazyflie-hover": "numba", "crazyflie-motor-fault": "numba",
+    "crazyflie-payload": CALLBACK, "crazyflie-square": CALLBACK, "figure8": CALLBACK,
+    "gust": "numba", "hover": "numba", "motor-fault": "numba", "payload": CALLBACK,
+    "sensors": CALLBACK, "setpoint": CALLBACK, "square": CALLBACK, "wind": "numba",
+}
 
 
 def same_flights(a, b) -> None:
@@ -40,13 +47,17 @@ def same_flights(a, b) -> None:
     assert [str(s) for s in a.status] == [str(s) for s in b.status]
 
 
+def test_the_table_lists_every_bundled_scenario():
+    assert sorted(DEFAULT_PATH) == sorted(scenario.bundled())
+
+
 @pytest.mark.parametrize("name", sorted(scenario.bundled()))
 @pytest.mark.parametrize("controller", [*COMPARED, "ars"])
-def test_the_callback_flies_the_numpy_flights(name, controller):
+def test_the_default_path_flies_the_numpy_flights(monkeypatch, name, controller):
+    monkeypatch.delenv(ENV, raising=False)
     s = scenario.load(name, SHORT)
-    got, want = sim.fly(s, controller, engine=CALLBACK), sim.fly(s, controller, engine="numpy")
-    flew = "numba" if name in NOT_IN_CALLBACK else CALLBACK
-    assert got.engine == flew
+    got, want = sim.fly(s, controller), sim.fly(s, controller, engine="numpy")
+    assert got.engine == DEFAULT_PATH[name]  # no silent fallback
     same_flights(got, want)
     assert str(metrics.compute(got, 0)) == str(metrics.compute(want, 0))
 

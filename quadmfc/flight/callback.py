@@ -1,8 +1,9 @@
 """The attitude period inside MuJoCo's step: the compiled attitude tick as ``mjcb_control``.
 
-``QUADMFC_ENGINE=numba-callback`` (or ``engine="numba-callback"``) asks for it; a loop flies it
-when every per-attitude-tick stage is a compiled built-in: the built-in attitude loop (or Lee's
-own law, :func:`~quadmfc.flight.kernels.lee_tick`) and the mixer
+The default path where it can fly (:mod:`quadmfc.flight.engine`; ``QUADMFC_ENGINE=numba-callback``
+or ``engine="numba-callback"`` asks for it): a loop flies it when every per-attitude-tick stage is
+a compiled built-in: the built-in attitude loop (or Lee's own law,
+:func:`~quadmfc.flight.kernels.lee_tick`) and the mixer
 (:func:`quadmfc.flight.engine.attitude_tick`), the motor lag's up/down choice, nominal rotors (no
 ``[[motor_fault]]``, no gain other than 1), no attitude-rate sensor effect and, as the only force
 model, the scenario's RotorS rotor drag in still air without body drag. Otherwise it flies the
@@ -38,6 +39,10 @@ what it must know at run time (the verified offsets, the slot table's addresses,
 baked into its machine code, so the cached code serves every process. (numba's cache does not
 see edits of the kernels it calls, in ``flight/kernels.py``: after editing only those in a
 development tree, delete the ``*.nbi`` files; an install rewrites both files.)
+
+Why above 400 lines: the callback reads raw memory, so what it reads (the verified struct
+offsets, the run-time block, the slot table's layout) and what writes it (:class:`Period`) must
+change together; split, an index renumbered in one file would fly wrong flights silently.
 """
 
 import ctypes

@@ -43,7 +43,7 @@ from quadmfc import controllers
 from quadmfc.controllers.contract import ensure_contract
 from quadmfc.flight import population
 from quadmfc.flight.attitude import euler_from_quat
-from quadmfc.flight.engine import CALLBACK, CALLBACK_USERDATA, attitude_tick
+from quadmfc.flight.engine import CALLBACK, CALLBACK_USERDATA, attitude_tick, is_default, joined
 from quadmfc.flight.engine import choose as choose_engine
 from quadmfc.flight.flightlog import CONTROLLER_ERROR, INTERRUPTED, Event, FlightLog, Status
 from quadmfc.flight.memory import Log, batch_bytes, logged_signals
@@ -119,7 +119,9 @@ class Loop:
       given rotor thrusts, and the measured attitude in place of an attitude command) and the
       log's ``thrust_cmd`` is that sum, ``attitude_cmd`` and ``accel_cmd`` NaN; after the last
       the next tick's truth and measurement are taken. ``step(command=...)`` and ``step()``
-      are refused in the middle of a period.
+      are refused in the middle of a period. On the control callback (the default where it
+      can fly) these periods fly the ``numba`` path; asked for by name
+      (``engine="numba-callback"``), it refuses them (a ConfigError naming ``thrusts``).
     - ``done`` (n,) bool: the flight ended (the monitor, the controller's fault, or its
       duration flown). ``t`` (n,) s: each flight's time since its reset (the tick the next
       step flies). ``measurement`` and ``reference``: what the controller sees at that tick
@@ -194,7 +196,7 @@ class Loop:
                            force_models=force_models, sensor_effects=sensor_effects,
                            attitude_effects=attitude_effects, rotors=rotors, contract=contract,
                            replace_forces=replace_forces, engine=engine)
-        engine = choose_engine(engine)
+        asked, engine = not is_default(engine), choose_engine(engine)
         compiled = engine != "numpy"
         entry = s.controller[controller]
         masses = np.array([f.payload.mass_kg for f in flights])
@@ -272,6 +274,10 @@ class Loop:
             self._period = callback.attach(plant, att, self._mixer, self._fused,
                                            self._att_effects, self._A * r.substeps, r.ctrl_dt)
             self._engine = engine if self._period is not None else "numba"
+        # the callback chosen by default flies step(thrusts=...) on the numba path, asked for
+        # it refuses them; what flew is the log's engine (engine.joined)
+        self._thrusts_refused = asked and self._period is not None
+        self._flew: set[str] = set()
         self._progress, self._every = progress, max(1, n_ticks // 100)
         qpos, qvel = plant.qpos, plant.qvel
         self._qpos, self._qvel = qpos, qvel
@@ -424,6 +430,11 @@ class Loop:
                                  else _rows_of(thrusts, rows, local, loop._n))
                     else:
                         given = command if thrusts is None else thrusts
+                    if loop._period is not None:  # its thrust ticks fly numba, the callback idle
+                        path = CALLBACK if thrusts is None else "numba"
+                        if path not in loop._flew:
+                            loop._flew.add(path)
+                            loop._engine = joined(loop._flew)
                     if thrusts is None:
                         loop._tick(given)
                     else:
@@ -435,9 +446,10 @@ class Loop:
 
     def _steppable(self, thrusts: bool) -> None:
         """A ConfigError if this batch cannot fly the step asked (thrusts or a position step)."""
-        if thrusts and self._period is not None:
-            raise ConfigError("Loop.step", "thrusts", f"the {CALLBACK} engine flies whole "
-                              "position periods only: fly thrusts with engine='numba'")
+        if thrusts and self._thrusts_refused:
+            raise ConfigError("Loop.step", "thrusts", f"the {CALLBACK} engine asked for flies "
+                              "whole position periods only: fly thrusts with engine='numba' "
+                              "or the default (engine=None)")
         if not thrusts and self._j:
             raise ConfigError("Loop.step", "command", f"got a position step {self._j} of "
                               f"{self._A} attitude periods into a period of thrusts: finish "
@@ -625,7 +637,7 @@ class Loop:
             events += [e] if len(rows) == self._n else [replace(e, flight=i) for i in rows]
         # a part may have flown another path (the callback's slots all taken): never one label
         # for flights it does not describe
-        engine = "+".join(sorted({lg.engine for lg in logs.values()}))
+        engine = joined(lg.engine for lg in logs.values())
         return replace(first, flights=tuple(self._current), data=MappingProxyType(data),
                        status=tuple(status), events=tuple(sorted(events, key=lambda e: e.t_s)),
                        engine=engine)

@@ -58,7 +58,8 @@ def fly_flights(flights: Sequence[Scenario], controller: str = "ipd", **options:
     (:class:`quadmfc.world.actuators.PerFlight`; default: each flight's own ``[actuators]``
     and ``[[motor_fault]]``) replaces the flights' rotors. ``progress(fraction)`` is called
     now and then. ``engine`` chooses the path that flies the attitude ticks, ``"numba"``
-    (compiled) or ``"numpy"``, the same flights (default: ``QUADMFC_ENGINE``, else numba:
+    (compiled), ``"numba-callback"`` (compiled, inside MuJoCo's step) or ``"numpy"``, the same
+    flights (default: ``QUADMFC_ENGINE``, else the callback where it can fly, else numba:
     :mod:`quadmfc.flight.engine`). Ctrl-C ends the flights where they are and raises
     :class:`FlightInterrupted`, whose ``log`` holds them (status ``interrupted``). Bad
     arguments raise one :class:`ConfigError` naming them, before anything is built: every
