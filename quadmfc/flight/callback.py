@@ -36,9 +36,9 @@ so once.
 The callback is compiled once, after an install, into numba's on-disk cache (``cache=True``):
 what it must know at run time (the verified offsets, the slot table's addresses, MuJoCo's
 ``mjNDYN``) it reads from a small C block of this process's (``_CONFIG``), not from constants
-baked into its machine code, so the cached code serves every process. (numba's cache does not
-see edits of the kernels it calls, in ``flight/kernels.py``: after editing only those in a
-development tree, delete the ``*.nbi`` files; an install rewrites both files.)
+baked into its machine code, so the cached code serves every process. numba's cache does not see
+edits of the kernels it compiles in (``flight/kernels.py``), so a digest of their source is kept
+beside it and a different one compiles it anew (:mod:`quadmfc.flight.cfunc_cache`).
 
 Why above 400 lines: the callback reads raw memory, so what it reads (the verified struct
 offsets, the run-time block, the slot table's layout) and what writes it (:class:`Period`) must
@@ -61,6 +61,7 @@ from numba.extending import intrinsic
 
 from quadmfc.controllers.lee import CompiledLeeAttitude
 from quadmfc.flight import kernels
+from quadmfc.flight.cfunc_cache import cached_cfunc
 from quadmfc.flight.engine import CALLBACK as NAME
 from quadmfc.flight.engine import CALLBACK_USERDATA
 from quadmfc.flight.mixer import CompiledMixer
@@ -88,7 +89,6 @@ def _say_once(why: str) -> None:
         _said.add(why)
         warnings.warn(f"quadmfc: {NAME} not available ({why}): flying the numba path",
                       RuntimeWarning, stacklevel=4)
-
 
 
 _DATA_FIELDS = ("qpos", "qvel", "act", "ctrl", "xfrc_applied", "userdata")
@@ -265,8 +265,8 @@ def _compile(off: dict[str, int]):
                  (C_FLOATS, _FLOATS.ctypes.data), (C_NDYN, mujoco.mjNDYN),
                  (C_QUAT_TO_R, quat_to_r.ctypes.data)):
         _CONFIG[i] = v
-    return numba.cfunc(types.void(types.intp, types.intp), nopython=True, error_model="numpy",
-                       cache=True)(_control)
+    return cached_cfunc(_control, types.void(types.intp, types.intp), (kernels,),
+                        nopython=True, error_model="numpy")
 
 
 def _hook():
