@@ -9,8 +9,8 @@ import pytest
 from conftest import HOVER_START, K_M, MASS_KG, TAU_DOWN_S, TAU_UP_S, G
 
 from quadmfc import scenario
+from quadmfc.flight import engine, sim
 from quadmfc.flight import plant as plant_mod
-from quadmfc.flight import sim
 from quadmfc.outputs import metrics
 from quadmfc.world import actuators
 
@@ -176,7 +176,11 @@ def _noisy_hover(monkeypatch, std: float, ctrl: str = "pd", extra=()):
         return step(self, t, thrusts, ids)
 
     monkeypatch.setattr(plant_mod.Plant, "step", recording)
-    log = sim.fly(hover([f"noise.velocity_std_mps={std}", *extra], duration_s=20.0), ctrl)
+    # Plant.step sees each attitude tick's commands on numba and numpy (QUADMFC_ENGINE's), not
+    # on the default callback, which flies them inside MuJoCo's step
+    path = engine.choose()
+    log = sim.fly(hover([f"noise.velocity_std_mps={std}", *extra], duration_s=20.0), ctrl,
+                  engine="numba" if path == engine.CALLBACK else path)
     monkeypatch.undo()
     return log.pos[0, 500:, 2].mean() - 1.0, np.array(commands)
 
