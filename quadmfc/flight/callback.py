@@ -1,8 +1,9 @@
 """The attitude period inside MuJoCo's step: the compiled attitude tick as ``mjcb_control``.
 
-``QUADMFC_ENGINE=numba-callback`` (or ``engine="numba-callback"``) asks for it; a loop flies it
-when every per-attitude-tick stage is a compiled built-in: the built-in attitude loop (or Lee's
-own law, :func:`~quadmfc.flight.kernels.lee_tick`) and the mixer
+The default path where it can fly (:mod:`quadmfc.flight.engine`; ``QUADMFC_ENGINE=numba-callback``
+or ``engine="numba-callback"`` asks for it): a loop flies it when every per-attitude-tick stage is
+a compiled built-in: the built-in attitude loop (or Lee's own law,
+:func:`~quadmfc.flight.kernels.lee_tick`) and the mixer
 (:func:`quadmfc.flight.engine.attitude_tick`), the motor lag's up/down choice, nominal rotors (no
 ``[[motor_fault]]``, no gain other than 1), no attitude-rate sensor effect and, as the only force
 model, the scenario's RotorS rotor drag in still air without body drag. Otherwise it flies the
@@ -35,9 +36,13 @@ so once.
 The callback is compiled once, after an install, into numba's on-disk cache (``cache=True``):
 what it must know at run time (the verified offsets, the slot table's addresses, MuJoCo's
 ``mjNDYN``) it reads from a small C block of this process's (``_CONFIG``), not from constants
-baked into its machine code, so the cached code serves every process. (numba's cache does not
-see edits of the kernels it calls, in ``flight/kernels.py``: after editing only those in a
-development tree, delete the ``*.nbi`` files; an install rewrites both files.)
+baked into its machine code, so the cached code serves every process. numba's cache does not see
+edits of the kernels it compiles in (``flight/kernels.py``), so a digest of their source is kept
+beside it and a different one compiles it anew (:mod:`quadmfc.flight.cfunc_cache`).
+
+Why above 400 lines: the callback reads raw memory, so what it reads (the verified struct
+offsets, the run-time block, the slot table's layout) and what writes it (:class:`Period`) must
+change together; split, an index renumbered in one file would fly wrong flights silently.
 """
 
 import ctypes
@@ -56,6 +61,7 @@ from numba.extending import intrinsic
 
 from quadmfc.controllers.lee import CompiledLeeAttitude
 from quadmfc.flight import kernels
+from quadmfc.flight.cfunc_cache import cached_cfunc
 from quadmfc.flight.engine import CALLBACK as NAME
 from quadmfc.flight.engine import CALLBACK_USERDATA
 from quadmfc.flight.mixer import CompiledMixer
@@ -83,7 +89,6 @@ def _say_once(why: str) -> None:
         _said.add(why)
         warnings.warn(f"quadmfc: {NAME} not available ({why}): flying the numba path",
                       RuntimeWarning, stacklevel=4)
-
 
 
 _DATA_FIELDS = ("qpos", "qvel", "act", "ctrl", "xfrc_applied", "userdata")
@@ -260,8 +265,8 @@ def _compile(off: dict[str, int]):
                  (C_FLOATS, _FLOATS.ctypes.data), (C_NDYN, mujoco.mjNDYN),
                  (C_QUAT_TO_R, quat_to_r.ctypes.data)):
         _CONFIG[i] = v
-    return numba.cfunc(types.void(types.intp, types.intp), nopython=True, error_model="numpy",
-                       cache=True)(_control)
+    return cached_cfunc(_control, types.void(types.intp, types.intp), (kernels,),
+                        nopython=True, error_model="numpy")
 
 
 def _hook():
