@@ -172,8 +172,11 @@ class AirDrag:
         self._wrench = self.rotor_wrench  # or its compiled twin, after compile()
 
     def compile(self) -> None:
-        """Evaluate the rotor drag compiled from now on
-        (:func:`quadmfc.flight.kernels.rotor_wrench`: the same wrench, bit for bit)."""
+        """Evaluate the rotor drag and the wind compiled from now on
+        (:func:`quadmfc.flight.kernels.rotor_wrench`, :meth:`WindField.compile`: the same
+        wrench and wind, bit for bit)."""
+        if self.wind is not None:
+            self.wind.compile()
         if not self._rotor:
             return
         from quadmfc.flight import kernels
@@ -309,6 +312,11 @@ class Drag:
             wind=Wind(**{k: getattr(p, k) for k in _AIR}), rates=setup.rates, seed=seed)
             for p, seed in zip(unstack(params, setup.n), setup.seeds, strict=True)]
         self._drag = from_scenario(flights, setup.vehicle)
+
+    def compile(self) -> None:
+        """Its drag and wind compiled from now on (:meth:`AirDrag.compile`)."""
+        if self._drag is not None:
+            self._drag.compile()
 
     def update(self, t: float, plant) -> Wrench | None:
         return None if self._drag is None else self._drag.update(t, plant)

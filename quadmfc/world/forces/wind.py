@@ -264,6 +264,17 @@ class Dryden:
         self._zu = first[:, 0].copy()  # stationary start: z_u ~ N(0, 1), (z1, z2) ~ N(0, P)
         self._z1 = first[:, 1:3].copy()
         self._z2 = 0.5 * first[:, 1:3] + 0.5 * first[:, 3:5]
+        self._kernel = None  # the compiled step, after compile()
+
+    def compile(self) -> None:
+        """Step compiled from now on (:func:`quadmfc.world.kernels.dryden_step`: the same
+        samples and states, bit for bit; the noise still drawn here, the same stream)."""
+        from quadmfc.world import kernels
+
+        self._kernel = kernels.dryden_step
+        self._consts = tuple(np.ascontiguousarray(x) for x in (
+            self.sigma, self._out, self._e, self._gain_u, self._l11, self._l21, self._l22,
+            self._er))
 
     def _draw(self) -> np.ndarray:
         """The next tick's 5 unit normals per flight (u; v1, w1; v2, w2), drawn in blocks."""
@@ -277,6 +288,9 @@ class Dryden:
     def step(self) -> np.ndarray:
         """The turbulence now (n, 3), u, v, w; then advance one period."""
         out = np.empty((len(self._zu), 3))
+        if self._kernel is not None:  # the states advance in place
+            self._kernel(self._draw(), self._zu, self._z1, self._z2, *self._consts, out)
+            return out
         out[:, 0] = self.sigma[:, 0] * self._zu
         out[:, 1:] = self._out * (math.sqrt(3.0) * self._z1 + (1.0 - math.sqrt(3.0)) * self._z2)
         nz = self._draw()
@@ -308,6 +322,18 @@ class WindField:
             self._v = np.stack([-u[:, 1], u[:, 0], np.zeros(len(u))], axis=1)
         self._t: float | None = None
         self._now = self.steady
+        self._turn = None  # the compiled turn of the turbulence into the world, after compile()
+
+    def compile(self) -> None:
+        """The turbulence compiled from now on (:meth:`Dryden.compile`,
+        :func:`quadmfc.world.kernels.add_turbulence`: the same wind, bit for bit)."""
+        if self.turbulence is None:
+            return
+        from quadmfc.world import kernels
+
+        self.turbulence.compile()
+        if self.steady.shape == self._u.shape:  # (n, 3), as the scenario's builder makes it
+            self._turn = kernels.add_turbulence
 
     def velocity(self, t: float) -> np.ndarray:
         if t == self._t:
@@ -319,8 +345,13 @@ class WindField:
                 w = w + gust.peak * shape
         if self.turbulence is not None:
             uvw = self.turbulence.step()
-            w = w + self._u * uvw[:, 0:1] + self._v * uvw[:, 1:2]
-            w[:, 2] += uvw[:, 2]
+            if self._turn is not None:
+                out = np.empty_like(self._u)
+                self._turn(w, self._u, self._v, uvw, out)
+                w = out
+            else:
+                w = w + self._u * uvw[:, 0:1] + self._v * uvw[:, 1:2]
+                w[:, 2] += uvw[:, 2]
         self._t, self._now = t, w
         return w
 

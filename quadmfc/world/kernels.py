@@ -1,0 +1,55 @@
+"""The world's compiled per-tick work: numba kernels, each the twin of a numpy stage of
+:mod:`quadmfc.world`.
+
+As in :mod:`quadmfc.flight.kernels`, each kernel loops over the flights (rows) and repeats its
+numpy twin's arithmetic in the same order, with no ``fastmath`` (which would reorder or fuse the
+additions), so a flight flown compiled is the same flight as with numpy, bit for bit
+(``tests/test_world_kernels.py``: random inputs and bundled flights). Random numbers are never
+drawn here: the numpy Generators draw them in Python, in the same order and blocks as on the
+numpy path, and the kernels take the drawn samples, so every random stream is unchanged.
+
+The twins: :func:`dryden_step` is :meth:`quadmfc.world.forces.wind.Dryden.step` (the Dryden
+shaping filters' output and one exact step of their states), :func:`add_turbulence` the
+turbulence's turn from the u, v, w axes into world ENU in
+:meth:`quadmfc.world.forces.wind.WindField.velocity`.
+
+Importing this module imports numba; callers import it lazily (in ``compile()``), so
+``quadmfc --help`` does not. The compiled code is cached on disk (``cache=True``).
+"""
+
+import math
+
+import numba
+
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
+_SQRT3 = math.sqrt(3.0)
+
+
+@numba.njit(**_JIT)
+def dryden_step(noise, zu, z1, z2, sigma, out_vw, e, gain_u, l11, l21, l22, er, uvw):
+    """Dryden turbulence of n flights now into ``uvw`` (n, 3) m/s (u, v, w axes), then the
+    filters' states advanced one period in place: ``zu`` (n,) the u filter, ``z1``, ``z2``
+    (n, 2) the v and w pairs, driven by ``noise`` (n, 5) unit normals (u; v1, w1; v2, w2).
+    Constants per flight: ``sigma`` (n, 3), ``out_vw`` (n, 2) = sigma_v,w / sqrt(2), ``e``
+    (n, 3) = exp(-dt/T), ``gain_u`` (n,), ``l11``, ``l21``, ``l22``, ``er`` (n, 2) (see
+    :class:`quadmfc.world.forces.wind.Dryden`)."""
+    for i in range(zu.shape[0]):
+        uvw[i, 0] = sigma[i, 0] * zu[i]
+        for j in range(2):
+            uvw[i, 1 + j] = out_vw[i, j] * (_SQRT3 * z1[i, j] + (1.0 - _SQRT3) * z2[i, j])
+        zu[i] = e[i, 0] * zu[i] + gain_u[i] * noise[i, 0]
+        for j in range(2):
+            old = z1[i, j]
+            z1[i, j] = e[i, 1 + j] * old + l11[i, j] * noise[i, 1 + j]
+            z2[i, j] = (er[i, j] * old + e[i, 1 + j] * z2[i, j] + l21[i, j] * noise[i, 1 + j]
+                        + l22[i, j] * noise[i, 3 + j])
+
+
+@numba.njit(**_JIT)
+def add_turbulence(base, u, v, uvw, out):
+    """``out`` (n, 3) m/s world ENU = ``base`` (n, 3) + the turbulence ``uvw`` (n, 3) turned
+    into the world: u along ``u`` (n, 3), v along ``v`` (n, 3), both unit horizontal, w up."""
+    for i in range(base.shape[0]):
+        for j in range(3):
+            out[i, j] = base[i, j] + u[i, j] * uvw[i, 0] + v[i, j] * uvw[i, 1]
+        out[i, 2] += uvw[i, 2]
