@@ -262,7 +262,7 @@ class Loop:
         self._effects: tuple = ()
         self._att_effects: tuple = ()
         if att is not None:
-            position, attitude = sensors.build(flights, world)
+            position, attitude = sensors.build(flights, world, compiled)
             self._effects = (*position, *sensor_effects)
             self._att_effects = (*attitude, *attitude_effects)
         self._period = None  # the attitude period inside MuJoCo's step (quadmfc.flight.callback)

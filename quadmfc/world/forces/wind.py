@@ -333,6 +333,7 @@ class WindField:
 
         self.turbulence.compile()
         if self.steady.shape == self._u.shape:  # (n, 3), as the scenario's builder makes it
+            self.steady = np.array(self.steady)  # writable, as the kernel's signature takes
             self._turn = kernels.add_turbulence
 
     def velocity(self, t: float) -> np.ndarray:

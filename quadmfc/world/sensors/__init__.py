@@ -128,12 +128,18 @@ def attitude_from_scenario(flights: Sequence[Any], n_ticks: int) -> list[Attitud
     return [e for b in ATTITUDE_BUILDERS if (e := b(flights, n_ticks)) is not None]
 
 
-def build(flights: Sequence[Any], setup: WorldSetup) -> tuple[list, list]:
+def build(flights: Sequence[Any], setup: WorldSetup,
+          compiled: bool = False) -> tuple[list, list]:
     """The (position-rate, attitude-rate) effects of a batch of ``flights`` (scenarios): those
-    of the scenarios' own tables, then each ``[[sensors.effects]]`` entry's, in order."""
+    of the scenarios' own tables, then each ``[[sensors.effects]]`` entry's, in order; with
+    ``compiled`` (the numba engines), the built-in effects' compiled twins switched on (their
+    ``compile()``: the same measurements, bit for bit; a plug-in's effect is left as it is)."""
     position = from_scenario(flights, setup.n_ticks)
     attitude = attitude_from_scenario(flights, setup.n_ticks)
     for effect in entries(GROUP, flights, lambda f: f.sensors.effects, setup,
                           "sensors.effects"):
         (attitude if type(effect).RATE == ATTITUDE else position).append(effect)
+    for effect in (*position, *attitude) if compiled else ():
+        if type(effect).__module__.startswith("quadmfc.") and hasattr(effect, "compile"):
+            effect.compile()
     return position, attitude

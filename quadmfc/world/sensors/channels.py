@@ -34,6 +34,8 @@ from quadmfc.world.setup import WorldSetup
 
 CHUNK = 500  # samples drawn at a time, per flight and stream
 WHITE, WALK, DROP = 0, 1, 2  # effect ids of the random streams
+# what the channel kernel gets for a term the channel lacks (quadmfc.world.kernels.add_channel)
+_NONE, _NONE3, _NO_DELAY = np.empty((0, 0)), np.empty((0, 0, 0)), np.empty(0, dtype=np.int64)
 
 
 def quat_times_rotation(q: np.ndarray, e: np.ndarray) -> np.ndarray:
@@ -126,10 +128,33 @@ class Channel:
         self._buffer: np.ndarray | None = None
         self._rows = np.arange(n)
         self._held: np.ndarray | None = None
+        self._errors = self._numpy  # the delay and error; compiled, after compile()
+
+    def compile(self) -> None:
+        """The delay and the error of an additive channel compiled from now on
+        (:func:`quadmfc.world.kernels.add_channel`: the same samples, bit for bit; the noise
+        still drawn here, the same streams). A rotation (the attitude's combine) stays numpy:
+        a compiled sin or cos may differ from numpy's by an ulp."""
+        if self._combine is not _add or (self._delay is None and self._bias is None
+                                         and self._walk is None and self._std is None):
+            return
+        from quadmfc.world import kernels
+
+        self._kernel, self._errors = kernels.add_channel, self._compiled
 
     def __call__(self, i: int, value: np.ndarray) -> np.ndarray:
         if self._legacy is not None:
             value = value + self._legacy[:, i]
+        value = self._errors(i, value)
+        if self._drop_draws is not None:
+            if self._held is not None:
+                lost = self._drop_draws.at(i) < self._dropout
+                value = np.where(lost[:, None], self._held, value)
+            self._held = np.array(value)
+        return value
+
+    def _numpy(self, i: int, value: np.ndarray) -> np.ndarray:
+        """The delayed value with its error (before the drop-out), numpy."""
         if self._delay is not None:
             value = self._delayed(i, value)
         e = self._bias
@@ -142,18 +167,31 @@ class Channel:
         if e is not None:
             turned = self._combine(value, e)
             value = turned if self._quiet is None else np.where(self._quiet, value, turned)
-        if self._drop_draws is not None:
-            if self._held is not None:
-                lost = self._drop_draws.at(i) < self._dropout
-                value = np.where(lost[:, None], self._held, value)
-            self._held = np.array(value)
         return value
 
-    def _delayed(self, i: int, value: np.ndarray) -> np.ndarray:
-        """The value ``delay`` samples ago (the first sample until there is one)."""
+    def _compiled(self, i: int, value: np.ndarray) -> np.ndarray:
+        """What :meth:`_numpy` gives, in one compiled call (an additive channel)."""
+        out = np.array(value, dtype=float)  # the kernel's in-place argument
+        if self._delay is not None:
+            self._ring(out)
+        walk, white, none = self._walk_draws, self._white_draws, _NONE
+        self._kernel(i, out, _NONE3 if self._buffer is None else self._buffer,
+                     _NO_DELAY if self._delay is None else self._delay,
+                     none if self._bias is None else self._bias,
+                     none if walk is None else self._walk, none if walk is None else walk.at(i),
+                     none if white is None else self._std, none if white is None else white.at(i))
+        return out
+
+    def _ring(self, value: np.ndarray) -> None:
+        """The delay's ring of samples, made at the first (which it holds until there is
+        one)."""
         if self._buffer is None:
             self._buffer = np.repeat(np.asarray(value, dtype=float)[None],
                                      int(self._delay.max()) + 1, axis=0)
+
+    def _delayed(self, i: int, value: np.ndarray) -> np.ndarray:
+        """The value ``delay`` samples ago (the first sample until there is one)."""
+        self._ring(value)
         size = len(self._buffer)
         self._buffer[i % size] = value
         if self._uniform_delay is not None:
@@ -205,6 +243,14 @@ class _Channels:
     def _set(self, channels: dict[str, Channel]) -> None:
         raise NotImplementedError
 
+    def compile(self) -> None:
+        """Its additive channels compiled from now on (:meth:`Channel.compile`)."""
+        for channel in self._all():
+            channel.compile()
+
+    def _all(self) -> list[Channel]:
+        raise NotImplementedError
+
 
 class PositionSensors(_Channels):
     """Kind ``position_channels`` (position rate): ``apply(k, meas)`` replaces the
@@ -217,6 +263,9 @@ class PositionSensors(_Channels):
 
     def _set(self, channels: dict[str, Channel]) -> None:
         self.channels = {_FIELDS[k]: ch for k, ch in channels.items()}
+
+    def _all(self) -> list[Channel]:
+        return list(self.channels.values())
 
     def apply(self, k: int, meas: Measurement) -> Measurement:
         return replace(meas, **{f: ch(k, getattr(meas, f)) for f, ch in self.channels.items()})
@@ -233,6 +282,9 @@ class AttitudeSensors(_Channels):
 
     def _set(self, channels: dict[str, Channel]) -> None:
         self.attitude, self.rates = channels.get("attitude"), channels.get("rates")
+
+    def _all(self) -> list[Channel]:
+        return [ch for ch in (self.attitude, self.rates) if ch is not None]
 
     def apply(self, i: int, quat: np.ndarray, rates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if self.attitude is not None:
