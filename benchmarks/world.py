@@ -104,7 +104,7 @@ def stages(n: int) -> None:
         a = per_call(numpy_fn)
         c = None if compiled_fn is None else per_call(compiled_fn)
         b = "" if c is None else f"{c:7.1f}  ({a / c:.1f}x)"
-        print(f"  {what:40s} {a:7.1f}   {b}")
+        print(f"  {what:40s} {a:7.1f}   {b}".rstrip())
 
 
 @contextmanager
