@@ -234,7 +234,7 @@ class Loop:
         traj = sample(s.reference, plant.start, t)
         mon = Monitor(s, n, plant.rest_z, s.start.on_floor, reference=traj.pos,
                       weight_n=(v.mass_kg + masses) * G, thrust_max_n=v.thrust_max_n,
-                      demand=demand(traj, s.limits.nominal_mass_kg, G))
+                      demand=demand(traj, s.limits.nominal_mass_kg, G), compiled=compiled)
         mon.events += _scenario_events(flights, masses)
         hook, ctrl, att = "__init__", None, None
         try:

@@ -201,7 +201,8 @@ class Monitor:
 
     def __init__(self, s: Scenario, n: int, rest_z: float, on_floor: bool,
                  reference: np.ndarray | None = None, weight_n: np.ndarray | None = None,
-                 thrust_max_n: float | None = None, demand: np.ndarray | None = None):
+                 thrust_max_n: float | None = None, demand: np.ndarray | None = None,
+                 compiled: bool = False):
         self.s, self.rest_z = s, rest_z
         self.alive = np.ones(n, dtype=bool)
         self.airborne = np.full(n, not on_floor)
@@ -248,44 +249,44 @@ class Monitor:
         # final message describes the latest cycle
         self._swing_until = np.full(n, np.nan)
         self._last: tuple[np.ndarray, ...] | None = None
+        # this tick's answers: fine (False: a live flight ends, to be named), lifted off now
+        self._fine = np.ones(n, dtype=bool)
+        self._lift = np.zeros(n, dtype=bool)
+        self._kernel = None  # the numba engines: the common case in one compiled call
+        if compiled:
+            from quadmfc.flight import monitorkernels as mk
+
+            limits = np.empty(5)
+            limits[[mk.FAR2, mk.LOW_Z, mk.CRASH_VZ, mk.FLOOR_Z, mk.LIFT_Z]] = (
+                self._far2, rest_z + 0.02, -s.limits.crash_speed_mps, rest_z - THROUGH_FLOOR_M,
+                rest_z + TAKEOFF_HEIGHT_M)
+            self._kernel = mk.common_tick
+            self._kernel_args = (limits, self._thrust, self._tilt, self._rates, self._vz,
+                                 self.airborne, self._airborne_at, self.alive, self._fine,
+                                 self._lift, self._osc, self._osc_tick, self._osc_step)
 
     def check(self, k: int, t: float, qpos: np.ndarray, qvel: np.ndarray, bad_state: np.ndarray,
               thrust: np.ndarray, attitude: np.ndarray) -> bool:
         """Update the status at tick ``k`` from the true state and this tick's command (thrust
         (n,) N, attitude (n,3) rad); True if some flight ended now."""
-        slot = k % (self._window + 1)
-        self._thrust[slot] = thrust
-        self._tilt[slot] = attitude[:, :2]
-        pos = qpos[:, 0:3]
-        # the common case in few operations: a NaN anywhere fails `fine` (comparisons with NaN
-        # are false); tilt past 90 degrees is qx^2 + qy^2 > 1/2 (body z . world z < 0)
-        fine = ((pos * pos).sum(axis=1) <= self._far2) & np.isfinite(qvel.sum(axis=1))
-        fine &= (qpos[:, 4:6] ** 2).sum(axis=1) <= 0.5
-        np.greater(fine, bad_state, out=fine)  # fine and not bad, in one operation
-        low = pos[:, 2] < self.rest_z + 0.02
-        if low.any():
-            fine &= ~(self.airborne & low & (self._vz < -self.s.limits.crash_speed_mps))
-            fine &= pos[:, 2] >= self.rest_z - THROUGH_FLOOR_M
-        self._vz = qvel[:, 2].copy()
-        self._rates[k % self._rate_len] = qvel[:, 3:5]
-        if not self._all_airborne:
-            lift = ~self.airborne & (pos[:, 2] > self.rest_z + TAKEOFF_HEIGHT_M) & self.alive
-            for i in np.flatnonzero(lift):
+        if (self._kernel is not None and thrust.dtype == np.float64
+                and attitude.dtype == np.float64):
+            not_fine, lifted = self._kernel(k, qpos, qvel, bad_state, thrust, attitude,
+                                            self._all_airborne, *self._kernel_args)
+        else:
+            not_fine, lifted = self._common(k, qpos, qvel, bad_state, thrust, attitude)
+        if lifted:
+            for i in np.flatnonzero(self._lift):
                 self.events.append(Event(t, int(i), "takeoff", "airborne"))
-            self.airborne |= lift
-            self._airborne_at[lift] = k
             self._all_airborne = bool(self.airborne.all())
         codes = {}
-        if not fine.all():
-            for i in np.flatnonzero(~fine & self.alive):
+        if not_fine:
+            for i in np.flatnonzero(~self._fine & self.alive):
                 codes[i] = self._reason(qpos[i], qvel[i], bool(bad_state[i]))
         if k >= self._window and k % self.CHATTER_EVERY == 0:
             codes.update(self._chatter(k, codes))
         if k % self._osc_step == 0:
             j = k // self._osc_step
-            row = self._osc[j % self._osc_len]
-            row[:, 0], row[:, 1:3], row[:, 3:6] = thrust, attitude[:, :2], pos
-            self._osc_tick[j % self._osc_len] = k
             if j >= self._osc_len - 1 and k % self._osc_every == 0:
                 self._swings(j, k, t)
         if self._climb_tick is not None and not self._all_airborne and (
@@ -296,6 +297,41 @@ class Monitor:
             self.events.append(Event(float(t), int(i), code, self.status[i].message))
             self.alive[i] = False
         return bool(codes)
+
+    def _common(self, k: int, qpos: np.ndarray, qvel: np.ndarray, bad_state: np.ndarray,
+                thrust: np.ndarray, attitude: np.ndarray) -> tuple[bool, bool]:
+        """The per-tick common case in numpy (the numba engines' kernel is its twin,
+        :func:`quadmfc.flight.monitorkernels.common_tick`): the rings, ``_fine``, ``_vz``, the
+        take-off into ``_lift``; (some flight not fine, some lifted off now)."""
+        slot = k % (self._window + 1)
+        self._thrust[slot] = thrust
+        self._tilt[slot] = attitude[:, :2]
+        pos = qpos[:, 0:3]
+        # the common case in few operations: a NaN anywhere fails `fine` (comparisons with NaN
+        # are false); tilt past 90 degrees is qx^2 + qy^2 > 1/2 (body z . world z < 0)
+        fine = np.less_equal((pos * pos).sum(axis=1), self._far2, out=self._fine)
+        fine &= np.isfinite(qvel.sum(axis=1))
+        fine &= (qpos[:, 4:6] ** 2).sum(axis=1) <= 0.5
+        np.greater(fine, bad_state, out=fine)  # fine and not bad, in one operation
+        low = pos[:, 2] < self.rest_z + 0.02
+        if low.any():
+            fine &= ~(self.airborne & low & (self._vz < -self.s.limits.crash_speed_mps))
+            fine &= pos[:, 2] >= self.rest_z - THROUGH_FLOOR_M
+        self._vz[:] = qvel[:, 2]  # in place: the kernel's buffer too
+        self._rates[k % self._rate_len] = qvel[:, 3:5]
+        lifted = False
+        if not self._all_airborne:
+            lift = np.greater(pos[:, 2], self.rest_z + TAKEOFF_HEIGHT_M, out=self._lift)
+            lift &= ~self.airborne
+            lift &= self.alive
+            self.airborne |= lift
+            self._airborne_at[lift] = k
+            lifted = bool(lift.any())
+        if k % self._osc_step == 0:
+            row = self._osc[(k // self._osc_step) % self._osc_len]
+            row[:, 0], row[:, 1:3], row[:, 3:6] = thrust, attitude[:, :2], pos
+            self._osc_tick[(k // self._osc_step) % self._osc_len] = k
+        return not fine.all(), lifted
 
     def _reason(self, qpos: np.ndarray, qvel: np.ndarray, bad_state: bool) -> tuple[str, str]:
         """Why flight with state ``qpos`` (7,), ``qvel`` (6,) failed ``check``."""
