@@ -132,3 +132,25 @@ def test_other_command_dtypes_take_the_numpy_lines(dtype):
             m.check(k, k / 100, qpos, qvel, bad, (10 * thrust).astype(dtype),
                     attitude.astype(dtype))
         _same(*mons, TICK + RINGS)
+
+
+@pytest.mark.parametrize("n", [1, 37])
+def test_the_chatter_checks_changes_are_numpys(n):
+    """The compiled changes per tick (quadmfc.flight.monitorkernels.chatter_changes), then
+    numpy's means: the numpy lines' means bit for bit, at every phase of the ring, NaN and inf
+    commands included (in flights of their own: a NaN makes the whole mean NaN)."""
+    mons = [Monitor(S, n, REST, False, compiled=c) for c in (False, True)]
+    rng = np.random.default_rng(n)
+    thrust, tilt = rng.uniform(0, 0.6, mons[0]._thrust.shape), rng.normal(0, 0.2,
+                                                                        mons[0]._tilt.shape)
+    if n > 1:  # NaN and inf in two flights' commands (their means are NaN or inf)
+        thrust[5, 0] = np.nan
+        tilt[7, 1, 1] = np.inf
+    for m in mons:
+        m._thrust[:], m._tilt[:] = thrust, tilt
+    window = mons[0]._window
+    for k in range(window, 3 * window + 3, 7):
+        with np.errstate(invalid="ignore"):  # numpy's inf - inf warns; the kernel's not
+            a, b = mons[0]._mean_changes(k), mons[1]._mean_changes(k)
+        for x, y in zip(a, b, strict=True):
+            assert np.array_equal(x, y, equal_nan=True), k

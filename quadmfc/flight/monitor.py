@@ -253,6 +253,7 @@ class Monitor:
         self._fine = np.ones(n, dtype=bool)
         self._lift = np.zeros(n, dtype=bool)
         self._kernel = None  # the numba engines: the common case in one compiled call
+        self._changes = None  # and the chatter check's changes per tick
         if compiled:
             from quadmfc.flight import monitorkernels as mk
 
@@ -264,6 +265,8 @@ class Monitor:
             self._kernel_args = (limits, self._thrust, self._tilt, self._rates, self._vz,
                                  self.airborne, self._airborne_at, self.alive, self._fine,
                                  self._lift, self._osc, self._osc_tick, self._osc_step)
+            self._changes = mk.chatter_changes
+            self._change_buffers = (np.empty((self._window, n)), np.empty((self._window, n)))
 
     def check(self, k: int, t: float, qpos: np.ndarray, qvel: np.ndarray, bad_state: np.ndarray,
               thrust: np.ndarray, attitude: np.ndarray) -> bool:
@@ -349,15 +352,23 @@ class Monitor:
                                "too heavy for the floor contacts")
         return "crashed", f"hit the floor faster than {self.s.limits.crash_speed_mps} m/s"
 
-    def _chatter(self, k: int, known) -> dict:
-        lim = self.s.limits
+    def _mean_changes(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """The mean absolute change per tick over the last second (the ticks k - W to k) of
+        the thrust command (n,) N and of the tilt command (n,) rad, sqrt(droll^2 + dpitch^2)."""
+        if self._changes is not None:  # the changes compiled, into arrays laid out as numpy's
+            self._changes(k, self._thrust, self._tilt, *self._change_buffers)
+            return self._change_buffers[0].mean(axis=0), self._change_buffers[1].mean(axis=0)
         order = (np.arange(k - self._window, k + 1)) % (self._window + 1)
         d_thrust = np.abs(np.diff(self._thrust[order], axis=0)).mean(axis=0)
         # |d tilt| as sqrt(dx^2 + dy^2) with the two columns added: what norm(axis=2) gives,
         # bit for bit, without its reduction over a length-2 axis (8 times slower at n = 100)
         d = np.diff(self._tilt[order], axis=0)
         d *= d
-        d_tilt = np.sqrt(d[..., 0] + d[..., 1]).mean(axis=0)
+        return d_thrust, np.sqrt(d[..., 0] + d[..., 1]).mean(axis=0)
+
+    def _chatter(self, k: int, known) -> dict:
+        lim = self.s.limits
+        d_thrust, d_tilt = self._mean_changes(k)
         bad = (d_thrust > lim.chatter_thrust_n) | (d_tilt > np.deg2rad(lim.chatter_tilt_deg))
         # a whole window airborne: on the floor the floor holds the weight, and the command of
         # a controller that inverts the measured acceleration (INDI) points where the noise

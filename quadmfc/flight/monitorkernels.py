@@ -86,3 +86,21 @@ def common_tick(k, qpos, qvel, bad_state, thrust, attitude, all_airborne, limits
             for c in range(3):
                 osc[s, i, 3 + c] = qpos[i, c]
     return not_fine, lifted
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def chatter_changes(k, thrust_ring, tilt_ring, d_thrust, d_tilt):
+    """The chatter check's changes per tick over the last second, oldest first, as
+    :meth:`quadmfc.flight.monitor.Monitor._chatter` computes them with numpy: ``d_thrust``
+    (W, n) N the absolute change of the thrust command from tick k - W + r to k - W + r + 1
+    (row r), ``d_tilt`` (W, n) rad that of the roll and pitch commands, sqrt(dx^2 + dy^2), from
+    the rings ``thrust_ring`` (W + 1, n), ``tilt_ring`` (W + 1, n, 2) (slot j % (W + 1): tick
+    j). Their means stay numpy's (its pairwise summation is not a loop's sum)."""
+    m = thrust_ring.shape[0]
+    for r in range(m - 1):
+        a, b = (k - m + 1 + r) % m, (k - m + 2 + r) % m
+        for i in range(thrust_ring.shape[1]):
+            d_thrust[r, i] = abs(thrust_ring[b, i] - thrust_ring[a, i])
+            dx = tilt_ring[b, i, 0] - tilt_ring[a, i, 0]
+            dy = tilt_ring[b, i, 1] - tilt_ring[a, i, 1]
+            d_tilt[r, i] = math.sqrt(dx * dx + dy * dy)
