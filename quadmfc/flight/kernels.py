@@ -4,9 +4,12 @@ Each kernel loops over the flights (rows) and repeats its numpy twin's arithmeti
 order (numpy sums a small axis left to right; ``np.minimum``/``np.maximum``/``np.clip`` pass a
 NaN through, as :func:`_lo`, :func:`_hi` and :func:`_clip` do), so a flight flown compiled is the
 same flight as flown with numpy; ``tests/test_numba_kernels.py`` holds every kernel within 1e-15
-of its twin on random inputs (they are in fact bit for bit). The Euler angles stay numpy's: a
-compiled ``atan2`` differs from numpy's by an ulp now and then. No ``fastmath``: it would
-reorder the additions. Division follows numpy (``error_model='numpy'``: 0/0 is NaN, no raise).
+of its twin on random inputs (they are in fact bit for bit). The Euler angles are numpy's: a
+compiled ``atan2`` differs from numpy's by an ulp now and then, so :func:`log_tick` calls numpy's
+own loops (:mod:`quadmfc.flight.ufuncs`, checked at first use by
+:func:`quadmfc.flight.sensing.euler_loops`). No
+``fastmath``: it would reorder the additions. Division follows numpy
+(``error_model='numpy'``: 0/0 is NaN, no raise).
 
 The twins: :func:`attitude_torque` is :meth:`quadmfc.flight.attitude.AttitudeController.update`,
 :func:`lee_torque` :meth:`quadmfc.controllers.lee.LeeAttitude.update`,
@@ -26,6 +29,8 @@ import math
 
 import numba
 import numpy as np
+
+from quadmfc.flight import ufuncs
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
@@ -52,13 +57,49 @@ def _clip(x, lo, hi):
     return _hi(_lo(x, lo), hi)
 
 
+@numba.njit(**_JIT, inline="always")
+def _euler_into(q, c0, k, out, loops):
+    """ZYX Euler angles (roll, pitch, yaw) rad of the quaternions ``q[:, c0:c0 + 4]`` (w x y z)
+    into ``out[:, k]``, as :func:`quadmfc.flight.attitude.euler_from_quat` computes them: the same
+    products and sums, then numpy's own ``arctan2`` and ``arcsin`` loops (``loops`` = the
+    addresses of :data:`quadmfc.flight.ufuncs.ATAN2` then :data:`~quadmfc.flight.ufuncs.ASIN`)."""
+    n = q.shape[0]
+    num, den, ang = np.empty(2 * n), np.empty(2 * n), np.empty(2 * n)
+    sin_pitch, pitch = np.empty(n), np.empty(n)
+    for i in range(n):
+        w, x, y, z = q[i, c0], q[i, c0 + 1], q[i, c0 + 2], q[i, c0 + 3]
+        # attitude.py's v = (qq[A] + qq[B] * sign) * scale + offset, term by term
+        num[2 * i] = (w * x + y * z * 1.0) * 2.0 + 0.0
+        den[2 * i] = (x * x + y * y * 1.0) * -2.0 + 1.0
+        sin_pitch[i] = _clip((w * y + z * x * -1.0) * 2.0 + 0.0, -1.0, 1.0)
+        num[2 * i + 1] = (w * z + x * y * 1.0) * 2.0 + 0.0
+        den[2 * i + 1] = (y * y + z * z * 1.0) * -2.0 + 1.0
+    ufuncs.loop(loops[0], loops[1], 2 * n, num, den, ang)
+    ufuncs.loop(loops[2], loops[3], n, sin_pitch, pitch, None)
+    for i in range(n):
+        out[i, k, 0], out[i, k, 1], out[i, k, 2] = ang[2 * i], pitch[i], ang[2 * i + 1]
+
+
 @numba.njit(**_JIT)
-def log_state(k, qpos, qvel, qacc, rotor, force, pos, vel, quat, omega, acc, rotor_log,
-              force_log):
-    """Tick ``k``'s truth into the flight log's (n, K, ...) arrays, as Loop._sense copies it:
-    position, velocity (m, m/s world), quaternion (w x y z) and body rates (rad/s) from the
-    batch's ``qpos`` (n, 7) and ``qvel`` (n, 6), acceleration from ``qacc``, the rotor thrusts
-    ``rotor`` (n, 4) N and the specific ``force`` (n, 3) m/s^2 body."""
+def euler_from_quat(quat, loops):
+    """ZYX Euler angles (n, 3) rad of the quaternions ``quat`` (n, 4) w x y z: the compiled twin
+    of :func:`quadmfc.flight.attitude.euler_from_quat` (``loops`` as :func:`log_tick`'s)."""
+    out = np.empty((quat.shape[0], 1, 3))
+    _euler_into(quat, 0, 0, out, loops)
+    return out[:, 0, :]
+
+
+@numba.njit(**_JIT)
+def log_tick(k, measured, qpos, qvel, qacc, rotor, force, truth, meas, loops):
+    """Tick ``k``'s truth into the flight log's (n, K, ...) arrays, as Loop._sense copies it, and
+    with ``measured`` the measurement too (no sensor effect: it is the truth). ``truth`` = the
+    logged position, velocity (m, m/s world), quaternion (w x y z), body rates (rad/s),
+    acceleration (m/s^2 world), rotor thrusts (N), specific force (m/s^2 body) and Euler angles
+    (rad, ZYX) from the batch's ``qpos`` (n, 7), ``qvel`` (n, 6), ``qacc``, the rotor thrusts
+    ``rotor`` (n, 4) and the specific ``force`` (n, 3); ``meas`` = the meas_* arrays of
+    position, velocity, quaternion, Euler angles, body rates, specific force; ``loops`` numpy's
+    arctan2 and arcsin loops (:func:`_euler_into`)."""
+    pos, vel, quat, omega, acc, rotor_log, force_log, euler = truth
     for i in range(qpos.shape[0]):
         for c in range(3):
             pos[i, k, c] = qpos[i, c]
@@ -69,21 +110,19 @@ def log_state(k, qpos, qvel, qacc, rotor, force, pos, vel, quat, omega, acc, rot
         for c in range(4):
             quat[i, k, c] = qpos[i, 3 + c]
             rotor_log[i, k, c] = rotor[i, c]
-
-
-@numba.njit(**_JIT)
-def log_measured(k, pos, vel, quat, euler, omega, force, pos_log, vel_log, quat_log,
-                 euler_log, omega_log, force_log):
-    """Tick ``k``'s measurement (each (n, 3), ``quat`` (n, 4)) into the log's meas_* arrays."""
-    for i in range(pos.shape[0]):
+    _euler_into(qpos, 3, k, euler, loops)
+    if not measured:
+        return
+    m_pos, m_vel, m_quat, m_euler, m_omega, m_force = meas
+    for i in range(qpos.shape[0]):
         for c in range(3):
-            pos_log[i, k, c] = pos[i, c]
-            vel_log[i, k, c] = vel[i, c]
-            euler_log[i, k, c] = euler[i, c]
-            omega_log[i, k, c] = omega[i, c]
-            force_log[i, k, c] = force[i, c]
+            m_pos[i, k, c] = qpos[i, c]
+            m_vel[i, k, c] = qvel[i, c]
+            m_euler[i, k, c] = euler[i, k, c]
+            m_omega[i, k, c] = qvel[i, 3 + c]
+            m_force[i, k, c] = force[i, c]
         for c in range(4):
-            quat_log[i, k, c] = quat[i, c]
+            m_quat[i, k, c] = qpos[i, 3 + c]
 
 
 # public names of the three above, for the position controllers' kernels

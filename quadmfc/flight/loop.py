@@ -291,19 +291,20 @@ class Loop:
         self._shaped = shaped
         self._given_check = controllers.CommandCheck(n)
         self._diagnostics = [sig.name for sig in diagnostics]
+        # such a twin on the loop's own measurement (no sensor effect: arrays of known shapes)
+        # writes its command straight into the log's rows (_update_into)
+        self._into = (ctrl.update_into, tuple(d[name] for name in (
+            "thrust_cmd", "attitude_cmd", "accel_cmd", *self._diagnostics))) if (
+            shaped and ctrl is not None and not (self._effects or self._att_effects)) else None
         # what declares signals gives them (sample(t)); the effects' once the tick is measured
         self._samplers = [m for m in plant.forces if signals_of(type(m))]
         self._effect_samplers = [e for e in (*self._effects, *self._att_effects)
                                  if signals_of(type(e))]
         self._log_copies = None  # _sense's copies into the log, compiled on the numba engines
         if compiled:
-            from quadmfc.flight import kernels
+            from quadmfc.flight import sensing
 
-            self._log_copies = (
-                kernels.log_state, tuple(d[name] for name in (
-                    "pos", "vel", "quat", "omega", "acc", "rotor_thrust", "specific_force")),
-                kernels.log_measured, tuple(d[f"meas_{name}"] for name in (
-                    "pos", "vel", "quat", "euler", "omega", "specific_force")))
+            self._log_copies = sensing.log_copies(d)
         self._sat_now = np.zeros(n, dtype=bool)
         self._ids = None  # all flights, until some end
         self._k, self._j = 0, 0  # the position tick flown next, the attitude tick in it
@@ -636,44 +637,42 @@ class Loop:
         """Stages 1 and 2 of tick k: the truth at t_k into the log, and what the controllers
         measure (the attitude-rate sample of t_k, then the rest)."""
         k, d, plant, qpos, qvel = self._k, self._d, self._plant, self._qpos, self._qvel
-        quat_log, copies = d["quat"], self._log_copies
-        if copies is not None:  # the numba engines: one compiled call for the copies
-            copies[0](k, qpos, qvel, plant.qacc, plant.rotor_thrust(), plant.specific_force,
-                      *copies[1])
+        copies, att_effects = self._log_copies, self._att_effects
+        effects = bool(self._effects or att_effects)
+        if copies is not None:  # the numba engines: one compiled call, the Euler angles in it
+            # (numpy's own loops) and, with no sensor effect, the measurement (the truth)
+            kernel, truth, measured, loops = copies
+            kernel(k, not effects, qpos, qvel, plant.qacc, plant.rotor_thrust(),
+                   plant.specific_force, truth, measured, loops)
         else:
             d["pos"][:, k], d["vel"][:, k] = qpos[:, 0:3], qvel[:, 0:3]
-            quat_log[:, k], d["omega"][:, k] = qpos[:, 3:7], qvel[:, 3:6]
+            d["quat"][:, k], d["omega"][:, k] = qpos[:, 3:7], qvel[:, 3:6]
             d["acc"][:, k] = plant.qacc[:, 0:3]
             d["rotor_thrust"][:, k] = plant.rotor_thrust()
             d["specific_force"][:, k] = plant.specific_force
-        d["euler"][:, k] = euler_from_quat(quat_log[:, k])
+            d["euler"][:, k] = euler_from_quat(d["quat"][:, k])
         ro_pos, ro_vel, ro_quat, ro_euler, ro_omega, ro_force = self._ro
         quat, rates = ro_quat[:, k], ro_omega[:, k]
-        att_effects = self._att_effects
         if att_effects:
             for effect in att_effects:
                 quat, rates = effect.apply(k * self._A, quat, rates)
             meas_euler = euler_from_quat(quat)
         else:
             meas_euler = ro_euler[:, k]
-        meas = controllers.Measurement(float(self._time[k]), ro_pos[:, k], ro_vel[:, k],
-                                       meas_euler, quat, rates, ro_force)
-        logged = False
-        if self._effects or att_effects:
+        self._tk = tk = float(self._time[k])  # what the position tick's stages read
+        meas = controllers.Measurement(tk, ro_pos[:, k], ro_vel[:, k], meas_euler, quat, rates,
+                                       ro_force)
+        if effects:
             for effect in self._effects:
                 meas = effect.apply(k, meas)
             meas = _frozen(meas)
-        elif copies is not None:  # the log's own arrays, of known shapes
-            copies[2](k, meas.pos, meas.vel, meas.quat, meas.euler, meas.omega,
-                      meas.specific_force, *copies[3])
-            logged = True
-        if not logged:
+        if effects or copies is None:
             d["meas_pos"][:, k], d["meas_vel"][:, k] = meas.pos, meas.vel
             d["meas_quat"][:, k], d["meas_euler"][:, k] = meas.quat, meas.euler
             d["meas_omega"][:, k] = meas.omega
             d["meas_specific_force"][:, k] = meas.specific_force
         for effect in self._effect_samplers:
-            for name, value in effect.sample(float(self._time[k])).items():
+            for name, value in effect.sample(tk).items():
                 d[name][:, k] = value
         self._meas = meas
 
@@ -684,7 +683,7 @@ class Loop:
         if not self._command(given, None if given is None else _for_check(given), None):
             return
         cmd, att, mixer, plant = self._cmd, self._att, self._mixer, self._plant
-        tk, ctrl_dt, ids = float(self._time[self._k]), self._ctrl_dt, self._ids
+        tk, ctrl_dt, ids = self._tk, self._ctrl_dt, self._ids
         k_att, att_effects, sat_now = self._k * self._A, self._att_effects, self._sat_now
         body_quat, body_rates = self._body_quat, self._body_rates
         sat_now[:] = False
@@ -746,13 +745,17 @@ class Loop:
         finiteness is checked on ``checked``: None for none) logged, the monitor's check
         (``attitude``: what it takes for the attitude command, default the command's), the
         force models' samples; False when no flight is left."""
-        k, d, mon, meas = self._k, self._d, self._mon, self._meas
-        tk = float(self._time[k])
+        k, d, mon, meas, tk = self._k, self._d, self._mon, self._meas, self._tk
+        logged = finite = False
         if given is None:
             # the position controller; what it breaks ends its flights (controller_error)
             check = self._check
             try:
-                cmd = self._ctrl.update(meas, self._reference_at(k))
+                if self._into is not None:
+                    cmd, finite = self._update_into(meas, k)
+                    logged = True
+                else:
+                    cmd = self._ctrl.update(meas, self._reference_at(k))
                 problem = None if self._shaped else check.shape(cmd)
             except controllers.CONTAINED as err:
                 problem = f"{controllers.error_summary(err)} in update"
@@ -762,7 +765,8 @@ class Loop:
             checked = cmd
         else:
             cmd, check = given, self._given_check
-        bad = None if checked is None else check.non_finite(checked, meas)
+        # a compiled twin says whether its command is finite; the rows are looked at if not
+        bad = None if checked is None or finite else check.non_finite(checked, meas)
         if bad is not None:
             for i, why in bad.items():
                 _controller_error(mon, (i,), tk, why)
@@ -770,10 +774,11 @@ class Loop:
                 self._over = True
                 return False
             self._ids = np.flatnonzero(mon.alive)
-        d["thrust_cmd"][:, k], d["attitude_cmd"][:, k] = cmd.thrust, cmd.attitude
-        d["accel_cmd"][:, k] = cmd.acceleration
+        if not logged:  # (a compiled twin's kernel wrote them in place)
+            d["thrust_cmd"][:, k], d["attitude_cmd"][:, k] = cmd.thrust, cmd.attitude
+            d["accel_cmd"][:, k] = cmd.acceleration
         if given is None:
-            for name in self._diagnostics:
+            for name in () if logged else self._diagnostics:
                 d[name][:, k] = cmd.diagnostics[name]
         else:  # a given command's diagnostics, those it gives in the declared shape
             for name in self._diagnostics:
@@ -792,6 +797,18 @@ class Loop:
                 d[name][:, k] = value
         self._cmd = cmd
         return True
+
+    def _update_into(self, meas: controllers.Measurement, k: int
+                     ) -> tuple[controllers.Command, bool]:
+        """A built-in's compiled twin's command of tick ``k``, written by its kernel straight
+        into the log's rows (thrust, attitude and acceleration commands, its diagnostics), and
+        whether it is finite."""
+        update_into, logs = self._into
+        rows = tuple(a[:, k] for a in logs)
+        pos, vel, acc, _, _ = self._ref
+        finite = update_into(meas, pos[k], vel[k], acc[k], float(self._traj.yaw[k]), rows)
+        return controllers.Command(rows[0], rows[1], rows[2],
+                                   dict(zip(self._diagnostics, rows[3:], strict=True))), finite
 
     def _end_period(self, tk: float) -> None:
         """The end of position tick k: the period's external force and saturation logged,
