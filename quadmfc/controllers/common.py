@@ -167,17 +167,21 @@ def kernel_fits(meas: Measurement, ref: Reference, n: int) -> bool:
     return True
 
 
-def run_kernel(kernel, meas: Measurement, ref: Reference, n: int, *args
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """The command's thrust (n,) N, attitude (n, 3) rad and acceleration (n, 3) m/s^2 from a
-    compiled PD-like ``kernel`` called on the measured position, velocity and Euler angles, the
-    reference's position, velocity and yaw, then ``args``; None when :func:`kernel_fits` says
-    no (the caller's numpy update then answers)."""
+def compiled_update(twin, meas: Measurement, ref: Reference, numpy_update, into=None
+                    ) -> Command:
+    """A compiled twin's ``update``: its ``update_into`` (or ``into``, called alike) on fresh
+    arrays (thrust (n,) N, attitude (n, 3) rad, acceleration (n, 3) m/s^2, then one (n, 3)
+    array per name of its ``DIAGNOSTICS``) when :func:`kernel_fits` says yes, else
+    ``numpy_update(meas, ref)`` (the numpy twin's, which says what is wrong as numpy does)."""
+    n = twin.setup.n
     if not kernel_fits(meas, ref, n):
-        return None
-    out = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
-    kernel(meas.pos, meas.vel, meas.euler, ref.pos, ref.vel, float(ref.yaw), *args, *out)
-    return out
+        return numpy_update(meas, ref)
+    names = [sig.name for sig in getattr(twin, "DIAGNOSTICS", ())]
+    out = (np.empty(n), *(np.empty((n, 3)) for _ in range(2 + len(names))))
+    (into or twin.update_into)(meas, ref.pos, ref.vel, ref.acc, float(ref.yaw), out)
+    if not names:
+        return Command(*out)
+    return Command(*out[:3], dict(zip(names, out[3:], strict=True)))
 
 
 def setup_rows(setup: Setup) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -10,6 +10,7 @@ z: u is the thrust itself in N (eq. 25, lambda_z = 5), no tilt compensation, no 
 """
 
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -17,8 +18,8 @@ import numpy as np
 from quadmfc.contracts import Command, Measurement, Reference, Setup
 from quadmfc.controllers.common import (
     command,
+    compiled_update,
     errors,
-    kernel_fits,
     measured_acceleration,
     per_flight_rows,
     setup_rows,
@@ -129,15 +130,22 @@ class CompiledIPD(IPD):
         self._accelerometer = params.estimator == "accelerometer"
 
     def update(self, meas: Measurement, ref: Reference) -> Command:
-        n = self.setup.n
         acc = measured_acceleration(meas) if self._accelerometer else meas.vel
-        if not (kernel_fits(meas, ref, n) and acc.shape == (n, 3) and acc.dtype == float):
+        if np.shape(acc) != (self.setup.n, 3) or np.asarray(acc).dtype != float:
             return super().update(meas, ref)
-        thrust, attitude, accel = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
-        f_hat, f_input = np.empty((n, 3)), np.empty((n, 3))
+        return compiled_update(self, meas, ref, super().update, partial(self._into, acc))
+
+    def update_into(self, meas: Measurement, ref_pos: np.ndarray, ref_vel: np.ndarray,
+                    ref_acc: np.ndarray, yaw: float, out: tuple) -> bool:
+        """As :meth:`quadmfc.controllers.pd.CompiledPD.update_into`; ``out`` ends with the
+        ``f_hat`` and ``f_input`` diagnostics' (n, 3) m/s^2; the estimator's state advanced."""
+        acc = measured_acceleration(meas) if self._accelerometer else meas.vel
+        return self._into(acc, meas, ref_pos, ref_vel, ref_acc, yaw, out)
+
+    def _into(self, acc: np.ndarray, meas: Measurement, ref_pos: np.ndarray,
+              ref_vel: np.ndarray, ref_acc: np.ndarray, yaw: float, out: tuple) -> bool:
+        """:meth:`update_into` with the estimator's acceleration ``acc`` (n, 3) m/s^2 given."""
         slot = self.estimator.advance()
-        self._kernel(meas.pos, meas.vel, meas.euler, acc, ref.pos, ref.vel, ref.acc,
-                     float(ref.yaw), *self._gains, *self._limits, self._u, self._code,
-                     self.setup.position_dt, *self.estimator.kernel_state(), slot, thrust,
-                     attitude, accel, f_hat, f_input)
-        return Command(thrust, attitude, accel, {"f_hat": f_hat, "f_input": f_input})
+        return self._kernel(meas.pos, meas.vel, meas.euler, acc, ref_pos, ref_vel, ref_acc, yaw,
+                            *self._gains, *self._limits, self._u, self._code,
+                            self.setup.position_dt, *self.estimator.kernel_state(), slot, *out)

@@ -16,7 +16,9 @@ numpy.
 Units and frames as the twins: world ENU (m, m/s, m/s^2), ZYX Euler angles (rad), MuJoCo
 quaternions w x y z, thrust N. Parameters are per flight, (n, 3) gains and (n,) limits; the
 controllers' state arrays are written in place. Outputs: ``thrust`` (n,) N, ``attitude`` (n, 3)
-rad, ``accel`` (n, 3) m/s^2 (the :class:`quadmfc.contracts.Command` fields).
+rad, ``accel`` (n, 3) m/s^2 (the :class:`quadmfc.contracts.Command` fields), written in place
+(the loop hands the log's rows of the tick); each kernel returns whether every row's command is
+finite, so that the loop looks at the rows only when one is not.
 """
 
 import math
@@ -60,17 +62,30 @@ def _command(i, ux, uy, thrust_of, uz, euler, yaw_ref, tilt_max, mass, thrust_ma
     return ax, ay, t
 
 
+@numba.njit(**_JIT, inline="always")
+def _finite(i, thrust, attitude, accel):
+    """Row ``i``'s command is finite (what CommandCheck.non_finite looks for)."""
+    ok = math.isfinite(thrust[i])
+    for a in range(3):
+        ok = ok and math.isfinite(attitude[i, a]) and math.isfinite(accel[i, a])
+    return ok
+
+
 @numba.njit(**_JIT)
 def pd_update(pos, vel, euler, ref_pos, ref_vel, yaw_ref, kp, kd, tilt_max, mass, thrust_max,
               thrust, attitude, accel):
     """The PD's command: u = -(k_p e + k_d e') (pd.py), then its tilt and thrust; ``pos``,
-    ``vel`` (n, 3) and ``euler`` (n, 3) measured, ``ref_pos``, ``ref_vel`` (3,)."""
+    ``vel`` (n, 3) and ``euler`` (n, 3) measured, ``ref_pos``, ``ref_vel`` (3,). Returns
+    whether every row's command is finite (as the other kernels here)."""
+    finite = True
     for i in range(pos.shape[0]):
         u0 = -(kp[i, 0] * (pos[i, 0] - ref_pos[0]) + kd[i, 0] * (vel[i, 0] - ref_vel[0]))
         u1 = -(kp[i, 1] * (pos[i, 1] - ref_pos[1]) + kd[i, 1] * (vel[i, 1] - ref_vel[1]))
         u2 = -(kp[i, 2] * (pos[i, 2] - ref_pos[2]) + kd[i, 2] * (vel[i, 2] - ref_vel[2]))
         _command(i, u0, u1, True, u2, euler, yaw_ref, tilt_max, mass, thrust_max, thrust,
                  attitude, accel)
+        finite = _finite(i, thrust, attitude, accel) and finite
+    return finite
 
 
 @numba.njit(**_JIT)
@@ -81,6 +96,7 @@ def pid_update(pos, vel, euler, ref_pos, ref_vel, yaw_ref, kp, kd, ki_dt, limit,
     command again from pd - integral. ``integral`` (n, 3) m/s^2 is advanced in place."""
     pd = np.empty(3)
     trial = np.empty(3)
+    finite = True
     for i in range(pos.shape[0]):
         for a in range(3):
             e = pos[i, a] - ref_pos[a]
@@ -98,6 +114,8 @@ def pid_update(pos, vel, euler, ref_pos, ref_vel, yaw_ref, kp, kd, ki_dt, limit,
             _command(i, pd[0] - integral[i, 0], pd[1] - integral[i, 1], True,
                      pd[2] - integral[i, 2], euler, yaw_ref, tilt_max, mass, thrust_max,
                      thrust, attitude, accel)
+        finite = _finite(i, thrust, attitude, accel) and finite
+    return finite
 
 
 # ipd_update's estimator codes: the index of its name in estimators.NAMES
@@ -142,6 +160,7 @@ def ipd_update(pos, vel, euler, acc_meas, ref_pos, ref_vel, ref_acc, yaw_ref, kp
     (2 m); ``acc_meas`` the accelerometer's measured acceleration (n, 3)."""
     meas = (pos, vel, acc_meas)
     u = np.empty(3)
+    finite = True
     for i in range(pos.shape[0]):
         for a in range(3):
             f_input[i, a] = lam[i, a] * u_prev[i, a]
@@ -153,3 +172,5 @@ def ipd_update(pos, vel, euler, acc_meas, ref_pos, ref_vel, ref_acc, yaw_ref, kp
         ax, ay, t = _command(i, u[0], u[1], False, u[2], euler, yaw_ref, tilt_max, mass,
                              thrust_max, thrust, attitude, accel)
         u_prev[i, 0], u_prev[i, 1], u_prev[i, 2] = ax, ay, t
+        finite = _finite(i, thrust, attitude, accel) and finite
+    return finite

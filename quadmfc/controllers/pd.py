@@ -14,9 +14,9 @@ import numpy as np
 from quadmfc.contracts import Command, Measurement, Reference, Setup
 from quadmfc.controllers.common import (
     command,
+    compiled_update,
     errors,
     per_flight_rows,
-    run_kernel,
     setup_rows,
     thrust_for,
     tilt_factor,
@@ -83,5 +83,15 @@ class CompiledPD(PD):
                       *setup_rows(setup))
 
     def update(self, meas: Measurement, ref: Reference) -> Command:
-        out = run_kernel(self._kernel, meas, ref, self.setup.n, *self._rows)
-        return super().update(meas, ref) if out is None else Command(*out)
+        return compiled_update(self, meas, ref, super().update)
+
+    def update_into(self, meas: Measurement, ref_pos: np.ndarray, ref_vel: np.ndarray,
+                    ref_acc: np.ndarray, yaw: float, out: tuple) -> bool:
+        """``update``'s command written into ``out`` (thrust (n,) N, attitude (n, 3) rad,
+        acceleration (n, 3) m/s^2: the loop hands its log's rows of the tick), for a
+        measurement whose position, velocity and Euler angles are float64 (n, 3) arrays and the
+        reference's position, velocity, acceleration (3,) m, m/s, m/s^2 world and yaw (rad):
+        what :func:`~quadmfc.controllers.common.kernel_fits` checks, and the loop's own
+        measurement is. Returns whether the command is finite."""
+        return self._kernel(meas.pos, meas.vel, meas.euler, ref_pos, ref_vel, yaw, *self._rows,
+                            *out)

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadmfc.contracts import Command, Measurement, Reference, Setup
-from quadmfc.controllers.common import errors, per_flight_rows, run_kernel, setup_rows
+from quadmfc.controllers.common import compiled_update, errors, per_flight_rows, setup_rows
 from quadmfc.controllers.pd import PD, PDParams
 from quadmfc.flight.signals import XYZ, Signal
 from quadmfc.flight.vehicle import G
@@ -114,8 +114,13 @@ class CompiledPID(PID):
         self._limits = setup_rows(setup)
 
     def update(self, meas: Measurement, ref: Reference) -> Command:
-        out = run_kernel(self._kernel, meas, ref, self.setup.n, *self._gains, self._integral,
-                         *self._limits)
-        if out is None:
-            return super().update(meas, ref)
-        return Command(*out, {"integral": self._integral.copy()})
+        return compiled_update(self, meas, ref, super().update)
+
+    def update_into(self, meas: Measurement, ref_pos: np.ndarray, ref_vel: np.ndarray,
+                    ref_acc: np.ndarray, yaw: float, out: tuple) -> bool:
+        """As :meth:`CompiledPD.update_into`; ``out`` ends with the ``integral`` diagnostic's
+        (n, 3) m/s^2 (a copy of the integral after this tick)."""
+        finite = self._kernel(meas.pos, meas.vel, meas.euler, ref_pos, ref_vel, yaw,
+                              *self._gains, self._integral, *self._limits, *out[:3])
+        out[3][:] = self._integral
+        return finite
