@@ -4,18 +4,29 @@ Each stage's methods are patched with a wall-clock accumulator while :class:`Sta
 (a fraction of a microsecond a call, charged to the stage). Nested stages are made exclusive: the
 plant's step without the physics and the force models inside it, the position tick
 (``Loop._command``) without the controller and the monitor; "glue" is the flight less every stage.
+
+``python benchmarks/stages.py`` prints the Python time of a position tick (a flight's wall time
+outside ``Batch.step``, per tick) of one ``square`` and of 1000 ``hover`` flights, and the
+square's breakdown.
 """
 
+import argparse
+import dataclasses
+import statistics
+import sys
 import time
+from pathlib import Path
 
 from mujoco import batch as mjbatch
 
-from quadmfc import controllers
-from quadmfc.flight import callback, monitor, plant, sim
-from quadmfc.flight import loop as loop_mod
-from quadmfc.flight.attitude import AttitudeController, CompiledAttitudeController
-from quadmfc.flight.mixer import CompiledMixer, Mixer
-from quadmfc.world.forces import aero
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from quadmfc import controllers, scenario  # noqa: E402
+from quadmfc.flight import callback, monitor, plant, sim  # noqa: E402
+from quadmfc.flight import loop as loop_mod  # noqa: E402
+from quadmfc.flight.attitude import AttitudeController, CompiledAttitudeController  # noqa: E402
+from quadmfc.flight.mixer import CompiledMixer, Mixer  # noqa: E402
+from quadmfc.world.forces import aero  # noqa: E402
 
 PHYSICS, DRAG, PLANT, ATTITUDE = ("physics (Batch.step)", "rotor drag and wind",
                                   "plant's writes", "attitude loop + mixer")
@@ -93,3 +104,60 @@ def breakdown(s, controller: str, engine: str) -> tuple[float, dict[str, float]]
     out = st.exclusive()
     out["glue"] = total - sum(out.values())
     return total, out
+
+
+def python_per_tick(s, controller: str, engine: str, n: int = 1) -> tuple[float, float]:
+    """(us a position tick outside ``Batch.step``, us inside it) of ``n`` flights of scenario
+    ``s`` as one batch, wall clock, the Loop's build excluded."""
+    inside = 0.0
+    step = mjbatch.Batch.step
+
+    def timed(batch, *args, **kwargs):
+        nonlocal inside
+        t0 = time.perf_counter()
+        try:
+            return step(batch, *args, **kwargs)
+        finally:
+            inside += time.perf_counter() - t0
+
+    loop = loop_mod.Loop(s, controller, n=n, engine=engine)
+    inside = 0.0
+    mjbatch.Batch.step = timed
+    try:
+        t0 = time.perf_counter()
+        log = loop_mod.run_to_end(loop)
+        total = time.perf_counter() - t0
+    finally:
+        mjbatch.Batch.step = step
+    assert log.engine == engine, f"asked {engine}, flew {log.engine}"  # no silent fallback
+    ticks = len(log.data["t"])
+    return (total - inside) / ticks * 1e6, inside / ticks * 1e6
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--repeat", type=int, default=5, help="median of this many flights")
+    parser.add_argument("--flights", type=int, default=1000, help="the hover batch's size")
+    args = parser.parse_args()
+    square = scenario.load("square", ["duration_s=10"])
+    # without its pulse: the callback flies no prescribed pulse (as benchmarks/speed.py)
+    hover = dataclasses.replace(scenario.load("hover", ["duration_s=2"]), disturbance=())
+    for engine in ("numba", "numba-callback"):
+        for s, n in ((square, 1), (hover, args.flights)):
+            python_per_tick(s, "ipd", engine, n)  # warm: the JIT's cache loaded
+            runs = [python_per_tick(s, "ipd", engine, n) for _ in range(args.repeat)]
+            py = statistics.median(r[0] for r in runs)
+            inside = statistics.median(r[1] for r in runs)
+            print(f"{engine:14s} {s.name:6s} n = {n:4d}: Python {py:7.1f} us a position tick, "
+                  f"Batch.step {inside:7.1f} us (medians of {args.repeat})")
+        runs = [breakdown(square, "ipd", engine) for _ in range(args.repeat)]
+        total = statistics.median(r[0] for r in runs)
+        ticks = int(round(square.duration_s * square.rates.position_hz))
+        print(f"  square's breakdown on {engine}, us a tick (medians of {args.repeat}; "
+              f"flight {total / ticks * 1e6:.1f}): "
+              + ", ".join(f"{k} {statistics.median(r[1][k] for r in runs) / ticks * 1e6:.1f}"
+                          for k in runs[0][1]))
+
+
+if __name__ == "__main__":
+    main()
