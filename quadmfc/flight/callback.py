@@ -349,22 +349,21 @@ class Period:
     def fly(self, tk: float, thrust: np.ndarray, ids, sat_now: np.ndarray) -> None:
         """The position period from ``tk`` (s) with the command ``thrust`` (n,) N for the
         flights ``ids`` (None: all); or-s each flight's saturation into ``sat_now``."""
-        self.thrust[:] = thrust
-        self.saturated[:] = 0
-        _FLOATS[self._slot, F_TK] = tk
-        if ids is None:
-            self._user[:, 3] = 0.0
-        else:
-            self._user[ids, 3] = 0.0
+        user = self._user  # the period's setup and end compiled (quadmfc.flight.kernels)
+        kernels.period_start(thrust, self.thrust, self.saturated, user,
+                             _EVERY if ids is None else ids, ids is None, _FLOATS, self._slot,
+                             F_TK, tk)
         self._plant.batch.step(ids, self._nstep)
-        sat_now |= self.saturated.view(bool)
         # MuJoCo resets a flight whose state turned non-finite, userdata included: the rest of
         # its period flew the last thrusts held (the monitor ends it diverged at this tick);
         # its tag is put back so that the batch's rows stay tagged
-        lost = self._user[:, 0] != self._key
-        if lost.any():
+        if kernels.period_end(self.saturated, sat_now, user, self._key):
+            lost = self._user[:, 0] != self._key
             self._user[lost, 0], self._user[lost, 1] = self._key, self._slot
             self._user[lost, 2], self._user[lost, 3] = np.flatnonzero(lost), -1.0
+
+
+_EVERY = np.zeros(0, dtype=np.int64)  # period_start's ids when every flight flies
 
 
 def _release(slot: int) -> None:

@@ -356,3 +356,33 @@ def lee_tick(quat, rates, thrust, saturated, thrusts, target, minus_k_r, k_w, in
     torque = np.empty((quat.shape[0], 3))
     lee_torque(target, quat, rates, minus_k_r, k_w, inertia, torque)
     return _mix_into(thrust, torque, collective, torques, tmax, thrusts, saturated)
+
+
+@numba.njit(**_JIT)
+def period_start(thrust, held, saturated, user, ids, every, floats, slot, at, tk):
+    """The callback path's start of a position period (quadmfc.flight.callback.Period.fly): the
+    command ``thrust`` (n,) N into the slot's ``held`` (n,), its ``saturated`` (n,) flags
+    cleared, the period's start ``tk`` (s) into ``floats[slot, at]``, and the step counter
+    ``user[:, 3]`` set to 0 for the flights ``ids`` (every flight if ``every``)."""
+    for i in range(thrust.shape[0]):
+        held[i] = thrust[i]
+        saturated[i] = 0
+    floats[slot, at] = tk
+    if every:
+        for i in range(user.shape[0]):
+            user[i, 3] = 0.0
+    else:
+        for i in ids:
+            user[i, 3] = 0.0
+
+
+@numba.njit(**_JIT)
+def period_end(saturated, sat_now, user, key):
+    """The end of that period: ``saturated`` (n,) or-ed into ``sat_now`` (n,) bool; returns
+    whether a flight lost its tag (``user[i, 0]`` is no longer ``key``: MuJoCo reset it)."""
+    lost = False
+    for i in range(saturated.shape[0]):
+        sat_now[i] = sat_now[i] or saturated[i] != 0
+        lost = lost or user[i, 0] != key
+    return lost
+
