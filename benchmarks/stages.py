@@ -47,23 +47,31 @@ class Stages:
                          (loop_mod.Loop, "_command", TICK)]
         twin = getattr(controller_cls, "compiled_twin", None)  # what the numba engines fly
         if twin is not None and twin() is not controller_cls:
-            self._patches.append((twin(), "update", CONTROLLER))
+            # update_into: what the loop calls on its own measurement (update calls it too:
+            # a stage's time is counted once, outermost)
+            self._patches += [(twin(), name, CONTROLLER) for name in ("update", "update_into")
+                              if name in twin().__dict__]
         self._patches += [(c, "update", ATTITUDE)
                           for c in (AttitudeController, CompiledAttitudeController)]
         self._patches += [(c, "mix", ATTITUDE) for c in (Mixer, CompiledMixer)]
         # the callback path's one Batch.step a position period is called from here instead
         self._patches.append((callback.Period, "fly", PLANT))
         self._saved: list = []
+        self._depth = dict.fromkeys(self.seconds, 0)
 
     def _timed(self, label, fn):
-        seconds = self.seconds
+        seconds, depth = self.seconds, self._depth
 
         def timed(*args, **kwargs):
+            if depth[label]:  # inside the same stage already: counted there
+                return fn(*args, **kwargs)
+            depth[label] += 1
             t0 = time.perf_counter()
             try:
                 return fn(*args, **kwargs)
             finally:
                 seconds[label] += time.perf_counter() - t0
+                depth[label] -= 1
 
         return timed
 
@@ -108,25 +116,26 @@ def breakdown(s, controller: str, engine: str) -> tuple[float, dict[str, float]]
 
 def python_per_tick(s, controller: str, engine: str, n: int = 1) -> tuple[float, float]:
     """(us a position tick outside ``Batch.step``, us inside it) of ``n`` flights of scenario
-    ``s`` as one batch, wall clock, the Loop's build excluded."""
+    ``s`` as one batch, the Loop's build excluded; CPU time of the process (the Batch's worker
+    threads included inside), so that a shared machine's load counts less than in wall time."""
     inside = 0.0
     step = mjbatch.Batch.step
 
     def timed(batch, *args, **kwargs):
         nonlocal inside
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         try:
             return step(batch, *args, **kwargs)
         finally:
-            inside += time.perf_counter() - t0
+            inside += time.process_time() - t0
 
     loop = loop_mod.Loop(s, controller, n=n, engine=engine)
     inside = 0.0
     mjbatch.Batch.step = timed
     try:
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         log = loop_mod.run_to_end(loop)
-        total = time.perf_counter() - t0
+        total = time.process_time() - t0
     finally:
         mjbatch.Batch.step = step
     assert log.engine == engine, f"asked {engine}, flew {log.engine}"  # no silent fallback
@@ -149,11 +158,11 @@ def main() -> None:
             py = statistics.median(r[0] for r in runs)
             inside = statistics.median(r[1] for r in runs)
             print(f"{engine:14s} {s.name:6s} n = {n:4d}: Python {py:7.1f} us a position tick, "
-                  f"Batch.step {inside:7.1f} us (medians of {args.repeat})")
+                  f"Batch.step {inside:7.1f} us (CPU, medians of {args.repeat})")
         runs = [breakdown(square, "ipd", engine) for _ in range(args.repeat)]
         total = statistics.median(r[0] for r in runs)
         ticks = int(round(square.duration_s * square.rates.position_hz))
-        print(f"  square's breakdown on {engine}, us a tick (medians of {args.repeat}; "
+        print(f"  square's breakdown on {engine}, us a tick (wall, medians of {args.repeat}; "
               f"flight {total / ticks * 1e6:.1f}): "
               + ", ".join(f"{k} {statistics.median(r[1][k] for r in runs) / ticks * 1e6:.1f}"
                           for k in runs[0][1]))
