@@ -3,7 +3,9 @@
 Each stage's methods are patched with a wall-clock accumulator while :class:`Stages` is installed
 (a fraction of a microsecond a call, charged to the stage). Nested stages are made exclusive: the
 plant's step without the physics and the force models inside it, the position tick
-(``Loop._command``) without the controller and the monitor; "glue" is the flight less every stage.
+(``Loop._command``) without the controller and the monitor (only what ran inside them: the floor
+settle's physics, before the first tick, is not the plant's step's); "glue" is the flight less
+every stage.
 
 ``python benchmarks/stages.py`` prints the Python time of a position tick (a flight's wall time
 outside ``Batch.step``, per tick) of one ``square`` and of 1000 ``hover`` flights, and the
@@ -58,9 +60,11 @@ class Stages:
         self._patches.append((callback.Period, "fly", PLANT))
         self._saved: list = []
         self._depth = dict.fromkeys(self.seconds, 0)
+        self._nested = dict.fromkeys(INSIDE, 0.0)  # inner stages' time inside each outer one
 
     def _timed(self, label, fn):
-        seconds, depth = self.seconds, self._depth
+        seconds, depth, nested = self.seconds, self._depth, self._nested
+        outers = [outer for outer, inner in INSIDE.items() if label in inner]
 
         def timed(*args, **kwargs):
             if depth[label]:  # inside the same stage already: counted there
@@ -70,8 +74,12 @@ class Stages:
             try:
                 return fn(*args, **kwargs)
             finally:
-                seconds[label] += time.perf_counter() - t0
+                spent = time.perf_counter() - t0
+                seconds[label] += spent
                 depth[label] -= 1
+                for outer in outers:  # what an outer stage holds of it (not the floor settle's
+                    if depth[outer]:  # physics, outside the plant's step)
+                        nested[outer] += spent
 
         return timed
 
@@ -97,8 +105,8 @@ class Stages:
 
     def exclusive(self) -> dict[str, float]:
         out = dict(self.seconds)
-        for outer, inner in INSIDE.items():
-            out[outer] -= sum(self.seconds[i] for i in inner)
+        for outer, spent in self._nested.items():
+            out[outer] -= spent
         return out
 
 
