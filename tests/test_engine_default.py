@@ -27,7 +27,7 @@ SHORT = ["duration_s=0.4"]
 
 
 def test_docs_list_the_paths_the_suite_flies():
-    rows = re.findall(r"^\| `([a-z0-9-]+)` +\| `([a-z-]+)` ", DOCS.read_text(), re.M)
+    rows = re.findall(r"^\| `([a-z0-9-]+)` +\| `([a-z+-]+)` ", DOCS.read_text(), re.M)
     assert dict(rows) == DEFAULT_PATH
 
 

@@ -33,9 +33,11 @@ SHORT = ["duration_s=0.6"]
 # (gust, wind), prescribed pulses (hover, crazyflie-hover), rotor faults (motor-fault,
 # crazyflie-motor-fault); docs/speed.md lists the same (test_engine_default.py checks it)
 DEFAULT_PATH = {
-    "circle": CALLBACK, "crazyflie-hover": "numba", "crazyflie-motor-fault": "numba",
-    "crazyflie-payload": CALLBACK, "crazyflie-square": CALLBACK, "figure8": CALLBACK,
-    "gust": "numba", "hover": "numba", "motor-fault": "numba", "payload": CALLBACK,
+    # a pulse's own position period flies numba, the others the callback
+    "circle": CALLBACK, "crazyflie-hover": "numba+numba-callback",
+    "crazyflie-motor-fault": "numba", "crazyflie-payload": CALLBACK, "crazyflie-square": CALLBACK,
+    "figure8": CALLBACK, "gust": "numba", "hover": "numba+numba-callback", "motor-fault": "numba",
+    "payload": CALLBACK,
     "sensors": CALLBACK, "setpoint": CALLBACK, "square": CALLBACK, "wind": "numba",
 }
 
@@ -55,7 +57,10 @@ def test_the_table_lists_every_bundled_scenario():
 @pytest.mark.parametrize("controller", [*COMPARED, "ars"])
 def test_the_default_path_flies_the_numpy_flights(monkeypatch, name, controller):
     monkeypatch.delenv(ENV, raising=False)
-    s = scenario.load(name, SHORT)
+    # the scenario's pulses moved into the short flight, so that it meets them as the whole one
+    pulses = ", ".join(f"{{start_s = 0.3, duration_s = {d.duration_s!r}, force_n = "
+                       f"{list(d.force_n)!r}}}" for d in scenario.load(name).disturbance)
+    s = scenario.load(name, [*SHORT, *([f"disturbance=[{pulses}]"] if pulses else [])])
     got, want = sim.fly(s, controller), sim.fly(s, controller, engine="numpy")
     assert got.engine == DEFAULT_PATH[name]  # no silent fallback
     same_flights(got, want)

@@ -67,7 +67,8 @@ def test_a_batch_flight_is_the_flight_alone_compiled():
 def test_bundled_flight_is_compiled_by_default(monkeypatch):
     """No silent fallback: with numba installed a bundled flight flies the compiled path."""
     monkeypatch.delenv(engine.ENV, raising=False)
-    assert sim.fly(scenario.load("hover", SHORT), "pd").engine == "numba"
+    # the hover's pulse (at 10 s) lies beyond the short flight: all of it on the callback
+    assert sim.fly(scenario.load("hover", SHORT), "pd").engine == "numba-callback"
     monkeypatch.setenv(engine.ENV, "numpy")
     assert sim.fly(scenario.load("hover", SHORT), "pd").engine == "numpy"
     assert sim.fly_flights([scenario.load("hover", SHORT)], "pd",

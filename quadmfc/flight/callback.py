@@ -300,9 +300,11 @@ class Period:
     Built by :func:`attach`; it keeps every array the callback reads alive while registered and
     frees its slot when collected (a later flight's stale tag then matches no key)."""
 
-    def __init__(self, plant, att, mixer, drag, steps_per_period: int, ctrl_dt: float):
+    def __init__(self, plant, att, mixer, drag, steps_per_period: int, ctrl_dt: float,
+                 idle: tuple = ()):
         n = plant.qpos.shape[0]
         self._plant, self._n, self._nstep = plant, n, steps_per_period
+        self._idle, self._ticks = idle, steps_per_period // plant.substeps
         self.thrust = np.zeros(n)  # the period's command thrust, N
         self.saturated = np.zeros(n, dtype=np.uint8)  # a tick of the period saturated
         self._held = np.zeros((n, 2, 3))  # the drag's held force and torque, world
@@ -351,6 +353,11 @@ class Period:
         self._user = user
         self._finalizer = weakref.finalize(self, _release, slot)
 
+    def covers(self, tk: float) -> bool:
+        """Whether the position period from ``tk`` (s) can fly inside MuJoCo's step: none of
+        the force models the callback leaves out (the scenario's pulses) pushes in it."""
+        return all(model.idle(tk, self._ticks) for model in self._idle)
+
     def fly(self, tk: float, thrust: np.ndarray, ids, sat_now: np.ndarray) -> None:
         """The position period from ``tk`` (s) with the command ``thrust`` (n,) N for the
         flights ``ids`` (None: all); or-s each flight's saturation into ``sat_now``."""
@@ -382,23 +389,26 @@ def attach(plant, att, mixer, fused, att_effects, steps_per_period: int,
     """The callback's period for this loop's stages, or None when some per-attitude-tick stage
     is not a compiled built-in (the numba path then flies) or the hook cannot be installed."""
     from quadmfc.world.forces.aero import AirDrag
+    from quadmfc.world.forces.pulses import Pulse, Pulses
 
     own = type(att) is CompiledLeeAttitude and isinstance(mixer, CompiledMixer)
     if (fused is None and not own) or att_effects or not plant.rotors.nominal_gain:
         return None
     if plant.batch.model.nuserdata != NUSERDATA:
         return None
-    drag = None
-    if plant.forces:
-        if len(plant.forces) != 1 or type(plant.forces[0]) is not AirDrag:
-            return None
-        drag = plant.forces[0].callback_view()
-        if drag is None:
-            return None
+    # the scenario's RotorS drag flies inside; its prescribed pulses leave the periods they
+    # push in to the numba path (Period.covers); any other force model, every period
+    drags = [f for f in plant.forces if type(f) is AirDrag]
+    idle = [f for f in plant.forces if type(f) in (Pulses, Pulse)]
+    if len(drags) > 1 or len(drags) + len(idle) != len(plant.forces):
+        return None
+    drag = drags[0].callback_view() if drags else None
+    if drags and drag is None:
+        return None
     if _hook() is None:
         return None
     try:
-        return Period(plant, att, mixer, drag, steps_per_period, ctrl_dt)
+        return Period(plant, att, mixer, drag, steps_per_period, ctrl_dt, tuple(idle))
     except ValueError as err:  # every slot taken, or an array the callback cannot read
         _say_once(str(err))
         return None

@@ -431,11 +431,6 @@ class Loop:
                                  else _rows_of(thrusts, rows, local, loop._n))
                     else:
                         given = command if thrusts is None else thrusts
-                    if loop._period is not None:  # its thrust ticks fly numba, the callback idle
-                        path = CALLBACK if thrusts is None else "numba"
-                        if path not in loop._flew:
-                            loop._flew.add(path)
-                            loop._engine = joined(loop._flew)
                     if thrusts is None:
                         loop._tick(given)
                     else:
@@ -707,10 +702,13 @@ class Loop:
         quat, rates = self._meas.quat, self._meas.omega
         fused, thrust, n = self._fused, np.asarray(cmd.thrust, dtype=float), self._n
         plant.air_contacts(self._pos_dt)
-        if self._period is not None:  # the whole period inside one Batch.step
-            self._period.fly(tk, thrust, ids, sat_now)
-            self._end_period(tk)
-            return
+        if self._period is not None:
+            inside = self._period.covers(tk)  # a pulse's period flies the numba path
+            self._flown(CALLBACK if inside else "numba")
+            if inside:  # the whole period inside one Batch.step
+                self._period.fly(tk, thrust, ids, sat_now)
+                self._end_period(tk)
+                return
         for j in range(self._A):
             if j or not att_effects:  # tick 0's measured sample was taken when sensing
                 quat, rates = body_quat, body_rates
@@ -733,6 +731,13 @@ class Loop:
             plant.step(tk + j * ctrl_dt, thrusts, ids)
         self._end_period(tk)
 
+    def _flown(self, path: str) -> None:
+        """A position period of a loop that has the callback flew ``path``: the log's engine
+        names every path its flights flew (engine.joined)."""
+        if path not in self._flew:
+            self._flew.add(path)
+            self._engine = joined(self._flew)
+
     def _thrust_tick(self, thrusts: np.ndarray) -> None:
         """One attitude period of ``thrusts`` (n, 4) N, clipped; the position-rate stages at
         the first and after the last of a period."""
@@ -744,6 +749,8 @@ class Loop:
                 return
             self._sat_now[:] = False
             self._plant.air_contacts(self._pos_dt)
+            if self._period is not None:  # thrust ticks fly numba, the callback idle
+                self._flown("numba")
         tk = float(self._time[self._k])
         clipped = np.clip(thrusts, 0.0, self._thrust_max)
         self._sat_now |= (clipped != thrusts).any(axis=1)

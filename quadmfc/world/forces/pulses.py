@@ -41,6 +41,12 @@ class Pulses:
         self._active = set(np.flatnonzero(active).tolist())
         self._wrench: dict[int, Wrench | Schedule] = {}
 
+    def idle(self, t: float, ticks: int) -> bool:
+        """Whether no pulse pushes in the ``ticks`` attitude ticks from time ``t`` (s): such a
+        position period may fly inside MuJoCo's step (:mod:`quadmfc.flight.callback`)."""
+        first = int(round(t / self._tick_dt))
+        return not any(first + i in self._active for i in range(ticks))
+
     def update(self, t: float, plant) -> Wrench | Schedule | None:
         tick = int(round(t / self._tick_dt))
         if tick not in self._active:
