@@ -67,6 +67,27 @@ def test_the_default_path_flies_the_numpy_flights(monkeypatch, name, controller)
     assert str(metrics.compute(got, 0)) == str(metrics.compute(want, 0))
 
 
+@pytest.mark.parametrize("drag", ["true", "false"])
+@pytest.mark.parametrize("thrusts", [False, True])
+def test_a_pulse_leaves_nothing_behind_for_the_callback(monkeypatch, drag, thrusts):
+    # the pulse's period flies numba (a whole period of force: 0.01 s); without the rotor drag
+    # the callback writes no wrench, so the pulse's must be gone when it flies again
+    monkeypatch.delenv(ENV, raising=False)
+    s = scenario.load("hover", ["duration_s=1.2", f"aero.rotor_drag={drag}", "disturbance=[{"
+                                "start_s = 0.5, duration_s = 0.01, force_n = [0, 0, -20.0]}]"])
+    flown = {}
+    for engine in (None, "numba"):
+        loop, ticks = Loop(s, "pd", engine=engine), 0
+        while not loop.done.all():
+            for _ in range(10 if thrusts and ticks == 49 else 0):  # the pulse's two periods
+                loop.step(thrusts=np.full((1, 4), 1.8))
+            loop.step()
+            ticks += 1
+        flown[engine] = loop.log()
+    assert flown[None].engine == "numba+numba-callback"
+    same_flights(flown[None], flown["numba"])
+
+
 @pytest.mark.parametrize("n", [3, PERSISTENT_UP_TO + 1])  # one MjData per flight, or shared
 def test_a_batch_flight_is_the_flight_alone_on_the_callback(n):
     s = scenario.load("payload", ["duration_s=0.3"])

@@ -706,6 +706,7 @@ class Loop:
             inside = self._period.covers(tk)  # a pulse's period flies the numba path
             self._flown(CALLBACK if inside else "numba")
             if inside:  # the whole period inside one Batch.step
+                plant.clear_wrench()
                 self._period.fly(tk, thrust, ids, sat_now)
                 self._end_period(tk)
                 return

@@ -260,6 +260,13 @@ class Plant:
             self._apply(wrench, nstep)
             self.batch.step(ids, nstep)
 
+    def clear_wrench(self) -> None:
+        """No external wrench left in ``xfrc_applied`` from :meth:`step` (a pulse's, held to its
+        last tick): before a period the control callback flies, which writes only the drag."""
+        if self._pushed:
+            self._xfrc[:, self._body] = 0.0
+            self._pushed, self._applied = False, None
+
     def _apply(self, w: Wrench | None, nstep: int) -> None:
         xfrc = self._xfrc
         if w is None:
