@@ -70,3 +70,12 @@ def test_contacts_are_off_only_while_far_from_the_floor():
     assert off[:10].sum() == 0 and off.sum() > 0.8 * len(off)  # on the floor on; in the air off
     # off for a period only when the state it started from was above the clearance
     assert np.all(z[:-1][off[1:].astype(bool)] > top)
+
+
+def test_a_flight_driven_through_the_floor_says_so_not_that_it_is_too_heavy():
+    # the largest pulse a scenario allows (100x the weight) for 0.1 s from 1 m: through the
+    # floor at over 20 m/s; the vehicle itself sits on its feet with any payload it may carry
+    s = scenario.load("hover", [*HOVER_START, "duration_s=1.5", "disturbance=[{start_s = 1.0, "
+                                "duration_s = 0.1, force_n = [0.0, 0.0, -700.0]}]"])
+    message = sim.fly(s, "pd").status[0].message
+    assert "went through the floor at" in message and "too heavy" not in message, message

@@ -108,7 +108,7 @@ def test_the_kernel_is_the_numpy_monitor_at_every_edge():
     """37 flights, each tick of each an edge one time in 50: every way to end is reached."""
     said = " | ".join(_fly_both(37, 1, 0.02))
     for what in ("airborne", "non-finite", "from the origin", "tilted past 90",
-                 "sank through the floor", "hit the floor faster"):
+                 "sank through the floor", "went through the floor", "hit the floor faster"):
         assert what in said, what
 
 

@@ -348,6 +348,9 @@ class Monitor:
         if qpos[4] ** 2 + qpos[5] ** 2 > 0.5:
             return "flipped", "tilted past 90 degrees"
         if qpos[2] < self.rest_z - THROUGH_FLOOR_M:
+            if qvel[2] < -self.s.limits.crash_speed_mps:  # driven through it, not too heavy
+                return "crashed", (f"went through the floor at {-qvel[2]:.1f} m/s (z = "
+                                   f"{qpos[2]:.2f} m): faster than the floor contacts stop")
             return "crashed", (f"sank through the floor (z = {qpos[2]:.2f} m): the vehicle is "
                                "too heavy for the floor contacts")
         return "crashed", f"hit the floor faster than {self.s.limits.crash_speed_mps} m/s"
