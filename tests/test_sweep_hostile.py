@@ -373,8 +373,10 @@ def test_a_killed_raylet_is_one_line_and_the_sweep_resumes(tmp_path):
     the local backend then finishes it with the rows a local sweep gives."""
     pytest.importorskip("ray")
     psutil = pytest.importorskip("psutil")
-    args = ["sweep", "hover", *QUIET, "--set", "duration_s=2", "--grid",
-            "payload.mass_kg=0:0.2:12", "--chunk-flights", "1", "-q"]
+    # enough work left after the first chunk that the sweep cannot finish before Ray notices
+    # the dead node (with 12 chunks of 2 s, today's faster flights sometimes did: exit 0)
+    args = ["sweep", "hover", *QUIET, "--set", "duration_s=4", "--grid",
+            "payload.mass_kg=0:0.2:24", "--chunk-flights", "1", "-q"]
     env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
     # Ray notices a dead node after its missed health checks: seconds, not half a minute
     env.update(RAY_health_check_period_ms="200", RAY_health_check_failure_threshold="2",
@@ -396,7 +398,7 @@ def test_a_killed_raylet_is_one_line_and_the_sweep_resumes(tmp_path):
     one_line(proc.stderr.read().strip().splitlines(), "--backend ray", "s.parquet.parts",
              "run the same command again")
     kept = len(list(parts.glob("chunk-*")))
-    assert 0 < kept < 12
+    assert 0 < kept < 24
     code, _, lines = sweep(tmp_path, "hover", *args[2:], "--out", "s.parquet")
     assert code == 0
     assert sweep(tmp_path, "hover", *args[2:], "--out", "local.parquet")[0] == 0
