@@ -251,9 +251,7 @@ class Plant:
             return
         runs = merge([f.update(t, self) for f in self.forces], self.substeps)
         if runs is None:
-            if self._pushed:
-                self._xfrc[:, self._body] = 0.0
-                self._pushed, self._applied = False, None
+            self.clear_wrench()
             self.batch.step(ids, self.substeps)
             return
         for nstep, wrench in runs:
@@ -262,7 +260,8 @@ class Plant:
 
     def clear_wrench(self) -> None:
         """No external wrench left in ``xfrc_applied`` from :meth:`step` (a pulse's, held to its
-        last tick): before a period the control callback flies, which writes only the drag."""
+        last tick): when no model pushes, and before a period the control callback flies, which
+        writes only the drag."""
         if self._pushed:
             self._xfrc[:, self._body] = 0.0
             self._pushed, self._applied = False, None

@@ -44,11 +44,15 @@ class Pulses:
     def idle(self, t: float, ticks: int) -> bool:
         """Whether no pulse pushes in the ``ticks`` attitude ticks from time ``t`` (s): such a
         position period may fly inside MuJoCo's step (:mod:`quadmfc.flight.callback`)."""
-        first = int(round(t / self._tick_dt))
+        first = self._tick(t)
         return not any(first + i in self._active for i in range(ticks))
 
+    def _tick(self, t: float) -> int:
+        """The attitude tick at time ``t`` (s)."""
+        return int(round(t / self._tick_dt))
+
     def update(self, t: float, plant) -> Wrench | Schedule | None:
-        tick = int(round(t / self._tick_dt))
+        tick = self._tick(t)
         if tick not in self._active:
             return None
         if tick not in self._wrench:
